@@ -1,0 +1,67 @@
+"""Defaults: every valid configuration key lives here.  Other configs start from this one.
+
+A config file defines ``get_config()`` returning a nested dict.  Keys not present here are errors.
+"""
+
+
+def get_config():
+    return {
+        "name": "base",
+        "seed": 0,
+        "data": {
+            # "procedural" (the built-in library, built and cached on first use), a dataset name
+            # such as "sh3d" (resolved to data/sh3d.npz), or a path to a .npz cache.
+            "source": "procedural",
+            "scan": "complete",  # complete | partial | single (procedural source only)
+            "n_shapes": 2000,  # procedural source only
+            "stored_points": 2048,  # points kept per cloud in the cache
+            "library_seed": 0,  # seed of the procedural shapes
+        },
+        "env": {
+            "step_degrees": [4.0],  # ω; several values give a multi-scale action set
+            "t_max": 20,
+            "mu": 0.001,
+            "reward_better": 5.0,
+            "reward_worse": -1.0,
+            "rotations": "hemisphere",  # hemisphere | sphere | none
+            "n_points": 2048,  # points the agent sees, resampled from the cache every draw
+        },
+        "model": {
+            "kind": "actor_critic",  # actor_critic | basenet
+            "encoder": [64, 128, 1024],
+            "fc": [512, 256, 128],
+            "lstm": 128,
+            "norm": "layer",  # layer | none
+            "remat": False,  # rematerialise the encoder in the backward pass (saves memory)
+        },
+        "train": {
+            "num_envs": 4,  # environments (episodes) per update
+            "num_updates": 100000,
+            "lr": 1e-3,
+            "weight_decay": 0.0,
+            "lr_schedule": "constant",  # constant | step | cosine
+            "lr_decay_every": 10000,  # updates, for "step"
+            "lr_decay_factor": 0.7,
+            "grad_clip": 0.0,  # global-norm clip; 0 disables
+            "gamma": 0.4,
+            "entropy_coef": 0.1,
+            "policy_coef": 1.0,
+            "value_coef": 1.0,
+            "time_limit_minutes": 0.0,  # stop early after this wall time; 0 = no limit
+        },
+        "oracle": {
+            # Imitation of the greedy oracle at the states the agent visits (DAgger).
+            "imitation_coef": 0.0,  # weight of the cross-entropy on the oracle's action; 0 = off
+            "imitation_final": 0.0,  # the weight decays linearly to this ...
+            "imitation_decay_updates": 0,  # ... over this many updates (0: stays at imitation_coef)
+            "a2c_start": 0,  # A2C losses are off before this update (imitation warm start)
+            "behaviour_mix": 0.0,  # probability that the executed action is the oracle's
+        },
+        "eval": {
+            "every": 500,  # updates between validation runs (best checkpoint)
+            "n_val": 256,  # validation samples (fixed rotations)
+            "batch": 64,
+        },
+        "log": {"every": 20},
+        "checkpoint": {"every": 1000, "keep": 2},
+    }

@@ -1,0 +1,10 @@
+"""``quick`` with A2C alone (no oracle guidance): the side-by-side comparison."""
+
+from quick import get_config as quick_config
+
+
+def get_config():
+    c = quick_config()
+    c["name"] = "quick_a2c"
+    c["oracle"].update(imitation_coef=0.0, imitation_final=0.0)
+    return c

@@ -1,0 +1,33 @@
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import numpy as np
+import pytest
+
+from upright_jax.data.dataset import ShapeDataset, normalize_cloud, save_dataset, split_by_name
+
+
+def synthetic_dataset(n_shapes: int = 40, n_points: int = 128, seed: int = 0) -> ShapeDataset:
+    """Small clouds with a clear up: a wide slab at the bottom and a narrow post on top."""
+    rng = np.random.default_rng(seed)
+    clouds, names, cats = [], [], []
+    for i in range(n_shapes):
+        w, h = rng.uniform(0.6, 1.2), rng.uniform(0.5, 1.5)
+        base = np.c_[rng.uniform(-w, w, (n_points // 2, 2)), rng.uniform(0, 0.1, n_points // 2)]
+        post = np.c_[rng.uniform(-0.1, 0.1, (n_points - n_points // 2, 2)),
+                     rng.uniform(0.1, 0.1 + h, n_points - n_points // 2)]
+        clouds.append(normalize_cloud(np.concatenate([base, post])))
+        names.append(f"s{i:03d}")
+        cats.append(i % 2)
+    cats = np.asarray(cats)
+    return ShapeDataset(points=np.stack(clouds), up=np.tile([0.0, 0.0, 1.0], (n_shapes, 1)), category=cats,
+                        category_names=["slab", "post"], name=np.asarray(names), source="synthetic",
+                        split=split_by_name(names, cats))
+
+
+@pytest.fixture(scope="session")
+def tiny_data_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("data") / "synthetic.npz"
+    save_dataset(synthetic_dataset(), str(path))
+    return str(path)

@@ -1,0 +1,149 @@
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from upright_jax import env as E
+
+
+def _cloud(key, n=64):
+    return jax.random.normal(key, (n, 3), jnp.float32)
+
+
+@pytest.fixture
+def params():
+    return E.make_params((4.0,), t_max=20)
+
+
+def test_move_rotations_orthonormal_and_axes():
+    mats = E.move_rotations((2.0, 4.0, 8.0))
+    assert mats.shape == (12, 3, 3)
+    for m in mats:
+        np.testing.assert_allclose(m @ m.T, np.eye(3), atol=1e-6)
+        assert np.isclose(np.linalg.det(m), 1.0, atol=1e-6)
+    # +x then -x of the same size cancel; x rotations keep the x axis fixed, y rotations the y axis
+    np.testing.assert_allclose(mats[0] @ mats[1], np.eye(3), atol=1e-6)
+    np.testing.assert_allclose(mats[0][:, 0], [1, 0, 0], atol=1e-7)
+    np.testing.assert_allclose(mats[2][:, 1], [0, 1, 0], atol=1e-7)
+    assert np.isclose(np.degrees(np.arccos(mats[4][1, 1])), 4.0, atol=1e-4)
+    assert E.action_names((4.0,)) == ["+x4", "-x4", "+y4", "-y4", "stop"]
+
+
+@pytest.mark.parametrize("sampler", ["hemisphere", "sphere"])
+def test_samplers_are_rotations(sampler):
+    keys = jax.random.split(jax.random.PRNGKey(0), 500)
+    rots = jax.vmap(lambda k: E.sample_rotation(k, sampler))(keys)
+    eye = np.broadcast_to(np.eye(3), rots.shape)
+    np.testing.assert_allclose(np.einsum("bij,bkj->bik", rots, rots), eye, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.det(np.asarray(rots)), 1.0, atol=1e-5)
+    ups = np.asarray(rots[:, :, 2])
+    if sampler == "hemisphere":
+        assert (ups[:, 2] >= -1e-6).all()  # the true up stays in the upper hemisphere
+    else:
+        assert (ups[:, 2] < 0).mean() > 0.4  # upside down happens about half the time
+
+
+def test_hemisphere_do_nothing_matches_measured_figure():
+    keys = jax.random.split(jax.random.PRNGKey(1), 20000)
+    ups = jax.vmap(lambda k: E.sample_hemisphere_rotation(k)[:, 2])(keys)
+    tilt = np.asarray(E.angle_deg(ups, jnp.broadcast_to(E.Z, ups.shape)))
+    # IMPLEMENTATION_NOTES: 0.376 within 15°, median tilt 22.7° (200,000 draws)
+    assert abs((tilt <= 15).mean() - 0.376) < 0.015
+    assert abs(np.median(tilt) - 22.7) < 1.0
+
+
+class EnvVariantsTest(chex.TestCase):
+    @chex.variants(with_jit=True, without_jit=True)
+    def test_invariants(self):
+        params = E.make_params((4.0,), t_max=200)
+        k1, k2 = jax.random.split(jax.random.PRNGKey(3))
+        pts = _cloud(k1)
+        obs, state = E.reset(k2, pts, E.Z, params)
+        step = self.variant(lambda s, a: E.step(s, a, params))
+        rng = np.random.default_rng(0)
+        for _ in range(150):
+            a = jnp.asarray(rng.integers(0, 4), jnp.int32)
+            err_before = float(E.error_of(state))
+            obs, state, reward, done, info = step(state, a)
+            err_after = float(E.error_of(state))
+            R = np.asarray(state.rot)
+            np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-5)  # stays orthonormal
+            np.testing.assert_allclose(np.asarray(state.up_pred), R[:, 2], atol=1e-6)
+            # the observation is the input cloud turned by R_tᵀ
+            np.testing.assert_allclose(np.asarray(obs), np.asarray(state.points) @ R, atol=1e-5)
+            # reward sign follows the error; the step penalty is mu*(t+1)
+            expected = (5.0 if err_after < err_before else -1.0) - 0.001 * int(state.t)
+            assert np.isclose(float(reward), expected, atol=1e-5)
+            assert bool(info.valid)
+        # stop terminates, and gets the "worse" reward
+        t = int(state.t)
+        obs, state, reward, done, info = step(state, jnp.asarray(params.stop_action, jnp.int32))
+        assert bool(done) and bool(state.done)
+        assert np.isclose(float(reward), -1.0 - 0.001 * (t + 1), atol=1e-5)
+        frozen = np.asarray(state.rot)
+        # after the end: no reward, no motion, not valid
+        obs, state, reward, done, info = step(state, jnp.asarray(0, jnp.int32))
+        assert float(reward) == 0.0 and not bool(info.valid) and bool(done)
+        np.testing.assert_array_equal(np.asarray(state.rot), frozen)
+        assert int(state.t) == t + 1
+
+
+def test_t_max_terminates(params):
+    _, state = E.reset(jax.random.PRNGKey(4), _cloud(jax.random.PRNGKey(5)), E.Z, params)
+    for i in range(params.t_max):
+        assert not bool(state.done)
+        _, state, _, done, _ = E.step(state, jnp.asarray(i % 4, jnp.int32), params)
+    assert bool(done) and int(state.t) == params.t_max
+
+
+def test_action_rotates_observed_frame(params):
+    # +x4 rotates the *observed* cloud by 4° about its x axis: R_{t+1} = R_t ΔR
+    _, state = E.reset(jax.random.PRNGKey(6), _cloud(jax.random.PRNGKey(7)), E.Z, params)
+    obs0 = E.observe(state)
+    obs1, state1, *_ = E.step(state, jnp.asarray(0, jnp.int32), params)
+    dR = np.asarray(params.move_rotations[0])
+    np.testing.assert_allclose(np.asarray(obs1), np.asarray(obs0) @ dR, atol=1e-5)
+
+
+def test_oracle_reduces_error_and_stops(params):
+    keys = jax.random.split(jax.random.PRNGKey(8), 2000)
+    pts = jnp.zeros((8, 3), jnp.float32)
+    _, states = jax.vmap(lambda k: E.reset(k, pts, E.Z, params))(keys)
+    before = np.asarray(E.angle_deg(states.up_pred, states.up_true))
+    final = jax.vmap(E.rollout_oracle, in_axes=(0, None))(states, params)
+    after = np.asarray(E.angle_deg(final.up_pred, final.up_true))
+    assert (after <= before + 1e-4).all()  # never worse than doing nothing
+    # The release turns about the input frame's axes: 0.964 / 0.943 / 0.915 (IMPLEMENTATION_NOTES).
+    # Our actions turn about the observed frame's axes, whose reach is higher: 0.978 / 0.961 / 0.936
+    # on 20,000 draws (experiments/oracle_ceiling.py).
+    acc = [(after <= t).mean() for t in (15, 10, 5)]
+    assert abs(acc[0] - 0.978) < 0.012 and abs(acc[1] - 0.961) < 0.015 and abs(acc[2] - 0.936) < 0.02
+    assert acc[0] > 0.955 and acc[2] > 0.9
+    # the oracle stops when no action helps: an upright state chooses stop at once
+    _, s = E.reset(jax.random.PRNGKey(0), pts, E.Z, E.make_params(rotations="none"))
+    assert int(E.oracle_action(s, params)) == params.stop_action
+    # and a single greedy step lowers the error
+    s2 = jax.tree_util.tree_map(lambda x: x[0], states)
+    a = E.oracle_action(s2, params)
+    _, s3, r, _, _ = E.step(s2, a, params)
+    if int(a) != params.stop_action:
+        assert float(E.error_of(s3)) < float(E.error_of(s2)) and float(r) > 0
+
+
+def test_multiscale_action_set_is_data():
+    p = E.make_params((2.0, 4.0, 8.0), t_max=20)
+    assert p.num_actions == 13 and p.stop_action == 12
+    keys = jax.random.split(jax.random.PRNGKey(9), 3000)
+    pts = jnp.zeros((4, 3), jnp.float32)
+    _, states = jax.vmap(lambda k: E.reset(k, pts, E.Z, p))(keys)
+    final = jax.vmap(E.rollout_oracle, in_axes=(0, None))(states, p)
+    after = np.asarray(E.angle_deg(final.up_pred, final.up_true))
+    assert (after <= 15).mean() > 0.98  # notes: 0.998 for {2°, 4°, 8°}
+
+
+def test_bad_params():
+    with pytest.raises(ValueError, match="rotation sampler"):
+        E.make_params(rotations="cube")
+    with pytest.raises(ValueError, match="t_max"):
+        E.make_params(t_max=0)

@@ -1,0 +1,239 @@
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from upright_jax import env as E
+from upright_jax.a2c import Transition, a2c_losses, make_trainer, n_step_returns
+from upright_jax.checkpoint import Checkpointer, CheckpointError, find_checkpoint_dir, restore
+from upright_jax.config import ConfigError, load_config
+from upright_jax.networks import ActorCritic, BaseNet
+from upright_jax.train import RunError, train
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def tiny(data_path, *extra):
+    return load_config("tiny", [f"data.source={data_path}", *extra])
+
+
+def test_network_shapes():
+    net = ActorCritic(num_actions=5, encoder=(16, 32), fc=(32, 16), lstm=8)
+    x = jnp.zeros((3, 50, 3), jnp.float32)
+    params = net.init(jax.random.PRNGKey(0), net.initial_carry(3), x)
+    carry, logits, value = net.apply(params, net.initial_carry(3), x)
+    assert logits.shape == (3, 5) and value.shape == (3,)
+    assert carry[0].shape == (3, 8) and carry[1].shape == (3, 8)
+    enc = params["params"]["encoder"]
+    assert [enc[f"Dense_{i}"]["kernel"].shape for i in range(2)] == [(3, 16), (16, 32)]
+    # the actor starts nearly uniform (small-norm head), the LSTM biases at zero
+    assert float(jnp.abs(params["params"]["actor"]["kernel"]).max()) < 0.1
+    # paper sizes: 3→64→128→1024, FC 512→256→128, LSTM 128
+    paper = load_config("paper")["model"]
+    assert paper["encoder"] == [64, 128, 1024] and paper["fc"] == [512, 256, 128] and paper["lstm"] == 128
+    bn = BaseNet(encoder=(16,), fc=(8,))
+    bp = bn.init(jax.random.PRNGKey(1), x)
+    up = bn.apply(bp, x + jax.random.normal(jax.random.PRNGKey(2), x.shape))
+    assert up.shape == (3, 3)
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(up), axis=-1), 1.0, atol=1e-5)
+    with pytest.raises(AssertionError):  # chex shape check at the boundary
+        net.apply(params, net.initial_carry(3), jnp.zeros((50, 3)))
+
+
+def test_returns_bootstrap_and_stop():
+    # three steps; env 0 stops at step 1, env 1 runs to t_max and is bootstrapped with V(s_T)
+    reward = jnp.array([[5.0, 5.0], [-1.0, -1.0], [0.0, 5.0]])
+    stopped = jnp.array([[False, False], [True, False], [False, False]])
+    traj = Transition(logits=None, value=None, action=None, oracle=None, reward=reward, valid=None,
+                      stopped=stopped)
+    R = np.asarray(n_step_returns(traj, jnp.array([100.0, 10.0]), 0.5))
+    assert np.isclose(R[1, 0], -1.0) and np.isclose(R[0, 0], 5.0 + 0.5 * -1.0)
+    assert np.isclose(R[2, 1], 5.0 + 0.5 * 10.0)
+    assert np.isclose(R[0, 1], 5.0 + 0.5 * (-1.0 + 0.5 * R[2, 1]))
+
+
+def test_losses_ignore_steps_after_the_end():
+    T, B, A = 4, 2, 5
+    rng = np.random.default_rng(0)
+    logits = jnp.asarray(rng.normal(size=(T, B, A)), jnp.float32)
+    base = dict(logits=logits, value=jnp.zeros((T, B)), action=jnp.zeros((T, B), jnp.int32),
+                oracle=jnp.ones((T, B), jnp.int32), reward=jnp.ones((T, B)), stopped=jnp.zeros((T, B), bool))
+    valid = jnp.array([[1, 1], [1, 1], [0, 1], [0, 1]], bool)
+    L1 = a2c_losses(Transition(valid=valid, **base), jnp.ones((T, B)), {})
+    # garbage at the invalid steps changes nothing
+    logits2 = logits.at[2:, 0].set(100.0)
+    L2 = a2c_losses(Transition(valid=valid, **{**base, "logits": logits2}), jnp.ones((T, B)), {})
+    for k in L1:
+        assert np.isclose(float(L1[k]), float(L2[k]), atol=1e-5), k
+
+
+def test_one_update_changes_params_and_is_seeded(tiny_data_path):
+    from upright_jax.data import load_dataset
+
+    cfg = tiny(tiny_data_path)
+    ds = load_dataset(tiny_data_path)
+    pts, up = jnp.asarray(ds.points), jnp.asarray(ds.up)
+    _, _, _, init, update = make_trainer(cfg)
+    update = jax.jit(update)
+    s0 = init(jax.random.PRNGKey(0))
+    s1, m = update(s0, pts, up)
+    assert int(s1.step) == 1
+    assert all(np.isfinite(float(v)) for v in m.values())
+    assert 0 < float(m["valid_steps"]) <= cfg["train"]["num_envs"] * cfg["env"]["t_max"]
+    diff = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), s0.params, s1.params)
+    assert max(jax.tree_util.tree_leaves(diff)) > 0
+    s1b, mb = update(init(jax.random.PRNGKey(0)), pts, up)  # same seed → same numbers
+    for a, b in zip(jax.tree_util.tree_leaves(s1.params), jax.tree_util.tree_leaves(s1b.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # BaseNet trains through the same interface
+    _, _, _, binit, bupdate = make_trainer(load_config("tiny", [f"data.source={tiny_data_path}",
+                                                                "model.kind=basenet"]))
+    b1, bm = jax.jit(bupdate)(binit(jax.random.PRNGKey(0)), pts, up)
+    assert np.isfinite(float(bm["loss"])) and int(b1.step) == 1
+
+
+def test_imitation_learns_the_oracle(tiny_data_path):
+    """With imitation only, agreement with the oracle's actions rises well above chance."""
+    from upright_jax.data import load_dataset
+
+    cfg = tiny(tiny_data_path, "oracle.imitation_coef=1.0", "oracle.imitation_final=1.0",
+               "oracle.a2c_start=100000", "train.num_envs=16", "env.t_max=8", "train.lr=3e-3")
+    ds = load_dataset(tiny_data_path)
+    pts, up = jnp.asarray(ds.points), jnp.asarray(ds.up)
+    _, _, _, init, update = make_trainer(cfg)
+    update = jax.jit(update)
+    s = init(jax.random.PRNGKey(0))
+    hist = []
+    for i in range(300):
+        s, m = update(s, pts, up)
+        hist.append((float(m["imitation"]), float(m["oracle_agree"])))
+    first, last = np.mean(hist[:20], axis=0), np.mean(hist[-20:], axis=0)
+    assert last[0] < 0.75 * first[0]  # cross-entropy on the oracle's actions falls
+    assert last[1] > 0.5 and first[1] < 0.4  # argmax agrees with the oracle (5 actions: chance 0.2)
+
+
+def test_checkpoint_round_trip_and_corruption(tmp_path, tiny_data_path):
+    cfg = tiny(tiny_data_path)
+    _, _, _, init, update = make_trainer(cfg)
+    from upright_jax.data import load_dataset
+
+    ds = load_dataset(tiny_data_path)
+    s = jax.jit(update)(init(jax.random.PRNGKey(3)), jnp.asarray(ds.points), jnp.asarray(ds.up))[0]
+    ck = Checkpointer(str(tmp_path / "run"))
+    ck.save(s, cfg)
+    ck.close()
+    r, meta = restore(find_checkpoint_dir(str(tmp_path / "run"), "latest"), init(jax.random.PRNGKey(9)))
+    assert meta["config"] == cfg and int(r.step) == int(s.step)
+    for a, b in zip(jax.tree_util.tree_leaves(s), jax.tree_util.tree_leaves(r)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(CheckpointError, match="no such checkpoint"):
+        find_checkpoint_dir(str(tmp_path / "nope"))
+    # corrupt the arrays of the save: restoring names the folder
+    d = tmp_path / "run" / "checkpoints"
+    for root, _, files in os.walk(d / "1" / "state"):
+        for f in files:
+            with open(os.path.join(root, f), "wb") as fh:
+                fh.write(b"garbage")
+    with pytest.raises(CheckpointError, match="checkpoints"):
+        restore(str(d), init(jax.random.PRNGKey(9)))
+
+
+def test_resume_reaches_the_same_parameters(tmp_path, tiny_data_path):
+    cfg = tiny(tiny_data_path, "train.num_updates=6", "checkpoint.every=3", "eval.every=3")
+    train(cfg, str(tmp_path / "full"), progress=False)
+    half = {**cfg, "train": {**cfg["train"], "num_updates": 3}}
+    train(half, str(tmp_path / "split"), progress=False)
+    train(cfg, str(tmp_path / "split"), resume=True, progress=False)
+    _, _, _, init, _ = make_trainer(cfg)
+    t = init(jax.random.PRNGKey(0))
+    a, _ = restore(str(tmp_path / "full" / "checkpoints"), t)
+    b, _ = restore(str(tmp_path / "split" / "checkpoints"), t)
+    assert int(a.step) == int(b.step) == 6
+    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    rows = [json.loads(l) for l in open(tmp_path / "split" / "metrics.jsonl")]
+    assert [r["update"] for r in rows] == list(range(1, 7))
+    assert (tmp_path / "full" / "learning_curve.png").stat().st_size > 1000
+    # a workdir that holds a run: no overwrite without --resume, and no resume with another config
+    with pytest.raises(RunError, match="already holds"):
+        train(cfg, str(tmp_path / "full"), progress=False)
+    other = tiny(tiny_data_path, "train.lr=0.5")
+    with pytest.raises(RunError, match="different"):
+        train(other, str(tmp_path / "full"), resume=True, progress=False)
+
+
+def test_config_errors():
+    with pytest.raises(ConfigError, match="valid keys"):
+        load_config("tiny", ["train.lrr=1"])
+    with pytest.raises(ConfigError, match="no such config"):
+        load_config("does_not_exist")
+    with pytest.raises(ConfigError, match="number"):
+        load_config("tiny", ["train.lr=fast"])
+    c = load_config("quick", ["train.lr=3e-4", "env.step_degrees=[2.0, 4.0]"])
+    assert c["train"]["lr"] == 3e-4 and c["env"]["step_degrees"] == [2.0, 4.0]
+
+
+def _cli(*args, cwd=REPO):
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, env=env,
+                          timeout=600)
+
+
+def test_commands_end_to_end(tmp_path, tiny_data_path):
+    wd = str(tmp_path / "run")
+    r = _cli("upright_jax.train", "--config", "configs/tiny.py", "--workdir", wd, "--no-progress",
+             "-o", f"data.source={tiny_data_path}")
+    assert r.returncode == 0, r.stderr
+    assert {"config.json", "metrics.jsonl", "learning_curve.png", "checkpoints", "best"} <= set(os.listdir(wd))
+    out = str(tmp_path / "eval.json")
+    r = _cli("upright_jax.eval", "--checkpoint", wd, "--split", "all", "--json", out, "--tta", "2")
+    assert r.returncode == 0, r.stderr
+    assert "do nothing" in r.stdout and "oracle" in r.stdout
+    rep = json.load(open(out))
+    assert {"acc15", "acc10", "acc5", "mean_err_deg", "median_err_deg", "n", "per_category", "baselines"} <= set(rep)
+    assert rep["n"] == 40 and set(rep["baselines"]) == {"identity", "oracle"}
+    assert rep["acc15"] >= rep["acc10"] >= rep["acc5"]
+    assert rep["baselines"]["oracle"]["acc15"] >= rep["baselines"]["identity"]["acc15"]
+    # deterministic for a seed
+    out2 = str(tmp_path / "eval2.json")
+    _cli("upright_jax.eval", "--checkpoint", wd, "--split", "all", "--json", out2, "--tta", "2")
+    assert json.load(open(out2))["per_category"] == rep["per_category"]
+
+
+def test_commands_reject_bad_input(tmp_path, tiny_data_path):
+    # config typo
+    r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "a"), "-o", "train.lrr=1")
+    assert r.returncode == 2 and "unknown config key 'train.lrr'" in r.stderr and "train.lr" in r.stderr
+    assert not (tmp_path / "a").exists()
+    # missing checkpoint
+    r = _cli("upright_jax.eval", "--checkpoint", str(tmp_path / "missing"))
+    assert r.returncode == 2 and "missing" in r.stderr and "Traceback" not in r.stderr
+    # a dataset with a NaN cloud
+    from upright_jax.data import load_dataset
+
+    ds = load_dataset(tiny_data_path)
+    bad = str(tmp_path / "nan.npz")
+    pts = ds.points.copy()
+    pts[3, 5, 1] = np.nan
+    np.savez(bad, points=pts, up=ds.up, category=ds.category, category_names=np.asarray(ds.category_names),
+             name=ds.name, split=ds.split)
+    r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "b"), "-o", f"data.source={bad}")
+    assert r.returncode == 2 and "nan.npz" in r.stderr and "NaN" in r.stderr
+    assert not (tmp_path / "b" / "checkpoints").exists()
+    # empty clouds
+    empty = str(tmp_path / "empty.npz")
+    np.savez(empty, points=np.zeros((4, 0, 3), np.float32), up=ds.up[:4], category=ds.category[:4],
+             category_names=np.asarray(ds.category_names), name=ds.name[:4], split=ds.split[:4])
+    r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "c"), "-o", f"data.source={empty}")
+    assert r.returncode == 2 and "empty.npz" in r.stderr and "empty" in r.stderr
+    # a corrupt checkpoint
+    wd = tmp_path / "corrupt"
+    (wd / "checkpoints" / "3").mkdir(parents=True)
+    (wd / "checkpoints" / "3" / "junk").write_text("x")
+    r = _cli("upright_jax.eval", "--checkpoint", str(wd))
+    assert r.returncode == 2 and str(wd) in r.stderr and "Traceback" not in r.stderr

@@ -1,0 +1,239 @@
+"""Advantage actor-critic (the paper's Algorithm 1), with optional imitation of the greedy oracle.
+
+``make_trainer(config, num_actions)`` returns pure functions in the PureJaxRL style: ``init(key)``
+gives a ``TrainState`` and ``update(state, points, up)`` performs one whole update — sampling a
+batch of shapes and rotations, the rollout of ``t_max`` steps (``lax.scan`` over time of
+``vmap``-ped environments), the n-step returns, the losses, the gradient and the optimiser step —
+as one compiled function.  Metrics leave it as arrays.
+
+The supervised BaseNet has the same interface (``make_supervised_trainer``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+import optax
+
+from . import env as E
+from .networks import make_network
+
+
+class TrainState(NamedTuple):
+    params: Any
+    opt_state: Any
+    step: jax.Array  # () int32, updates done
+    key: jax.Array  # PRNG key for the next update
+
+
+class Transition(NamedTuple):
+    logits: jax.Array  # (B, A)
+    value: jax.Array  # (B,)
+    action: jax.Array  # (B,)
+    oracle: jax.Array  # (B,) the greedy oracle's action at this state
+    reward: jax.Array  # (B,)
+    valid: jax.Array  # (B,) the step belongs to a live episode
+    stopped: jax.Array  # (B,) this step was a stop
+
+
+def env_params_from(config: dict) -> E.EnvParams:
+    e = config["env"]
+    return E.make_params(e["step_degrees"], e["t_max"], e["mu"], e["reward_better"], e["reward_worse"],
+                         e["rotations"])
+
+
+def make_optimizer(tc: dict) -> optax.GradientTransformation:
+    lr = tc["lr"]
+    if tc["lr_schedule"] == "constant":
+        sched = lr
+    elif tc["lr_schedule"] == "step":
+        sched = optax.exponential_decay(lr, tc["lr_decay_every"], tc["lr_decay_factor"], staircase=True)
+    elif tc["lr_schedule"] == "cosine":
+        sched = optax.cosine_decay_schedule(lr, max(1, tc["num_updates"]), alpha=0.05)
+    else:
+        raise ValueError(f"unknown train.lr_schedule {tc['lr_schedule']!r}; expected constant, step or cosine")
+    parts = []
+    if tc["grad_clip"] and tc["grad_clip"] > 0:
+        parts.append(optax.clip_by_global_norm(tc["grad_clip"]))
+    if tc["weight_decay"] and tc["weight_decay"] > 0:
+        parts.append(optax.adamw(sched, weight_decay=tc["weight_decay"]))
+    else:
+        parts.append(optax.adam(sched))
+    return optax.chain(*parts)
+
+
+def sample_batch(key: chex.PRNGKey, points: jax.Array, up: jax.Array, batch: int, n_points: int):
+    """Draw ``batch`` shapes and ``n_points`` of each stored cloud's points, on the device."""
+    chex.assert_rank(points, 3)
+    k1, k2 = jax.random.split(key)
+    idx = jax.random.randint(k1, (batch,), 0, points.shape[0])
+    pidx = jax.random.randint(k2, (batch, n_points), 0, points.shape[1])
+    return points[idx[:, None], pidx], up[idx]
+
+
+def reset_batch(key: chex.PRNGKey, pts: jax.Array, up: jax.Array, env_params: E.EnvParams):
+    keys = jax.random.split(key, pts.shape[0])
+    return jax.vmap(E.reset, in_axes=(0, 0, 0, None))(keys, pts, up, env_params)
+
+
+def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, state: E.EnvState,
+            greedy: bool = False, behaviour_mix: jax.Array | float = 0.0):
+    """Run the policy for ``t_max`` steps on a batch.  Returns ``(final_state, transitions, last_value)``."""
+    batch = obs.shape[0]
+    carry = network.initial_carry(batch)
+    vstep = jax.vmap(E.step, in_axes=(0, 0, None))
+    voracle = jax.vmap(E.oracle_action, in_axes=(0, None))
+
+    def body(c, k):
+        lstm, s, o = c
+        lstm, logits, value = network.apply(params, lstm, o)
+        ka, km = jax.random.split(k)
+        if greedy:
+            action = jnp.argmax(logits, axis=-1).astype(jnp.int32)
+        else:
+            action = jax.random.categorical(ka, jax.lax.stop_gradient(logits)).astype(jnp.int32)
+        oracle = voracle(s, env_params)
+        use_oracle = jax.random.uniform(km, (batch,)) < behaviour_mix
+        action = jnp.where(use_oracle, oracle, action)
+        o2, s2, reward, _, info = vstep(s, action, env_params)
+        stopped = info.valid & (action == env_params.stop_action)
+        return (lstm, s2, o2), Transition(logits, value, action, oracle, reward, info.valid, stopped)
+
+    keys = jax.random.split(key, env_params.t_max)
+    (lstm, final, last_obs), traj = jax.lax.scan(body, (carry, state, obs), keys)
+    _, _, last_value = network.apply(params, lstm, last_obs)
+    return final, traj, last_value
+
+
+def n_step_returns(traj: Transition, last_value: jax.Array, gamma: float) -> jax.Array:
+    """R_t = r_t + γ R_{t+1}; R after a stop is 0, after t_max it is the critic's V(s_T)."""
+
+    def body(R, x):
+        reward, stopped = x
+        R = reward + gamma * jnp.where(stopped, 0.0, R)
+        return R, R
+
+    _, returns = jax.lax.scan(body, jax.lax.stop_gradient(last_value), (traj.reward, traj.stopped),
+                              reverse=True)
+    return returns
+
+
+def imitation_weight(oc: dict, step: jax.Array) -> jax.Array:
+    w0, w1, n = oc["imitation_coef"], oc["imitation_final"], oc["imitation_decay_updates"]
+    if n <= 0:
+        return jnp.asarray(w0, jnp.float32)
+    frac = jnp.clip(step.astype(jnp.float32) / n, 0.0, 1.0)
+    return jnp.asarray(w0 + (w1 - w0) * frac, jnp.float32)
+
+
+def a2c_losses(traj: Transition, returns: jax.Array, tc: dict):
+    """Policy-gradient, value, entropy and imitation terms, each averaged over the valid steps."""
+    mask = traj.valid.astype(jnp.float32)
+    n = jnp.maximum(mask.sum(), 1.0)
+    logp = jax.nn.log_softmax(traj.logits)
+    logp_a = jnp.take_along_axis(logp, traj.action[..., None], axis=-1)[..., 0]
+    adv = jax.lax.stop_gradient(returns - traj.value)
+    policy = -(mask * logp_a * adv).sum() / n
+    value = (mask * 0.5 * (returns - traj.value) ** 2).sum() / n
+    entropy = (mask * -(jnp.exp(logp) * logp).sum(-1)).sum() / n
+    logp_o = jnp.take_along_axis(logp, traj.oracle[..., None], axis=-1)[..., 0]
+    imitation = -(mask * logp_o).sum() / n
+    agree = (mask * (jnp.argmax(traj.logits, -1) == traj.oracle)).sum() / n
+    return dict(policy=policy, value=value, entropy=entropy, imitation=imitation, oracle_agree=agree)
+
+
+def make_trainer(config: dict, axis_name: str | None = None):
+    """Build ``(network, env_params, optimizer, init, update)`` for the configured model.
+
+    ``axis_name``: when the update runs under ``pmap``/``shard_map`` with that axis, gradients and
+    metrics are averaged across it (data parallel).
+    """
+    if config["model"]["kind"] == "basenet":
+        return make_supervised_trainer(config, axis_name)
+    env_params = env_params_from(config)
+    network = make_network(config["model"], env_params.num_actions)
+    tc, oc = config["train"], config["oracle"]
+    optimizer = make_optimizer(tc)
+    batch, n_points = int(tc["num_envs"]), int(config["env"]["n_points"])
+
+    def init(key: chex.PRNGKey) -> TrainState:
+        k_init, k_state = jax.random.split(key)
+        dummy = jnp.zeros((1, n_points, 3), jnp.float32)
+        params = network.init(k_init, network.initial_carry(1), dummy)
+        return TrainState(params, optimizer.init(params), jnp.zeros((), jnp.int32), k_state)
+
+    def loss_fn(params, key, pts, up, step):
+        k_reset, k_roll = jax.random.split(key)
+        obs, state = reset_batch(k_reset, pts, up, env_params)
+        final, traj, last_value = rollout(network, params, env_params, k_roll, obs, state,
+                                          behaviour_mix=oc["behaviour_mix"])
+        returns = n_step_returns(traj, last_value, tc["gamma"])
+        L = a2c_losses(traj, returns, tc)
+        a2c_on = (step >= oc["a2c_start"]).astype(jnp.float32)
+        w_imit = imitation_weight(oc, step)
+        loss = a2c_on * (tc["policy_coef"] * L["policy"] + tc["value_coef"] * L["value"]
+                         - tc["entropy_coef"] * L["entropy"]) + w_imit * L["imitation"]
+        err = E.angle_deg(final.up_pred, final.up_true)
+        mask = traj.valid.astype(jnp.float32)
+        metrics = dict(loss=loss, **L,
+                       reward=(traj.reward * mask).sum() / jnp.maximum(mask.sum(), 1.0),
+                       episode_len=mask.sum(0).mean(), acc15=(err <= 15.0).mean(), err_deg=err.mean(),
+                       valid_steps=mask.sum(), imitation_weight=w_imit)
+        return loss, metrics
+
+    def update(ts: TrainState, points: jax.Array, up: jax.Array):
+        key, k_batch, k_loss = jax.random.split(ts.key, 3)
+        if axis_name is not None:  # a different batch on every device
+            k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
+            k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
+        pts, u = sample_batch(k_batch, points, up, batch, n_points)
+        grads, metrics = jax.grad(loss_fn, has_aux=True)(ts.params, k_loss, pts, u, ts.step)
+        if axis_name is not None:
+            grads = jax.lax.pmean(grads, axis_name)
+            metrics = jax.lax.pmean(metrics, axis_name)
+        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
+        params = optax.apply_updates(ts.params, updates)
+        metrics["grad_norm"] = optax.global_norm(grads)
+        return TrainState(params, opt_state, ts.step + 1, key), metrics
+
+    return network, env_params, optimizer, init, update
+
+
+def make_supervised_trainer(config: dict, axis_name: str | None = None):
+    """BaseNet: regress the up vector of the rotated cloud with the L2 loss (the paper's eq. 6)."""
+    env_params = env_params_from(config)
+    network = make_network(config["model"], env_params.num_actions)
+    tc = config["train"]
+    optimizer = make_optimizer(tc)
+    batch, n_points = int(tc["num_envs"]), int(config["env"]["n_points"])
+
+    def init(key):
+        k_init, k_state = jax.random.split(key)
+        params = network.init(k_init, jnp.zeros((1, n_points, 3), jnp.float32))
+        return TrainState(params, optimizer.init(params), jnp.zeros((), jnp.int32), k_state)
+
+    def loss_fn(params, key, pts, up):
+        obs, state = reset_batch(key, pts, up, env_params)
+        pred = network.apply(params, obs)
+        loss = jnp.linalg.norm(pred - state.up_true, axis=-1).mean()
+        err = E.angle_deg(pred, state.up_true)
+        return loss, dict(loss=loss, acc15=(err <= 15.0).mean(), err_deg=err.mean())
+
+    def update(ts, points, up):
+        key, k_batch, k_loss = jax.random.split(ts.key, 3)
+        if axis_name is not None:
+            k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
+            k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
+        pts, u = sample_batch(k_batch, points, up, batch, n_points)
+        grads, metrics = jax.grad(loss_fn, has_aux=True)(ts.params, k_loss, pts, u)
+        if axis_name is not None:
+            grads = jax.lax.pmean(grads, axis_name)
+            metrics = jax.lax.pmean(metrics, axis_name)
+        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
+        metrics["grad_norm"] = optax.global_norm(grads)
+        return TrainState(optax.apply_updates(ts.params, updates), opt_state, ts.step + 1, key), metrics
+
+    return network, env_params, optimizer, init, update

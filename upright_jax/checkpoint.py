@@ -1,0 +1,101 @@
+"""Orbax checkpoints of a training run.
+
+A run's workdir holds ``checkpoints/`` (the latest ``keep`` saves, every K updates) and ``best/``
+(the save with the best validation accuracy).  Each save holds the parameters, the optimiser
+state, the step, the PRNG key and the configuration.  Orbax writes each save into a temporary
+folder and renames it when complete, so a killed save leaves the previous one usable.
+"""
+
+from __future__ import annotations
+
+import os
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+from .a2c import TrainState
+
+
+class CheckpointError(RuntimeError):
+    pass
+
+
+def _manager(directory: str, keep: int | None, create: bool = True) -> ocp.CheckpointManager:
+    opts = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create, enable_async_checkpointing=False,
+                                        cleanup_tmp_directories=True)
+    return ocp.CheckpointManager(os.path.abspath(directory), options=opts)
+
+
+def _tree(state: TrainState) -> dict:
+    return {"params": state.params, "opt_state": state.opt_state, "step": state.step,
+            "key": jax.random.key_data(state.key) if jax.dtypes.issubdtype(state.key.dtype, jax.dtypes.prng_key)
+            else state.key}
+
+
+class Checkpointer:
+    def __init__(self, workdir: str, keep: int = 2):
+        self.latest = _manager(os.path.join(workdir, "checkpoints"), keep)
+        self.best = _manager(os.path.join(workdir, "best"), 1)
+
+    def save(self, state: TrainState, config: dict, best: bool = False, metrics: dict | None = None) -> None:
+        step = int(state.step)
+        args = ocp.args.Composite(state=ocp.args.StandardSave(_tree(state)),
+                                  meta=ocp.args.JsonSave({"config": config, "step": step, "metrics": metrics or {}}))
+        mngr = self.best if best else self.latest
+        if step in mngr.all_steps():
+            return
+        if best:
+            for s in mngr.all_steps():  # keep exactly one best save
+                mngr.delete(s)
+        mngr.save(step, args=args)
+        mngr.wait_until_finished()
+
+    def latest_step(self):
+        return self.latest.latest_step()
+
+    def close(self):
+        self.latest.close()
+        self.best.close()
+
+
+def find_checkpoint_dir(path: str, which: str = "best") -> str:
+    """Accept a workdir (uses ``best/`` or ``checkpoints/``) or a checkpoint folder itself."""
+    if not os.path.isdir(path):
+        raise CheckpointError(f"{path}: no such checkpoint directory")
+    for sub in ([which, "checkpoints", "best"] if which == "best" else ["checkpoints", "best"]):
+        d = os.path.join(path, sub)
+        if os.path.isdir(d) and _manager(d, None, create=False).latest_step() is not None:
+            return d
+    if _manager(path, None, create=False).latest_step() is not None:
+        return path
+    raise CheckpointError(f"{path}: holds no checkpoint (expected best/ or checkpoints/ with a saved step)")
+
+
+def read_meta(ckpt_dir: str, step: int | None = None) -> dict:
+    mngr = _manager(ckpt_dir, None, create=False)
+    step = mngr.latest_step() if step is None else step
+    if step is None:
+        raise CheckpointError(f"{ckpt_dir}: holds no checkpoint")
+    try:
+        return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+    except Exception as e:
+        raise CheckpointError(f"{ckpt_dir}: checkpoint {step} is unreadable ({type(e).__name__}: {e})") from e
+
+
+def restore(ckpt_dir: str, template: TrainState, step: int | None = None) -> tuple[TrainState, dict]:
+    """Restore into the structure of ``template``.  Raises ``CheckpointError`` naming the folder."""
+    mngr = _manager(ckpt_dir, None, create=False)
+    step = mngr.latest_step() if step is None else step
+    if step is None:
+        raise CheckpointError(f"{ckpt_dir}: holds no checkpoint")
+    abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, _tree(template))
+    try:
+        out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
+                                                         meta=ocp.args.JsonRestore()))
+    except Exception as e:
+        raise CheckpointError(f"{ckpt_dir}: checkpoint {step} is missing or corrupt ({type(e).__name__}: {e})") from e
+    t = out["state"]
+    key = np.asarray(t["key"])
+    state = TrainState(t["params"], t["opt_state"], t["step"], jax.numpy.asarray(key, template.key.dtype))
+    return state, out["meta"]

@@ -1,0 +1,139 @@
+"""Configuration files and overrides.
+
+A config is a Python file (``configs/<name>.py``) whose ``get_config()`` returns a nested dict.
+Every config starts from ``configs/base.py``, which defines the valid keys.  Overrides are
+``dotted.key=value`` strings; the value is parsed as a Python literal where it is one.
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+import hashlib
+import importlib.util
+import json
+import os
+import sys
+from pathlib import Path
+
+REPO_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def flatten(cfg: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in cfg.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def resolve_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".py" and p.exists():
+        return p
+    for cand in (REPO_CONFIGS / f"{name_or_path}.py", REPO_CONFIGS / p.name):
+        if cand.exists() and cand.suffix == ".py":
+            return cand
+    avail = sorted(x.stem for x in REPO_CONFIGS.glob("*.py"))
+    raise ConfigError(f"{name_or_path}: no such config file (configs available: {', '.join(avail)})")
+
+
+def _load_module(path: Path):
+    d = str(path.resolve().parent)
+    sys.path.insert(0, d)
+    before = set(sys.modules)
+    try:
+        spec = importlib.util.spec_from_file_location(f"_upright_config_{path.stem}", path)
+        mod = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(mod)
+        except Exception as e:
+            raise ConfigError(f"{path}: cannot load config ({type(e).__name__}: {e})") from e
+    finally:
+        sys.path.remove(d)
+        for name in set(sys.modules) - before:  # sibling configs imported by this one
+            if str(getattr(sys.modules[name], "__file__", "") or "").startswith(d):
+                del sys.modules[name]
+    if not hasattr(mod, "get_config"):
+        raise ConfigError(f"{path}: a config file must define get_config()")
+    return mod.get_config()
+
+
+def base_config() -> dict:
+    return _load_module(REPO_CONFIGS / "base.py")
+
+
+def check_keys(cfg: dict, where: str) -> None:
+    valid = flatten(base_config())
+    unknown = sorted(set(flatten(cfg)) - set(valid))
+    if unknown:
+        raise ConfigError(f"{where}: unknown config key(s) {unknown}; valid keys are:\n  " + "\n  ".join(sorted(valid)))
+
+
+def _parse_value(text: str):
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def apply_overrides(cfg: dict, overrides) -> dict:
+    cfg = copy.deepcopy(cfg)
+    valid = flatten(base_config())
+    for item in overrides or []:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r} must look like key=value")
+        key, text = item.split("=", 1)
+        key = key.strip()
+        if key not in valid:
+            raise ConfigError(f"unknown config key {key!r}; valid keys are:\n  " + "\n  ".join(sorted(valid)))
+        node = cfg
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        value = _parse_value(text)
+        default = valid[key]
+        if isinstance(default, bool) and not isinstance(value, bool):
+            raise ConfigError(f"{key} must be True or False, got {text!r}")
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise ConfigError(f"{key} must be a number, got {text!r}")
+            value = type(default)(value) if isinstance(default, float) else value
+        if isinstance(default, list) and isinstance(value, (int, float)):
+            value = [value]
+        node[parts[-1]] = value
+    return cfg
+
+
+def load_config(name_or_path: str, overrides=()) -> dict:
+    path = resolve_path(name_or_path)
+    cfg = _load_module(path)
+    check_keys(cfg, str(path))
+    return apply_overrides(cfg, overrides)
+
+
+def to_json(cfg: dict) -> str:
+    return json.dumps(cfg, sort_keys=True, indent=1)
+
+
+def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minutes")) -> str:
+    """Hash of the settings that define a run (its length may change on resume)."""
+    flat = {k: v for k, v in flatten(cfg).items() if k not in ignore}
+    return hashlib.sha1(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def save_json_atomic(obj, path: str) -> None:
+    from .data.dataset import atomic_write
+
+    def _w(tmp):
+        with open(tmp, "w") as f:
+            f.write(json.dumps(obj, sort_keys=True, indent=1) if not isinstance(obj, str) else obj)
+
+    atomic_write(os.fspath(path), _w)

@@ -1,0 +1,227 @@
+"""The rotation environment, as pure functions (gymnax style).
+
+One episode: an input cloud ``P`` (N, 3) with true up vector ``u_true`` in its frame.  The state
+keeps the accumulated rotation ``R_t``; the agent observes ``R_tᵀ P`` (the cloud turned toward
+upright) and its prediction of the up vector, in the input frame, is ``u_t = R_t ẑ``.
+
+An action rotates the *observed* cloud by ±ω about its x or y axis, or stops.  In terms of
+``R`` that is ``R_{t+1} = R_t ΔR`` (the observation becomes ``ΔRᵀ R_tᵀ P``), so what to do next
+depends only on what the agent sees.  The action set is data (``EnvParams.move_rotations``): any
+number of step sizes, the stop action is always the last index.
+
+Reward (the paper's equation 2): ``+5 − μ(t+1)`` when ``‖u_true − u_t‖`` shrank, ``−1 − μ(t+1)``
+otherwise (a stop never shrinks the error), and 0 for every step after the episode ended.
+The episode ends on stop or when ``t`` reaches ``t_max``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+Z = jnp.array([0.0, 0.0, 1.0], jnp.float32)
+ROTATION_SAMPLERS = ("hemisphere", "sphere", "none")
+
+
+# ----------------------------------------------------------------------------- rotations
+
+
+def axis_angle(axis: jax.Array, angle: jax.Array) -> jax.Array:
+    """Rodrigues: rotation matrix of ``angle`` (radians) about unit ``axis`` (3,)."""
+    axis = axis / jnp.linalg.norm(axis)
+    x, y, z = axis[0], axis[1], axis[2]
+    k = jnp.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]], jnp.float32)
+    s, c = jnp.sin(angle), jnp.cos(angle)
+    return jnp.eye(3, dtype=jnp.float32) + s * k + (1.0 - c) * (k @ k)
+
+
+def sample_hemisphere_rotation(key: chex.PRNGKey) -> jax.Array:
+    """The paper's rotations: axis polar angle U[0°, 90°], azimuth U[0°, 360°), angle U[−90°, 90°]."""
+    k1, k2, k3 = jax.random.split(key, 3)
+    polar = jax.random.uniform(k1, (), minval=0.0, maxval=jnp.pi / 2)
+    azim = jax.random.uniform(k2, (), minval=0.0, maxval=2 * jnp.pi)
+    angle = jax.random.uniform(k3, (), minval=-jnp.pi / 2, maxval=jnp.pi / 2)
+    axis = jnp.stack([jnp.sin(polar) * jnp.cos(azim), jnp.sin(polar) * jnp.sin(azim), jnp.cos(polar)])
+    return axis_angle(axis, angle)
+
+
+def quaternion_matrix(q: jax.Array) -> jax.Array:
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ],
+        jnp.float32,
+    )
+
+
+def sample_sphere_rotation(key: chex.PRNGKey) -> jax.Array:
+    """Uniform over SO(3) (a normalised Gaussian quaternion)."""
+    q = jax.random.normal(key, (4,), jnp.float32)
+    return quaternion_matrix(q / jnp.linalg.norm(q))
+
+
+def sample_rotation(key: chex.PRNGKey, sampler: str) -> jax.Array:
+    if sampler == "hemisphere":
+        return sample_hemisphere_rotation(key)
+    if sampler == "sphere":
+        return sample_sphere_rotation(key)
+    if sampler == "none":
+        return jnp.eye(3, dtype=jnp.float32)
+    raise ValueError(f"unknown rotation sampler {sampler!r}; expected one of {ROTATION_SAMPLERS}")
+
+
+def angle_deg(u: jax.Array, v: jax.Array) -> jax.Array:
+    """Angle in degrees between vectors along the last axis (the paper's equation 5)."""
+    un = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
+    vn = v / jnp.linalg.norm(v, axis=-1, keepdims=True)
+    return jnp.degrees(jnp.arccos(jnp.clip(jnp.sum(un * vn, axis=-1), -1.0, 1.0)))
+
+
+# ----------------------------------------------------------------------------- params, state
+
+
+def move_rotations(step_degrees: Sequence[float]) -> np.ndarray:
+    """(4·len(step_degrees), 3, 3): for each ω, rotations by +ω, −ω about x, then +ω, −ω about y."""
+    mats = []
+    for w in step_degrees:
+        a = np.radians(float(w))
+        c, s = np.cos(a), np.sin(a)
+        for sgn in (1.0, -1.0):
+            mats.append([[1, 0, 0], [0, c, -sgn * s], [0, sgn * s, c]])
+        for sgn in (1.0, -1.0):
+            mats.append([[c, 0, sgn * s], [0, 1, 0], [-sgn * s, 0, c]])
+    return np.asarray(mats, np.float32)
+
+
+def action_names(step_degrees: Sequence[float]) -> list[str]:
+    names = []
+    for w in step_degrees:
+        names += [f"+x{w:g}", f"-x{w:g}", f"+y{w:g}", f"-y{w:g}"]
+    return names + ["stop"]
+
+
+@struct.dataclass
+class EnvParams:
+    move_rotations: jax.Array  # (A-1, 3, 3); the stop action is index A-1
+    t_max: int = struct.field(pytree_node=False, default=20)
+    mu: float = struct.field(pytree_node=False, default=0.001)
+    reward_better: float = struct.field(pytree_node=False, default=5.0)
+    reward_worse: float = struct.field(pytree_node=False, default=-1.0)
+    rotations: str = struct.field(pytree_node=False, default="hemisphere")
+
+    @property
+    def num_actions(self) -> int:
+        return int(self.move_rotations.shape[0]) + 1
+
+    @property
+    def stop_action(self) -> int:
+        return int(self.move_rotations.shape[0])
+
+
+def make_params(step_degrees: Sequence[float] = (4.0,), t_max: int = 20, mu: float = 0.001,
+                reward_better: float = 5.0, reward_worse: float = -1.0,
+                rotations: str = "hemisphere") -> EnvParams:
+    if rotations not in ROTATION_SAMPLERS:
+        raise ValueError(f"unknown rotation sampler {rotations!r}; expected one of {ROTATION_SAMPLERS}")
+    if t_max < 1:
+        raise ValueError("t_max must be at least 1")
+    return EnvParams(jnp.asarray(move_rotations(step_degrees)), int(t_max), float(mu),
+                     float(reward_better), float(reward_worse), rotations)
+
+
+class EnvState(NamedTuple):
+    points: jax.Array  # (N, 3) the input cloud
+    up_true: jax.Array  # (3,) true up in the input frame
+    rot: jax.Array  # (3, 3) accumulated R_t
+    up_pred: jax.Array  # (3,) u_t = R_t ẑ
+    t: jax.Array  # () int32
+    done: jax.Array  # () bool
+
+
+class StepInfo(NamedTuple):
+    error_deg: jax.Array  # angle between u_{t+1} and the truth, after the step
+    valid: jax.Array  # the step was taken in a live episode (counts in the loss)
+
+
+# ----------------------------------------------------------------------------- dynamics
+
+
+def observe(state: EnvState) -> jax.Array:
+    """The input cloud turned by R_tᵀ (rows are points, so ``P @ R``)."""
+    return state.points @ state.rot
+
+
+def init_state(points: jax.Array, up_true: jax.Array) -> EnvState:
+    chex.assert_rank(points, 2)
+    chex.assert_shape(up_true, (3,))
+    chex.assert_type([points, up_true], jnp.float32)
+    eye = jnp.eye(3, dtype=jnp.float32)
+    return EnvState(points, up_true, eye, Z, jnp.zeros((), jnp.int32), jnp.zeros((), bool))
+
+
+def reset(key: chex.PRNGKey, points: jax.Array, up: jax.Array, params: EnvParams):
+    """Rotate an upright cloud (up vector ``up`` in its frame) by a fresh random rotation.
+
+    Returns ``(obs, state)``.  ``params.rotations == 'none'`` keeps the cloud as it is
+    (for prerotated data such as single scans).
+    """
+    rot = sample_rotation(key, params.rotations)
+    state = init_state(points @ rot.T, rot @ up)
+    return observe(state), state
+
+
+def error_of(state: EnvState) -> jax.Array:
+    return jnp.linalg.norm(state.up_true - state.up_pred)
+
+
+def step(state: EnvState, action: jax.Array, params: EnvParams):
+    """Apply one action.  Returns ``(obs, state, reward, done, info)``."""
+    chex.assert_shape(action, ())
+    stop = action == params.stop_action
+    moves = params.move_rotations
+    delta = jnp.where(stop, jnp.eye(3, dtype=jnp.float32), moves[jnp.minimum(action, moves.shape[0] - 1)])
+    live = ~state.done
+    rot = jnp.where(live, state.rot @ delta, state.rot)
+    up_pred = rot[:, 2]
+    err_before = error_of(state)
+    err_after = jnp.linalg.norm(state.up_true - up_pred)
+    t1 = state.t + live.astype(jnp.int32)
+    base = jnp.where(err_after < err_before, params.reward_better, params.reward_worse)
+    reward = jnp.where(live, base - params.mu * t1.astype(jnp.float32), 0.0)
+    done = state.done | stop | (t1 >= params.t_max)
+    new = state._replace(rot=rot, up_pred=up_pred, t=t1, done=done)
+    info = StepInfo(angle_deg(up_pred, state.up_true), live)
+    return observe(new), new, reward, done, info
+
+
+def candidate_errors(state: EnvState, params: EnvParams) -> jax.Array:
+    """(A,) error ‖u_true − u‖ after each action; the last entry (stop) is the current error."""
+    ups = jnp.einsum("ij,ajk->aik", state.rot, params.move_rotations)[:, :, 2]
+    moved = jnp.linalg.norm(state.up_true[None] - ups, axis=-1)
+    return jnp.concatenate([moved, error_of(state)[None]])
+
+
+def oracle_action(state: EnvState, params: EnvParams) -> jax.Array:
+    """Greedy oracle: the move that most reduces the error, or stop when none reduces it."""
+    errs = candidate_errors(state, params)
+    best = jnp.argmin(errs[:-1])
+    return jnp.where(errs[best] < errs[-1], best, params.stop_action).astype(jnp.int32)
+
+
+def rollout_oracle(state: EnvState, params: EnvParams) -> EnvState:
+    """Run the greedy oracle to the end of the episode (no network needed)."""
+
+    def body(s, _):
+        _, s2, _, _, _ = step(s, oracle_action(s, params), params)
+        return s2, None
+
+    final, _ = jax.lax.scan(body, state, None, length=params.t_max)
+    return final

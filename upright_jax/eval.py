@@ -1,0 +1,199 @@
+"""Evaluation: accuracy within 15°/10°/5°, mean and median error, per category, with the
+do-nothing baseline and the greedy-oracle ceiling computed on the same rotated samples.
+
+    python -m upright_jax.eval --checkpoint RUN_DIR [--split test] [--rotations hemisphere|sphere]
+                               [--tta K] [--data SOURCE] [--json OUT]
+
+Every sample ``i`` draws its rotation and its points from ``fold_in(PRNGKey(seed), i)``, so the
+numbers do not depend on the batch size and the same seed gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import env as E
+from .a2c import rollout
+
+THRESHOLDS = (15.0, 10.0, 5.0)
+
+
+def spin_z(k: int, n: int) -> jax.Array:
+    a = 2 * jnp.pi * k / n
+    c, s = jnp.cos(a), jnp.sin(a)
+    return jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], jnp.float32)
+
+
+def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1):
+    """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
+
+    Test-time augmentation: the input is spun about its z axis by K evenly spaced angles, each
+    copy is oriented, the K predicted up vectors are turned back and averaged.
+    """
+    tta = max(1, int(tta))
+
+    def draw(key, pts, up):
+        k_rot, k_pts = jax.random.split(key)
+        idx = jax.random.choice(k_pts, pts.shape[0], (n_points,), replace=pts.shape[0] < n_points)
+        return E.reset(k_rot, pts[idx], up, env_params)
+
+    def predict(params, obs, state):
+        if kind == "basenet":
+            return network.apply(params, obs)
+        final, _, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
+        return final.up_pred
+
+    @jax.jit
+    def run(params, pts, up, keys):
+        _, state = jax.vmap(draw)(keys, pts, up)
+        preds = []
+        for k in range(tta):
+            A = spin_z(k, tta)
+            s_k = jax.vmap(E.init_state)(state.points @ A.T, state.up_true @ A.T)
+            o_k = jax.vmap(E.observe)(s_k)
+            preds.append(predict(params, o_k, s_k) @ A)  # back to the input frame: Aᵀ u
+        pred = jnp.mean(jnp.stack(preds), axis=0)
+        oracle = jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, env_params).up_pred
+        identity = jnp.broadcast_to(E.Z, state.up_true.shape)
+        return dict(agent=E.angle_deg(pred, state.up_true), identity=E.angle_deg(identity, state.up_true),
+                    oracle=E.angle_deg(oracle, state.up_true))
+
+    return run
+
+
+def evaluate_errors(run, params, points: np.ndarray, up: np.ndarray, seed: int = 0, batch: int = 64,
+                    progress: bool = False) -> dict:
+    """Errors (degrees) of every sample, for the agent, doing nothing and the oracle."""
+    n = points.shape[0]
+    base = jax.random.PRNGKey(seed)
+    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(n))
+    out = {"agent": [], "identity": [], "oracle": []}
+    starts = range(0, n, batch)
+    if progress:
+        from tqdm import tqdm
+
+        starts = tqdm(starts, desc="eval", unit="batch", dynamic_ncols=True)
+    for s in starts:
+        e = min(s + batch, n)
+        pad = batch - (e - s)  # pad the last batch so one compiled shape serves all
+        sl = np.concatenate([np.arange(s, e), np.full(pad, e - 1)])
+        r = run(params, jnp.asarray(points[sl]), jnp.asarray(up[sl]), keys[sl])
+        for k in out:
+            out[k].append(np.asarray(r[k])[: e - s])
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def summarize(err: np.ndarray) -> dict:
+    err = np.asarray(err, np.float64)
+    if err.size == 0:
+        return {"acc15": float("nan"), "acc10": float("nan"), "acc5": float("nan"),
+                "mean_err_deg": float("nan"), "median_err_deg": float("nan"), "n": 0}
+    d = {f"acc{int(t)}": float((err <= t).mean()) for t in THRESHOLDS}
+    d.update(mean_err_deg=float(err.mean()), median_err_deg=float(np.median(err)), n=int(err.size))
+    return d
+
+
+def report(errors: dict, category: np.ndarray, category_names) -> dict:
+    """The ``--json`` layout: the agent's summary, per category, and the two baselines."""
+    out = summarize(errors["agent"])
+    out["per_category"] = {}
+    for i, name in enumerate(category_names):
+        m = category == i
+        if m.any():
+            out["per_category"][name] = {k: summarize(errors[k][m]) for k in ("agent", "identity", "oracle")}
+    out["baselines"] = {"identity": summarize(errors["identity"]), "oracle": summarize(errors["oracle"])}
+    return out
+
+
+def format_table(rep: dict, title: str = "") -> str:
+    hdr = f"{'':<16}{'method':<12}{'<=15':>7}{'<=10':>7}{'<=5':>7}{'mean':>8}{'median':>8}{'n':>7}"
+    lines = [title, hdr, "-" * len(hdr)] if title else [hdr, "-" * len(hdr)]
+
+    def row(label, method, s):
+        lines.append(f"{label:<16}{method:<12}{s['acc15']:>7.3f}{s['acc10']:>7.3f}{s['acc5']:>7.3f}"
+                     f"{s['mean_err_deg']:>8.2f}{s['median_err_deg']:>8.2f}{s['n']:>7d}")
+
+    for cat, d in rep["per_category"].items():
+        row(cat, "agent", d["agent"])
+    lines.append("-" * len(hdr))
+    row("overall", "do nothing", rep["baselines"]["identity"])
+    row("overall", "agent", {k: rep[k] for k in ("acc15", "acc10", "acc5", "mean_err_deg", "median_err_deg", "n")})
+    row("overall", "oracle", rep["baselines"]["oracle"])
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def load_model(checkpoint: str, which: str = "best"):
+    """``(config, network, env_params, params)`` from a run directory or a checkpoint folder."""
+    from .a2c import make_trainer
+    from .checkpoint import find_checkpoint_dir, read_meta, restore
+
+    d = find_checkpoint_dir(checkpoint, which)
+    meta = read_meta(d)
+    config = meta["config"]
+    network, env_params, _, init, _ = make_trainer(config)
+    template = jax.eval_shape(init, jax.random.PRNGKey(0))
+    template = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), template)
+    state, _ = restore(d, template)
+    return config, network, env_params, state.params, d
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m upright_jax.eval", description=__doc__.split("\n\n")[0])
+    p.add_argument("--checkpoint", required=True, help="a training workdir or a checkpoint folder")
+    p.add_argument("--which", default="best", choices=["best", "latest"], help="which save of a workdir")
+    p.add_argument("--split", default="test", choices=["train", "val", "test", "all"])
+    p.add_argument("--data", default=None, help="dataset to test on (default: the one it trained on)")
+    p.add_argument("--rotations", default=None, choices=list(E.ROTATION_SAMPLERS),
+                   help="rotation sampler (default: the training config's)")
+    p.add_argument("--tta", type=int, default=1, help="test-time augmentation: K spins about z")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--max-samples", type=int, default=0, help="evaluate only the first M samples (0: all)")
+    p.add_argument("--json", default=None, help="write the results here as JSON")
+    args = p.parse_args(argv)
+
+    from .checkpoint import CheckpointError
+    from .config import save_json_atomic
+    from .data.dataset import DatasetError, get_dataset
+
+    try:
+        config, network, env_params, params, ckpt_dir = load_model(args.checkpoint, args.which)
+        data_cfg = dict(config["data"])
+        if args.data:
+            data_cfg["source"] = args.data
+        ds = get_dataset(data_cfg).select_split(args.split)
+        if len(ds) == 0:
+            raise DatasetError(f"{data_cfg['source']}: split {args.split!r} is empty")
+        if args.max_samples:
+            ds = ds.subset(np.arange(len(ds)) < args.max_samples)
+        rotations = "none" if ds.prerotated else (args.rotations or config["env"]["rotations"])
+        env_params = env_params.replace(rotations=rotations)
+        run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta)
+        errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
+    except (CheckpointError, DatasetError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    rep = report(errors, ds.category, ds.category_names)
+    rep.update(checkpoint=ckpt_dir, data=ds.source, split=args.split, rotations=rotations, tta=args.tta,
+               seed=args.seed, trained_on=config["data"]["source"])
+    title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
+             f"model trained on {config['data']['source']} ({config['name']})")
+    print(format_table(rep, title))
+    if args.json:
+        save_json_atomic(rep, args.json)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

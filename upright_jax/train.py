@@ -1,0 +1,244 @@
+"""Train an UprightRL agent (or the BaseNet baseline).
+
+    python -m upright_jax.train --config configs/quick.py --workdir runs/quick [--resume] [-o key=value ...]
+
+The workdir receives ``config.json``, ``metrics.jsonl``, ``learning_curve.png``,
+``checkpoints/`` (every ``checkpoint.every`` updates) and ``best/`` (best validation accuracy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .a2c import make_trainer
+from .checkpoint import Checkpointer, CheckpointError, restore
+from .config import ConfigError, fingerprint, load_config, save_json_atomic, to_json
+from .data.dataset import DatasetError, atomic_write, get_dataset
+from .eval import make_batch_eval, evaluate_errors, summarize
+
+
+class RunError(RuntimeError):
+    pass
+
+
+def check_workdir(workdir: str, config: dict, resume: bool) -> None:
+    path = os.path.join(workdir, "config.json")
+    if not os.path.exists(path):
+        if resume and os.path.isdir(workdir) and os.listdir(workdir):
+            raise RunError(f"{workdir}: --resume given but the folder holds no run (no config.json)")
+        return
+    try:
+        with open(path) as f:
+            old = json.load(f)
+    except (OSError, json.JSONDecodeError) as e:
+        raise RunError(f"{path}: unreadable ({e}); choose another --workdir") from e
+    same = fingerprint(old) == fingerprint(config)
+    if not resume:
+        what = "this run" if same else f"a different run ({old.get('name')!r}, fingerprint {fingerprint(old)})"
+        raise RunError(f"{workdir}: already holds {what}; pass --resume to continue it or choose another --workdir")
+    if not same:
+        raise RunError(f"{workdir}: holds a run with a different config (fingerprint {fingerprint(old)} vs "
+                       f"{fingerprint(config)}); --resume needs the same config")
+
+
+def read_metrics(path: str) -> list[dict]:
+    rows = []
+    if os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError:  # a line cut short by a kill
+                    pass
+    return rows
+
+
+def write_metrics(path: str, rows: list[dict]) -> None:
+    def _w(tmp):
+        with open(tmp, "w") as f:
+            for r in rows:
+                f.write(json.dumps(r) + "\n")
+
+    atomic_write(path, _w)
+
+
+def plot_curve(rows: list[dict], path: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = [r for r in rows if "train_acc15" in r]
+    va = [r for r in rows if "val_acc15" in r]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    ax = axes[0]
+    if tr:
+        x = np.array([r["env_steps"] for r in tr])
+        y = np.array([r["train_acc15"] for r in tr])
+        k = max(1, len(y) // 50)
+        ys = np.convolve(y, np.ones(k) / k, mode="valid")
+        ax.plot(x[k - 1:], ys, label="train episodes ≤15° (sampled actions)", color="0.6")
+    for key, c in (("val_acc15", "C0"), ("val_acc10", "C1"), ("val_acc5", "C2")):
+        if va:
+            ax.plot([r["env_steps"] for r in va], [r[key] for r in va], "o-", color=c, ms=3,
+                    label=f"val {key[4:]}° (argmax)")
+    if va:
+        ax.axhline(va[-1]["val_identity_acc15"], color="k", ls=":", label="do nothing ≤15°")
+        ax.axhline(va[-1]["val_oracle_acc15"], color="k", ls="--", label="oracle ≤15°")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("accuracy")
+    ax.set_ylim(0, 1.02)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(title, fontsize=9)
+    ax = axes[1]
+    if tr and "reward" in tr[0]:
+        ax.plot([r["env_steps"] for r in tr], [r["reward"] for r in tr], color="C3", lw=0.8, label="mean reward")
+        ax2 = ax.twinx()
+        ax2.plot([r["env_steps"] for r in tr], [r["oracle_agree"] for r in tr], color="C4", lw=0.8,
+                 label="argmax = oracle")
+        ax2.set_ylim(0, 1)
+        ax2.legend(fontsize=7, loc="lower right")
+    ax.set_xlabel("environment steps")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+    plt.close(fig)
+
+
+def train(config: dict, workdir: str, resume: bool = False, progress: bool = True) -> dict:
+    """Run (or continue) training.  Returns the last validation summary."""
+    check_workdir(workdir, config, resume)
+    os.makedirs(workdir, exist_ok=True)
+    ds = get_dataset(config["data"], progress=progress)
+    train_ds, val_ds = ds.select_split("train"), ds.select_split("val")
+    if len(train_ds) == 0:
+        raise DatasetError(f"{ds.source}: the train split is empty")
+    if len(val_ds) == 0:
+        val_ds = train_ds
+    if ds.prerotated and config["env"]["rotations"] != "none":
+        print(f"note: {ds.source} holds prerotated clouds; training on them as they are (rotations=none)")
+        config = {**config, "env": {**config["env"], "rotations": "none"}}
+    save_json_atomic(config, os.path.join(workdir, "config.json"))
+
+    tc = config["train"]
+    network, env_params, _, init, update = make_trainer(config)
+    update = jax.jit(update, donate_argnums=0)
+    state = init(jax.random.PRNGKey(config["seed"]))
+    ckpt = Checkpointer(workdir, keep=config["checkpoint"]["keep"])
+    metrics_path = os.path.join(workdir, "metrics.jsonl")
+    rows: list[dict] = []
+    best = -1.0
+    if resume and ckpt.latest_step() is not None:
+        state, _ = restore(os.path.join(workdir, "checkpoints"), state)
+        rows = [r for r in read_metrics(metrics_path) if r["update"] <= int(state.step)]
+        best = max([r["val_acc15"] + r["val_acc5"] for r in rows if "val_acc15" in r], default=-1.0)
+        print(f"resumed {workdir} at update {int(state.step)}")
+    write_metrics(metrics_path, rows)
+
+    points = jnp.asarray(train_ds.points)
+    up = jnp.asarray(train_ds.up)
+    n_val = min(config["eval"]["n_val"], len(val_ds))
+    vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
+    val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"])
+    steps_per_update = tc["num_envs"] * (1 if config["model"]["kind"] == "basenet" else env_params.t_max)
+
+    def validate():
+        err = evaluate_errors(val_run, state.params, val_ds.points[vsel], val_ds.up[vsel], seed=12345,
+                              batch=min(config["eval"]["batch"], n_val))
+        s, i, o = summarize(err["agent"]), summarize(err["identity"]), summarize(err["oracle"])
+        return {"val_acc15": s["acc15"], "val_acc10": s["acc10"], "val_acc5": s["acc5"],
+                "val_err_deg": s["mean_err_deg"], "val_identity_acc15": i["acc15"], "val_oracle_acc15": o["acc15"]}
+
+    from tqdm import tqdm
+
+    start = int(state.step)
+    total = int(tc["num_updates"])
+    limit_s = float(tc["time_limit_minutes"]) * 60.0
+    bar = tqdm(total=total, initial=start, unit="upd", dynamic_ncols=True, disable=not progress,
+               desc=config["name"])
+    t0 = time.time()
+    wall0 = rows[-1]["wall_s"] if rows else 0.0
+    last_val: dict = {}
+    log_every, eval_every, ckpt_every = config["log"]["every"], config["eval"]["every"], config["checkpoint"]["every"]
+    acc_window: list = []
+    while int(state.step) < total:
+        state, m = update(state, points, up)
+        step = int(state.step)
+        acc_window.append(m)
+        bar.update(1)
+        if step % log_every == 0 or step == total:
+            ms = jax.device_get(acc_window)
+            acc_window = []
+            mean = {k: float(np.mean([x[k] for x in ms])) for k in ms[0]}
+            elapsed = time.time() - t0
+            rate = (step - start) / max(elapsed, 1e-9)
+            row = {"update": step, "env_steps": step * steps_per_update, "wall_s": wall0 + elapsed,
+                   "train_acc15": mean["acc15"], **{k: v for k, v in mean.items() if k != "acc15"}}
+            if step % eval_every == 0 or step == total:
+                last_val = validate()
+                row.update(last_val)
+                score = last_val["val_acc15"] + last_val["val_acc5"]
+                if score > best:
+                    best = score
+                    ckpt.save(state, config, best=True, metrics=last_val)
+            rows.append(row)
+            with open(metrics_path, "a") as f:
+                f.write(json.dumps(row) + "\n")
+            post = {"env_steps/s": f"{rate * steps_per_update:.0f}", "reward": f"{mean.get('reward', -mean['loss']):.2f}",
+                    "acc15": f"{mean['acc15']:.2f}"}
+            if last_val:
+                post["val15/5"] = f"{last_val['val_acc15']:.2f}/{last_val['val_acc5']:.2f}"
+            bar.set_postfix(post)
+        if step % ckpt_every == 0 or step == total:
+            ckpt.save(state, config)
+            plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
+        if limit_s and time.time() - t0 > limit_s:
+            print(f"\ntime limit of {tc['time_limit_minutes']} min reached at update {step}")
+            break
+    bar.close()
+    if not last_val or rows[-1].get("update") != int(state.step):
+        last_val = validate()
+    ckpt.save(state, config)
+    if best < 0:
+        ckpt.save(state, config, best=True, metrics=last_val)
+    ckpt.close()
+    plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
+    print(f"done: {int(state.step)} updates in {time.time() - t0:.0f} s; last validation {json.dumps(last_val)}")
+    return last_val
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m upright_jax.train", description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", required=True, help="configs/<name>.py or a config name")
+    p.add_argument("--workdir", required=True)
+    p.add_argument("--resume", action="store_true", help="continue the run in --workdir")
+    p.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one config key, e.g. -o train.num_updates=100 (repeatable)")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    args = p.parse_args(argv)
+    try:
+        config = load_config(args.config, args.override)
+        if args.print_config:
+            print(to_json(config))
+            return 0
+        train(config, args.workdir, args.resume, progress=not args.no_progress)
+    except (ConfigError, RunError, DatasetError, CheckpointError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted; the last checkpoint is kept (continue with --resume)", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
