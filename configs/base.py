@@ -33,6 +33,9 @@ def get_config():
             "lstm": 128,
             "norm": "layer",  # layer | none
             "remat": False,  # rematerialise the encoder in the backward pass (saves memory)
+            # exact gradient through the last PointNet layer + max-pool that touches only the
+            # winning points (networks.dense_relu_maxpool); False = plain autodiff
+            "sparse_grad": True,
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update

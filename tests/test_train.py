@@ -237,3 +237,22 @@ def test_commands_reject_bad_input(tmp_path, tiny_data_path):
     (wd / "checkpoints" / "3" / "junk").write_text("x")
     r = _cli("upright_jax.eval", "--checkpoint", str(wd))
     assert r.returncode == 2 and str(wd) in r.stderr and "Traceback" not in r.stderr
+
+
+def test_sparse_maxpool_gradient_is_exact():
+    from upright_jax.networks import PointNetEncoder
+
+    x = jax.random.normal(jax.random.PRNGKey(0), (3, 40, 3))
+    enc_s, enc_d = PointNetEncoder((8, 16), sparse_grad=True), PointNetEncoder((8, 16), sparse_grad=False)
+    p = enc_d.init(jax.random.PRNGKey(1), x)
+    assert jax.tree_util.tree_structure(p) == jax.tree_util.tree_structure(enc_s.init(jax.random.PRNGKey(1), x))
+    w = jax.random.normal(jax.random.PRNGKey(2), (3, 16))
+
+    def loss(enc, params, x):
+        return jnp.sum(jnp.sin(enc.apply(params, x) * w))
+
+    np.testing.assert_allclose(loss(enc_s, p, x), loss(enc_d, p, x), rtol=1e-6)
+    gs = jax.grad(lambda p, x: loss(enc_s, p, x), argnums=(0, 1))(p, x)
+    gd = jax.grad(lambda p, x: loss(enc_d, p, x), argnums=(0, 1))(p, x)
+    for a, b in zip(jax.tree_util.tree_leaves(gs), jax.tree_util.tree_leaves(gd)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)

@@ -18,18 +18,74 @@ def _norm(kind: str):
     raise ValueError(f"unknown norm {kind!r}; expected 'layer' or 'none'")
 
 
+@jax.custom_vjp
+def dense_relu_maxpool(x: jax.Array, kernel: jax.Array, bias: jax.Array) -> jax.Array:
+    """``max_n relu(x[b, n] @ kernel + bias)``: (B, N, I) → (B, C).
+
+    The same value as the plain composition, with a cheaper exact gradient: only the point that
+    wins the max-pool in each channel receives gradient, so the backward pass gathers those
+    B·C rows instead of multiplying two dense (B·N, C) products.  For PointNet's widest layer
+    (128→1024 over 2048 points) that removes about two thirds of the training FLOPs.  Ties in the
+    max send the whole gradient to one of the tied points (autodiff of ``jnp.max`` splits it).
+    """
+    return jnp.max(nn.relu(x @ kernel + bias), axis=1)
+
+
+def _drm_fwd(x, kernel, bias):
+    pre = x @ kernel + bias  # (B, N, C)
+    idx = jnp.argmax(pre, axis=1)  # (B, C): relu is monotone, so the max of relu is relu of the max
+    top = jnp.take_along_axis(pre, idx[:, None, :], axis=1)[:, 0]
+    return nn.relu(top), (x, kernel, idx, top)
+
+
+def _drm_bwd(res, g):
+    x, kernel, idx, top = res
+    g = jnp.where(top > 0, g, 0.0)  # (B, C)
+    x_sel = jnp.take_along_axis(x, idx[..., None], axis=1)  # (B, C, I): the winning point of each channel
+    d_kernel = jnp.einsum("bci,bc->ic", x_sel, g)
+    d_bias = g.sum(0)
+    contrib = g[..., None] * kernel.T[None]  # (B, C, I)
+    b_idx = jnp.broadcast_to(jnp.arange(x.shape[0])[:, None], idx.shape)
+    d_x = jnp.zeros_like(x).at[b_idx, idx].add(contrib)
+    return d_x, d_kernel, d_bias
+
+
+dense_relu_maxpool.defvjp(_drm_fwd, _drm_bwd)
+
+
+class DenseReluMaxPool(nn.Module):
+    """A Dense layer, ReLU and a max-pool over points; parameters laid out as ``nn.Dense``'s."""
+
+    features: int
+    sparse_grad: bool = True
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        kernel = self.param("kernel", nn.initializers.lecun_normal(), (x.shape[-1], self.features), jnp.float32)
+        bias = self.param("bias", nn.initializers.zeros, (self.features,), jnp.float32)
+        if self.sparse_grad:
+            return dense_relu_maxpool(x, kernel, bias)
+        return jnp.max(nn.relu(x @ kernel + bias), axis=1)
+
+
 class PointNetEncoder(nn.Module):
-    """Shared per-point MLP (e.g. 3→64→128→1024) with ReLU, then a max-pool over points."""
+    """Shared per-point MLP (e.g. 3→64→128→1024) with ReLU, then a max-pool over points.
+
+    ``sparse_grad``: the last layer and the max-pool use ``dense_relu_maxpool`` (same values,
+    cheaper exact gradient); False uses plain autodiff.  Both have the same parameters.
+    """
 
     features: Sequence[int] = (64, 128, 1024)
+    sparse_grad: bool = True
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
         chex.assert_rank(points, 3)  # (B, N, 3)
         x = points
-        for f in self.features:
+        for f in self.features[:-1]:
             x = nn.relu(nn.Dense(f)(x))
-        return jnp.max(x, axis=1)
+        n = len(self.features) - 1
+        return DenseReluMaxPool(self.features[-1], self.sparse_grad, name=f"Dense_{n}")(x)
 
 
 class FCStack(nn.Module):
@@ -52,6 +108,7 @@ class ActorCritic(nn.Module):
     lstm: int = 128
     norm: str = "layer"
     remat: bool = False
+    sparse_grad: bool = True
 
     def initial_carry(self, batch: int):
         z = jnp.zeros((batch, self.lstm), jnp.float32)
@@ -66,7 +123,7 @@ class ActorCritic(nn.Module):
         chex.assert_rank(points, 3)
         chex.assert_type(points, jnp.float32)
         enc_cls = nn.remat(PointNetEncoder) if self.remat else PointNetEncoder
-        feat = enc_cls(self.encoder, name="encoder")(points)
+        feat = enc_cls(self.encoder, self.sparse_grad, name="encoder")(points)
         feat = FCStack(self.fc, self.norm, name="fc")(feat)
         carry, h = nn.OptimizedLSTMCell(self.lstm, bias_init=nn.initializers.zeros, name="lstm")(carry, feat)
         logits = nn.Dense(self.num_actions, kernel_init=nn.initializers.normal(0.01),
@@ -83,11 +140,12 @@ class BaseNet(nn.Module):
     encoder: Sequence[int] = (64, 128, 1024)
     fc: Sequence[int] = (512, 256, 128)
     norm: str = "layer"
+    sparse_grad: bool = True
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
         chex.assert_rank(points, 3)
-        feat = PointNetEncoder(self.encoder, name="encoder")(points)
+        feat = PointNetEncoder(self.encoder, self.sparse_grad, name="encoder")(points)
         feat = FCStack(self.fc, self.norm, name="fc")(feat)
         up = nn.Dense(3, name="head")(feat)
         return up / (jnp.linalg.norm(up, axis=-1, keepdims=True) + 1e-8)
@@ -95,7 +153,8 @@ class BaseNet(nn.Module):
 
 def make_network(model_cfg: dict, num_actions: int):
     kind = model_cfg["kind"]
-    common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"])
+    common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"],
+                  sparse_grad=bool(model_cfg.get("sparse_grad", True)))
     if kind == "actor_critic":
         return ActorCritic(num_actions=num_actions, lstm=int(model_cfg["lstm"]),
                            remat=bool(model_cfg.get("remat", False)), **common)

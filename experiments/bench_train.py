@@ -1,0 +1,97 @@
+"""Training throughput: environment steps per second of a whole A2C update (rollout + losses +
+gradient + Adam), and the fraction of XLA's float32 matrix-product rate it achieves.
+
+    python experiments/bench_train.py [--updates 5] [--json OUT]
+
+Settings: the ``paper`` configuration (2048 points, PointNet 3→64→128→1024, 20 steps) at batch 4
+and batch 16, and the ``quick`` configuration.  Environment steps = batch × t_max per update (every
+step of every environment is computed; the update's cost does not depend on when episodes stop).
+FLOPs per update come from XLA's own cost analysis of the compiled update.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from upright_jax.a2c import make_trainer
+from upright_jax.config import load_config
+
+
+def matmul_gflops(n: int = 2048, reps: int = 10) -> float:
+    a = jax.random.normal(jax.random.PRNGKey(0), (n, n), jnp.float32)
+    b = jax.random.normal(jax.random.PRNGKey(1), (n, n), jnp.float32)
+    f = jax.jit(lambda x, y: x @ y)
+    f(a, b).block_until_ready()
+    best = float("inf")
+    for _ in range(reps):
+        t = time.perf_counter()
+        f(a, b).block_until_ready()
+        best = min(best, time.perf_counter() - t)
+    return 2 * n**3 / best / 1e9
+
+
+def bench(name: str, overrides: list[str], updates: int) -> dict:
+    cfg = load_config(name, overrides)
+    _, env_params, _, init, update = make_trainer(cfg)
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(64, cfg["env"]["n_points"], 3)).astype(np.float32)
+    pts /= np.linalg.norm(pts, axis=-1).max(axis=1, keepdims=True)[..., None]
+    points, up = jnp.asarray(pts), jnp.tile(jnp.array([[0.0, 0.0, 1.0]]), (64, 1))
+    state = init(jax.random.PRNGKey(0))
+    compiled = jax.jit(update, donate_argnums=0).lower(state, points, up).compile()
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+    flops = float(cost.get("flops", float("nan"))) if cost else float("nan")
+    state, m = compiled(state, points, up)
+    jax.block_until_ready(state)
+    times = []
+    for _ in range(updates):
+        t = time.perf_counter()
+        state, m = compiled(state, points, up)
+        jax.block_until_ready(state)
+        times.append(time.perf_counter() - t)
+    dt = float(np.median(times))
+    steps = cfg["train"]["num_envs"] * env_params.t_max
+    return {"config": name, "overrides": overrides, "batch": cfg["train"]["num_envs"], "n_points": cfg["env"]["n_points"],
+            "t_max": env_params.t_max, "s_per_update": dt, "env_steps_per_s": steps / dt,
+            "gflop_per_update": flops / 1e9, "achieved_gflops": flops / dt / 1e9}
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--updates", type=int, default=5)
+    p.add_argument("--json", default=None)
+    args = p.parse_args()
+    peak = matmul_gflops()
+    rows = [bench("paper", ["train.num_envs=4"], args.updates),
+            bench("paper", ["train.num_envs=16"], max(2, args.updates // 2)),
+            bench("quick", [], args.updates)]
+    peak_after = matmul_gflops()
+    peak = max(peak, peak_after)
+    print(f"{datetime.date.today()}  {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"jax {jax.__version__} on {jax.devices()[0].platform}")
+    print(f"XLA float32 matmul 2048x2048: {peak:.1f} GFLOP/s")
+    print(f"{'setting':<22}{'batch':>6}{'points':>7}{'s/update':>10}{'env steps/s':>13}{'GFLOP/upd':>11}"
+          f"{'GFLOP/s':>9}{'of matmul':>10}")
+    for r in rows:
+        print(f"{r['config']:<22}{r['batch']:>6}{r['n_points']:>7}{r['s_per_update']:>10.3f}{r['env_steps_per_s']:>13.1f}"
+              f"{r['gflop_per_update']:>11.1f}{r['achieved_gflops']:>9.1f}{r['achieved_gflops'] / peak:>10.2f}")
+    print("reference: the authors' PyTorch release, same machine kind: 12.2 env steps/s at batch 4, 9.6 at batch 16")
+    if args.json:
+        from upright_jax.config import save_json_atomic
+
+        save_json_atomic({"date": str(datetime.date.today()), "matmul_gflops": peak, "rows": rows,
+                          "devices": [str(d) for d in jax.devices()]}, args.json)
+
+
+if __name__ == "__main__":
+    main()
