@@ -50,6 +50,9 @@ def get_config():
             "entropy_coef": 0.1,
             "policy_coef": 1.0,
             "value_coef": 1.0,
+            # auxiliary regression of the up vector in the observed frame (L2, like BaseNet's loss)
+            # from the LSTM state; 0 = off (the paper)
+            "aux_up_coef": 0.0,
             "time_limit_minutes": 0.0,  # stop early after this wall time; 0 = no limit
         },
         "oracle": {
@@ -59,6 +62,12 @@ def get_config():
             "imitation_decay_updates": 0,  # ... over this many updates (0: stays at imitation_coef)
             "a2c_start": 0,  # A2C losses are off before this update (imitation warm start)
             "behaviour_mix": 0.0,  # probability that the executed action is the oracle's
+            # Warm start before the rollouts: this many imitation updates on single random states
+            # (one network pass per sample, pretrain_batch samples per update), a fraction
+            # pretrain_near_frac of them turned most of the way toward upright.
+            "pretrain_updates": 0,
+            "pretrain_batch": 256,
+            "pretrain_near_frac": 0.5,
         },
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)

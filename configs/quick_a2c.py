@@ -6,5 +6,6 @@ from quick import get_config as quick_config
 def get_config():
     c = quick_config()
     c["name"] = "quick_a2c"
-    c["oracle"].update(imitation_coef=0.0, imitation_final=0.0)
+    c["oracle"].update(imitation_coef=0.0, imitation_final=0.0, pretrain_updates=0)
+    c["train"].update(aux_up_coef=0.0, num_updates=2800)
     return c

@@ -41,7 +41,8 @@ def matmul_gflops(n: int = 2048, reps: int = 10) -> float:
 
 def bench(name: str, overrides: list[str], updates: int) -> dict:
     cfg = load_config(name, overrides)
-    _, env_params, _, init, update = make_trainer(cfg)
+    tr = make_trainer(cfg)
+    env_params, init, update = tr.env_params, tr.init, tr.update
     rng = np.random.default_rng(0)
     pts = rng.normal(size=(64, cfg["env"]["n_points"], 3)).astype(np.float32)
     pts /= np.linalg.norm(pts, axis=-1).max(axis=1, keepdims=True)[..., None]

@@ -26,8 +26,8 @@ def test_network_shapes():
     net = ActorCritic(num_actions=5, encoder=(16, 32), fc=(32, 16), lstm=8)
     x = jnp.zeros((3, 50, 3), jnp.float32)
     params = net.init(jax.random.PRNGKey(0), net.initial_carry(3), x)
-    carry, logits, value = net.apply(params, net.initial_carry(3), x)
-    assert logits.shape == (3, 5) and value.shape == (3,)
+    carry, logits, value, up = net.apply(params, net.initial_carry(3), x)
+    assert logits.shape == (3, 5) and value.shape == (3,) and up.shape == (3, 3)
     assert carry[0].shape == (3, 8) and carry[1].shape == (3, 8)
     enc = params["params"]["encoder"]
     assert [enc[f"Dense_{i}"]["kernel"].shape for i in range(2)] == [(3, 16), (16, 32)]
@@ -50,7 +50,7 @@ def test_returns_bootstrap_and_stop():
     reward = jnp.array([[5.0, 5.0], [-1.0, -1.0], [0.0, 5.0]])
     stopped = jnp.array([[False, False], [True, False], [False, False]])
     traj = Transition(logits=None, value=None, action=None, oracle=None, reward=reward, valid=None,
-                      stopped=stopped)
+                      stopped=stopped, up=None, up_target=None)
     R = np.asarray(n_step_returns(traj, jnp.array([100.0, 10.0]), 0.5))
     assert np.isclose(R[1, 0], -1.0) and np.isclose(R[0, 0], 5.0 + 0.5 * -1.0)
     assert np.isclose(R[2, 1], 5.0 + 0.5 * 10.0)
@@ -62,7 +62,8 @@ def test_losses_ignore_steps_after_the_end():
     rng = np.random.default_rng(0)
     logits = jnp.asarray(rng.normal(size=(T, B, A)), jnp.float32)
     base = dict(logits=logits, value=jnp.zeros((T, B)), action=jnp.zeros((T, B), jnp.int32),
-                oracle=jnp.ones((T, B), jnp.int32), reward=jnp.ones((T, B)), stopped=jnp.zeros((T, B), bool))
+                oracle=jnp.ones((T, B), jnp.int32), reward=jnp.ones((T, B)), stopped=jnp.zeros((T, B), bool),
+                up=jnp.zeros((T, B, 3)), up_target=jnp.ones((T, B, 3)))
     valid = jnp.array([[1, 1], [1, 1], [0, 1], [0, 1]], bool)
     L1 = a2c_losses(Transition(valid=valid, **base), jnp.ones((T, B)), {})
     # garbage at the invalid steps changes nothing
@@ -78,7 +79,8 @@ def test_one_update_changes_params_and_is_seeded(tiny_data_path):
     cfg = tiny(tiny_data_path)
     ds = load_dataset(tiny_data_path)
     pts, up = jnp.asarray(ds.points), jnp.asarray(ds.up)
-    _, _, _, init, update = make_trainer(cfg)
+    tr = make_trainer(cfg)
+    init, update = tr.init, tr.update
     update = jax.jit(update)
     s0 = init(jax.random.PRNGKey(0))
     s1, m = update(s0, pts, up)
@@ -91,8 +93,8 @@ def test_one_update_changes_params_and_is_seeded(tiny_data_path):
     for a, b in zip(jax.tree_util.tree_leaves(s1.params), jax.tree_util.tree_leaves(s1b.params)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     # BaseNet trains through the same interface
-    _, _, _, binit, bupdate = make_trainer(load_config("tiny", [f"data.source={tiny_data_path}",
-                                                                "model.kind=basenet"]))
+    btr = make_trainer(load_config("tiny", [f"data.source={tiny_data_path}", "model.kind=basenet"]))
+    binit, bupdate = btr.init, btr.update
     b1, bm = jax.jit(bupdate)(binit(jax.random.PRNGKey(0)), pts, up)
     assert np.isfinite(float(bm["loss"])) and int(b1.step) == 1
 
@@ -105,7 +107,8 @@ def test_imitation_learns_the_oracle(tiny_data_path):
                "oracle.a2c_start=100000", "train.num_envs=16", "env.t_max=8", "train.lr=3e-3")
     ds = load_dataset(tiny_data_path)
     pts, up = jnp.asarray(ds.points), jnp.asarray(ds.up)
-    _, _, _, init, update = make_trainer(cfg)
+    tr = make_trainer(cfg)
+    init, update = tr.init, tr.update
     update = jax.jit(update)
     s = init(jax.random.PRNGKey(0))
     hist = []
@@ -119,7 +122,8 @@ def test_imitation_learns_the_oracle(tiny_data_path):
 
 def test_checkpoint_round_trip_and_corruption(tmp_path, tiny_data_path):
     cfg = tiny(tiny_data_path)
-    _, _, _, init, update = make_trainer(cfg)
+    tr = make_trainer(cfg)
+    init, update = tr.init, tr.update
     from upright_jax.data import load_dataset
 
     ds = load_dataset(tiny_data_path)
@@ -149,7 +153,7 @@ def test_resume_reaches_the_same_parameters(tmp_path, tiny_data_path):
     half = {**cfg, "train": {**cfg["train"], "num_updates": 3}}
     train(half, str(tmp_path / "split"), progress=False)
     train(cfg, str(tmp_path / "split"), resume=True, progress=False)
-    _, _, _, init, _ = make_trainer(cfg)
+    init = make_trainer(cfg).init
     t = init(jax.random.PRNGKey(0))
     a, _ = restore(str(tmp_path / "full" / "checkpoints"), t)
     b, _ = restore(str(tmp_path / "split" / "checkpoints"), t)

@@ -1,6 +1,6 @@
 """Advantage actor-critic (the paper's Algorithm 1), with optional imitation of the greedy oracle.
 
-``make_trainer(config, num_actions)`` returns pure functions in the PureJaxRL style: ``init(key)``
+``make_trainer(config)`` returns pure functions in the PureJaxRL style: ``init(key)``
 gives a ``TrainState`` and ``update(state, points, up)`` performs one whole update — sampling a
 batch of shapes and rotations, the rollout of ``t_max`` steps (``lax.scan`` over time of
 ``vmap``-ped environments), the n-step returns, the losses, the gradient and the optimiser step —
@@ -29,6 +29,22 @@ class TrainState(NamedTuple):
     key: jax.Array  # PRNG key for the next update
 
 
+class Trainer(NamedTuple):
+    """What ``make_trainer`` builds.  ``update`` and ``pretrain`` map ``(TrainState, points, up)`` to
+    ``(TrainState, metrics)``; the first ``pretrain_updates`` updates of a run use ``pretrain``."""
+
+    network: Any
+    env_params: E.EnvParams
+    optimizer: optax.GradientTransformation
+    init: Any
+    update: Any
+    pretrain: Any = None
+    pretrain_updates: int = 0
+
+    def step_fn(self, step: int):
+        return self.pretrain if step < self.pretrain_updates else self.update
+
+
 class Transition(NamedTuple):
     logits: jax.Array  # (B, A)
     value: jax.Array  # (B,)
@@ -37,6 +53,8 @@ class Transition(NamedTuple):
     reward: jax.Array  # (B,)
     valid: jax.Array  # (B,) the step belongs to a live episode
     stopped: jax.Array  # (B,) this step was a stop
+    up: jax.Array  # (B, 3) the auxiliary head's up estimate in the observed frame
+    up_target: jax.Array  # (B, 3) the true up in the observed frame, R_tᵀ u_true
 
 
 def env_params_from(config: dict) -> E.EnvParams:
@@ -89,7 +107,7 @@ def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, st
 
     def body(c, k):
         lstm, s, o = c
-        lstm, logits, value = network.apply(params, lstm, o)
+        lstm, logits, value, up = network.apply(params, lstm, o)
         ka, km = jax.random.split(k)
         if greedy:
             action = jnp.argmax(logits, axis=-1).astype(jnp.int32)
@@ -100,11 +118,13 @@ def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, st
         action = jnp.where(use_oracle, oracle, action)
         o2, s2, reward, _, info = vstep(s, action, env_params)
         stopped = info.valid & (action == env_params.stop_action)
-        return (lstm, s2, o2), Transition(logits, value, action, oracle, reward, info.valid, stopped)
+        up_target = jnp.einsum("bji,bj->bi", s.rot, s.up_true)
+        return (lstm, s2, o2), Transition(logits, value, action, oracle, reward, info.valid, stopped, up,
+                                          up_target)
 
     keys = jax.random.split(key, env_params.t_max)
     (lstm, final, last_obs), traj = jax.lax.scan(body, (carry, state, obs), keys)
-    _, _, last_value = network.apply(params, lstm, last_obs)
+    _, _, last_value, _ = network.apply(params, lstm, last_obs)
     return final, traj, last_value
 
 
@@ -142,11 +162,13 @@ def a2c_losses(traj: Transition, returns: jax.Array, tc: dict):
     logp_o = jnp.take_along_axis(logp, traj.oracle[..., None], axis=-1)[..., 0]
     imitation = -(mask * logp_o).sum() / n
     agree = (mask * (jnp.argmax(traj.logits, -1) == traj.oracle)).sum() / n
-    return dict(policy=policy, value=value, entropy=entropy, imitation=imitation, oracle_agree=agree)
+    up_err = (mask * jnp.linalg.norm(traj.up - traj.up_target, axis=-1)).sum() / n
+    return dict(policy=policy, value=value, entropy=entropy, imitation=imitation, oracle_agree=agree,
+                aux_up=up_err)
 
 
 def make_trainer(config: dict, axis_name: str | None = None):
-    """Build ``(network, env_params, optimizer, init, update)`` for the configured model.
+    """Build the ``Trainer`` (network, env params, optimizer, init, update, pretrain) of a config.
 
     ``axis_name``: when the update runs under ``pmap``/``shard_map`` with that axis, gradients and
     metrics are averaged across it (data parallel).
@@ -175,7 +197,8 @@ def make_trainer(config: dict, axis_name: str | None = None):
         a2c_on = (step >= oc["a2c_start"]).astype(jnp.float32)
         w_imit = imitation_weight(oc, step)
         loss = a2c_on * (tc["policy_coef"] * L["policy"] + tc["value_coef"] * L["value"]
-                         - tc["entropy_coef"] * L["entropy"]) + w_imit * L["imitation"]
+                         - tc["entropy_coef"] * L["entropy"]) + w_imit * L["imitation"] \
+            + tc["aux_up_coef"] * L["aux_up"]
         err = E.angle_deg(final.up_pred, final.up_true)
         mask = traj.valid.astype(jnp.float32)
         metrics = dict(loss=loss, **L,
@@ -199,7 +222,53 @@ def make_trainer(config: dict, axis_name: str | None = None):
         metrics["grad_norm"] = optax.global_norm(grads)
         return TrainState(params, opt_state, ts.step + 1, key), metrics
 
-    return network, env_params, optimizer, init, update
+    pre_batch, near = int(oc["pretrain_batch"]), float(oc["pretrain_near_frac"])
+
+    def pretrain_loss(params, key, pts, up):
+        """Imitation warm start on single states: one forward per sample instead of a rollout."""
+        k_reset, k_near, k_scale = jax.random.split(key, 3)
+        _, state = reset_batch(k_reset, pts, up, env_params)
+        # Half of the states near upright, where the agent spends most of its steps: pull the
+        # predicted frame part of the way toward the truth (a partial rotation about u×ẑ).
+        frac = jnp.where(jax.random.uniform(k_near, (pts.shape[0],)) < near,
+                         jax.random.uniform(k_scale, (pts.shape[0],), maxval=0.25), 1.0)
+        state = state._replace(rot=jax.vmap(partial_turn)(state.up_true, 1.0 - frac))
+        state = state._replace(up_pred=state.rot[:, :, 2])
+        obs = jax.vmap(E.observe)(state)
+        _, logits, _, up_hat = network.apply(params, network.initial_carry(pts.shape[0]), obs)
+        oracle = jax.vmap(E.oracle_action, in_axes=(0, None))(state, env_params)
+        target = jnp.einsum("bji,bj->bi", state.rot, state.up_true)
+        logp = jax.nn.log_softmax(logits)
+        ce = -jnp.take_along_axis(logp, oracle[:, None], axis=-1).mean()
+        up_err = jnp.linalg.norm(up_hat - target, axis=-1).mean()
+        loss = ce + tc["aux_up_coef"] * up_err
+        agree = (jnp.argmax(logits, -1) == oracle).mean()
+        return loss, dict(loss=loss, imitation=ce, aux_up=up_err, oracle_agree=agree)
+
+    def pretrain_update(ts: TrainState, points: jax.Array, up: jax.Array):
+        key, k_batch, k_loss = jax.random.split(ts.key, 3)
+        if axis_name is not None:
+            k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
+            k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
+        pts, u = sample_batch(k_batch, points, up, pre_batch, n_points)
+        grads, metrics = jax.grad(pretrain_loss, has_aux=True)(ts.params, k_loss, pts, u)
+        if axis_name is not None:
+            grads = jax.lax.pmean(grads, axis_name)
+            metrics = jax.lax.pmean(metrics, axis_name)
+        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
+        metrics["grad_norm"] = optax.global_norm(grads)
+        return TrainState(optax.apply_updates(ts.params, updates), opt_state, ts.step + 1, key), metrics
+
+    return Trainer(network, env_params, optimizer, init, update, pretrain_update, int(oc["pretrain_updates"]))
+
+
+def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:
+    """The rotation that turns ẑ a fraction ``frac`` of the way toward ``u`` (about ẑ×u)."""
+    axis = jnp.cross(E.Z, u)
+    s = jnp.linalg.norm(axis)
+    angle = jnp.arctan2(s, u[2]) * frac
+    safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), jnp.array([1.0, 0.0, 0.0]))
+    return E.axis_angle(safe, angle)
 
 
 def make_supervised_trainer(config: dict, axis_name: str | None = None):
@@ -236,4 +305,4 @@ def make_supervised_trainer(config: dict, axis_name: str | None = None):
         metrics["grad_norm"] = optax.global_norm(grads)
         return TrainState(optax.apply_updates(ts.params, updates), opt_state, ts.step + 1, key), metrics
 
-    return network, env_params, optimizer, init, update
+    return Trainer(network, env_params, optimizer, init, update)

@@ -118,7 +118,8 @@ class ActorCritic(nn.Module):
     def __call__(self, carry, points: jax.Array):
         """``carry``: LSTM (c, h), each (B, lstm); ``points``: (B, N, 3).
 
-        Returns ``(carry, logits (B, A), value (B,))``.
+        Returns ``(carry, logits (B, A), value (B,), up (B, 3))``; ``up`` is an auxiliary estimate
+        of the up vector in the observed frame.
         """
         chex.assert_rank(points, 3)
         chex.assert_type(points, jnp.float32)
@@ -130,8 +131,11 @@ class ActorCritic(nn.Module):
                           bias_init=nn.initializers.zeros, name="actor")(h)
         value = nn.Dense(1, kernel_init=nn.initializers.normal(1.0 / jnp.sqrt(self.lstm)),
                          bias_init=nn.initializers.zeros, name="critic")(h)[:, 0]
+        # auxiliary head: the up vector in the observed frame (trained when train.aux_up_coef > 0)
+        up = nn.Dense(3, name="up_head")(h)
+        up = up / (jnp.linalg.norm(up, axis=-1, keepdims=True) + 1e-6)
         chex.assert_shape(logits, (points.shape[0], self.num_actions))
-        return carry, logits, value
+        return carry, logits, value, up
 
 
 class BaseNet(nn.Module):

@@ -102,7 +102,8 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
     if tr and "reward" in tr[0]:
         ax.plot([r["env_steps"] for r in tr], [r["reward"] for r in tr], color="C3", lw=0.8, label="mean reward")
         ax2 = ax.twinx()
-        ax2.plot([r["env_steps"] for r in tr], [r["oracle_agree"] for r in tr], color="C4", lw=0.8,
+        ag = [r for r in rows if "oracle_agree" in r]
+        ax2.plot([r["env_steps"] for r in ag], [r["oracle_agree"] for r in ag], color="C4", lw=0.8,
                  label="argmax = oracle")
         ax2.set_ylim(0, 1)
         ax2.legend(fontsize=7, loc="lower right")
@@ -129,9 +130,10 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     save_json_atomic(config, os.path.join(workdir, "config.json"))
 
     tc = config["train"]
-    network, env_params, _, init, update = make_trainer(config)
-    update = jax.jit(update, donate_argnums=0)
-    state = init(jax.random.PRNGKey(config["seed"]))
+    trainer = make_trainer(config)
+    network, env_params = trainer.network, trainer.env_params
+    jitted = {id(f): jax.jit(f, donate_argnums=0) for f in (trainer.update, trainer.pretrain) if f is not None}
+    state = trainer.init(jax.random.PRNGKey(config["seed"]))
     ckpt = Checkpointer(workdir, keep=config["checkpoint"]["keep"])
     metrics_path = os.path.join(workdir, "metrics.jsonl")
     rows: list[dict] = []
@@ -148,7 +150,16 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
     val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"])
-    steps_per_update = tc["num_envs"] * (1 if config["model"]["kind"] == "basenet" else env_params.t_max)
+    def steps_per_update(step):  # environment steps (network passes on a cloud) per update
+        if config["model"]["kind"] == "basenet":
+            return tc["num_envs"]
+        if step < trainer.pretrain_updates:
+            return config["oracle"]["pretrain_batch"]
+        return tc["num_envs"] * env_params.t_max
+
+    def env_steps(step):
+        pre = min(step, trainer.pretrain_updates)
+        return pre * steps_per_update(0) + (step - pre) * steps_per_update(step)
 
     def validate():
         err = evaluate_errors(val_run, state.params, val_ds.points[vsel], val_ds.up[vsel], seed=12345,
@@ -164,24 +175,30 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     limit_s = float(tc["time_limit_minutes"]) * 60.0
     bar = tqdm(total=total, initial=start, unit="upd", dynamic_ncols=True, disable=not progress,
                desc=config["name"])
-    t0 = time.time()
+    t0 = t_log = time.time()
     wall0 = rows[-1]["wall_s"] if rows else 0.0
     last_val: dict = {}
     log_every, eval_every, ckpt_every = config["log"]["every"], config["eval"]["every"], config["checkpoint"]["every"]
     acc_window: list = []
     while int(state.step) < total:
-        state, m = update(state, points, up)
+        state, m = jitted[id(trainer.step_fn(int(state.step)))](state, points, up)
         step = int(state.step)
         acc_window.append(m)
         bar.update(1)
         if step % log_every == 0 or step == total:
             ms = jax.device_get(acc_window)
             acc_window = []
-            mean = {k: float(np.mean([x[k] for x in ms])) for k in ms[0]}
-            elapsed = time.time() - t0
-            rate = (step - start) / max(elapsed, 1e-9)
-            row = {"update": step, "env_steps": step * steps_per_update, "wall_s": wall0 + elapsed,
-                   "train_acc15": mean["acc15"], **{k: v for k, v in mean.items() if k != "acc15"}}
+            keys = sorted(set.intersection(*(set(x) for x in ms)))
+            mean = {k: float(np.mean([x[k] for x in ms])) for k in keys}
+            now = time.time()
+            elapsed = now - t0
+            rate = len(ms) / max(now - t_log, 1e-9)  # updates/s over this logging window
+            t_log = now
+            phase = "pretrain" if step <= trainer.pretrain_updates else "rollout"
+            row = {"update": step, "env_steps": env_steps(step), "wall_s": wall0 + elapsed, "phase": phase}
+            if "acc15" in mean:
+                row["train_acc15"] = mean.pop("acc15")
+            row.update(mean)
             if step % eval_every == 0 or step == total:
                 last_val = validate()
                 row.update(last_val)
@@ -192,8 +209,13 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
             rows.append(row)
             with open(metrics_path, "a") as f:
                 f.write(json.dumps(row) + "\n")
-            post = {"env_steps/s": f"{rate * steps_per_update:.0f}", "reward": f"{mean.get('reward', -mean['loss']):.2f}",
-                    "acc15": f"{mean['acc15']:.2f}"}
+            post = {"phase": phase, "env_steps/s": f"{rate * steps_per_update(step - 1):.0f}"}
+            if "reward" in mean:
+                post["reward"] = f"{mean['reward']:.2f}"
+            if "train_acc15" in row:
+                post["acc15"] = f"{row['train_acc15']:.2f}"
+            if "oracle_agree" in mean:
+                post["agree"] = f"{mean['oracle_agree']:.2f}"
             if last_val:
                 post["val15/5"] = f"{last_val['val_acc15']:.2f}/{last_val['val_acc5']:.2f}"
             bar.set_postfix(post)

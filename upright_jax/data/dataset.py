@@ -286,7 +286,7 @@ def get_dataset(data_cfg: dict, progress: bool = True) -> ShapeDataset:
         return load_dataset(resolve_source(data_cfg["source"]))
     from . import procedural
 
-    key = (f"procedural-v{getattr(procedural, 'LIBRARY_VERSION', 1)}-{data_cfg['scan']}-{data_cfg['n_shapes']}"
+    key = (f"procedural-v{procedural.LIBRARY_VERSION}-{data_cfg['scan']}-{data_cfg['n_shapes']}"
            f"-{data_cfg['stored_points']}-{data_cfg['library_seed']}")
     path = os.path.join(cache_dir(), key + ".npz")
     if os.path.exists(path):
