@@ -7,7 +7,7 @@ def get_config():
     c = quick_config()
     c["name"] = "basenet"
     c["model"]["kind"] = "basenet"
-    c["train"].update(num_updates=12000, num_envs=32)
+    c["train"].update(num_updates=8000, num_envs=32)
     c["oracle"].update(imitation_coef=0.0, imitation_final=0.0)
     c["eval"]["every"] = 1000
     c["log"]["every"] = 50

@@ -10,8 +10,8 @@ from conftest import synthetic_dataset
 
 
 def test_split_is_by_name_deterministic_and_80_10_10():
-    names = [f"shape{i}" for i in range(200)] * 2  # two clouds per shape (e.g. two scans)
-    cats = np.array([i % 4 for i in range(200)] * 2)
+    names = [f"shape{i}" for i in range(2000)] * 2  # two clouds per shape (e.g. two scans)
+    cats = np.array([i % 4 for i in range(2000)] * 2)
     s1 = split_by_name(names, cats)
     perm = np.random.default_rng(0).permutation(len(names))
     s2 = split_by_name(np.asarray(names)[perm], cats[perm])
@@ -20,10 +20,14 @@ def test_split_is_by_name_deterministic_and_80_10_10():
     for n, s in zip(names, s1):
         by_name.setdefault(n, set()).add(int(s))
     assert all(len(v) == 1 for v in by_name.values())  # never split by rotated copy
-    counts = np.bincount(s1[:200], minlength=3)
-    assert counts.tolist() == [160, 20, 20]
+    frac = np.bincount(s1[:2000], minlength=3) / 2000
+    np.testing.assert_allclose(frac, [0.8, 0.1, 0.1], atol=0.025)
     for c in range(4):  # per category too
-        assert np.bincount(s1[:200][cats[:200] == c], minlength=3).tolist() == [40, 5, 5]
+        f = np.bincount(s1[:2000][cats[:2000] == c], minlength=3) / 500
+        np.testing.assert_allclose(f, [0.8, 0.1, 0.1], atol=0.05)
+    # a subset (a smaller build, a filtered collection) keeps every shape's split
+    sub = np.arange(0, 2000, 7)
+    np.testing.assert_array_equal(split_by_name(np.asarray(names)[sub], cats[sub]), s1[sub])
 
 
 def test_normalize_cloud():

@@ -265,12 +265,12 @@ def test_empty_result_raises(tmp_path):
 
 def test_split_determinism_and_scans_per_mesh(tmp_path):
     root = tmp_path / "many"
-    for i in range(12):
+    for i in range(30):
         write_off(root / ("a" if i % 2 else "b") / f"m{i:02d}.off", tall_box(i % 3, height=1 + 0.1 * i))
     a = loaders.load_folder(root, scan="partial", scans_per_mesh=3, seed=1, **build_kw())
     b = loaders.load_folder(root, scan="partial", scans_per_mesh=3, seed=1, **build_kw())
     c = loaders.load_folder(root, scan="partial", scans_per_mesh=3, seed=2, **build_kw())
-    assert len(a) == 36
+    assert len(a) == 90
     np.testing.assert_array_equal(a.points, b.points)
     np.testing.assert_array_equal(a.split, b.split)
     np.testing.assert_array_equal(a.split, c.split)  # the split depends on names only

@@ -167,6 +167,28 @@ def a2c_losses(traj: Transition, returns: jax.Array, tc: dict):
                 aux_up=up_err)
 
 
+def make_sgd_update(loss_fn, optimizer, batch: int, n_points: int, axis_name: str | None = None):
+    """One optimiser step of ``loss_fn(params, key, points, up, step) -> (loss, metrics)`` on a
+    batch of ``batch`` shapes drawn on the device.  Under ``axis_name`` every device draws its
+    own batch and the gradients and metrics are averaged across devices (data parallel)."""
+
+    def update(ts: TrainState, points: jax.Array, up: jax.Array):
+        key, k_batch, k_loss = jax.random.split(ts.key, 3)
+        if axis_name is not None:  # a different batch on every device
+            k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
+            k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
+        pts, u = sample_batch(k_batch, points, up, batch, n_points)
+        grads, metrics = jax.grad(loss_fn, has_aux=True)(ts.params, k_loss, pts, u, ts.step)
+        if axis_name is not None:
+            grads = jax.lax.pmean(grads, axis_name)
+            metrics = jax.lax.pmean(metrics, axis_name)
+        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
+        metrics["grad_norm"] = optax.global_norm(grads)
+        return TrainState(optax.apply_updates(ts.params, updates), opt_state, ts.step + 1, key), metrics
+
+    return update
+
+
 def make_trainer(config: dict, axis_name: str | None = None):
     """Build the ``Trainer`` (network, env params, optimizer, init, update, pretrain) of a config.
 
@@ -207,24 +229,9 @@ def make_trainer(config: dict, axis_name: str | None = None):
                        valid_steps=mask.sum(), imitation_weight=w_imit)
         return loss, metrics
 
-    def update(ts: TrainState, points: jax.Array, up: jax.Array):
-        key, k_batch, k_loss = jax.random.split(ts.key, 3)
-        if axis_name is not None:  # a different batch on every device
-            k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
-            k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
-        pts, u = sample_batch(k_batch, points, up, batch, n_points)
-        grads, metrics = jax.grad(loss_fn, has_aux=True)(ts.params, k_loss, pts, u, ts.step)
-        if axis_name is not None:
-            grads = jax.lax.pmean(grads, axis_name)
-            metrics = jax.lax.pmean(metrics, axis_name)
-        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
-        params = optax.apply_updates(ts.params, updates)
-        metrics["grad_norm"] = optax.global_norm(grads)
-        return TrainState(params, opt_state, ts.step + 1, key), metrics
-
     pre_batch, near = int(oc["pretrain_batch"]), float(oc["pretrain_near_frac"])
 
-    def pretrain_loss(params, key, pts, up):
+    def pretrain_loss(params, key, pts, up, step):
         """Imitation warm start on single states: one forward per sample instead of a rollout."""
         k_reset, k_near, k_scale = jax.random.split(key, 3)
         _, state = reset_batch(k_reset, pts, up, env_params)
@@ -245,21 +252,9 @@ def make_trainer(config: dict, axis_name: str | None = None):
         agree = (jnp.argmax(logits, -1) == oracle).mean()
         return loss, dict(loss=loss, imitation=ce, aux_up=up_err, oracle_agree=agree)
 
-    def pretrain_update(ts: TrainState, points: jax.Array, up: jax.Array):
-        key, k_batch, k_loss = jax.random.split(ts.key, 3)
-        if axis_name is not None:
-            k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
-            k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
-        pts, u = sample_batch(k_batch, points, up, pre_batch, n_points)
-        grads, metrics = jax.grad(pretrain_loss, has_aux=True)(ts.params, k_loss, pts, u)
-        if axis_name is not None:
-            grads = jax.lax.pmean(grads, axis_name)
-            metrics = jax.lax.pmean(metrics, axis_name)
-        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
-        metrics["grad_norm"] = optax.global_norm(grads)
-        return TrainState(optax.apply_updates(ts.params, updates), opt_state, ts.step + 1, key), metrics
-
-    return Trainer(network, env_params, optimizer, init, update, pretrain_update, int(oc["pretrain_updates"]))
+    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name)
+    pretrain = make_sgd_update(pretrain_loss, optimizer, pre_batch, n_points, axis_name)
+    return Trainer(network, env_params, optimizer, init, update, pretrain, int(oc["pretrain_updates"]))
 
 
 def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:
@@ -284,25 +279,12 @@ def make_supervised_trainer(config: dict, axis_name: str | None = None):
         params = network.init(k_init, jnp.zeros((1, n_points, 3), jnp.float32))
         return TrainState(params, optimizer.init(params), jnp.zeros((), jnp.int32), k_state)
 
-    def loss_fn(params, key, pts, up):
+    def loss_fn(params, key, pts, up, step):
         obs, state = reset_batch(key, pts, up, env_params)
         pred = network.apply(params, obs)
         loss = jnp.linalg.norm(pred - state.up_true, axis=-1).mean()
         err = E.angle_deg(pred, state.up_true)
         return loss, dict(loss=loss, acc15=(err <= 15.0).mean(), err_deg=err.mean())
 
-    def update(ts, points, up):
-        key, k_batch, k_loss = jax.random.split(ts.key, 3)
-        if axis_name is not None:
-            k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
-            k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
-        pts, u = sample_batch(k_batch, points, up, batch, n_points)
-        grads, metrics = jax.grad(loss_fn, has_aux=True)(ts.params, k_loss, pts, u)
-        if axis_name is not None:
-            grads = jax.lax.pmean(grads, axis_name)
-            metrics = jax.lax.pmean(metrics, axis_name)
-        updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
-        metrics["grad_norm"] = optax.global_norm(grads)
-        return TrainState(optax.apply_updates(ts.params, updates), opt_state, ts.step + 1, key), metrics
-
+    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name)
     return Trainer(network, env_params, optimizer, init, update)

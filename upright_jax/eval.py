@@ -11,8 +11,6 @@ numbers do not depend on the batch size and the same seed gives the same numbers
 from __future__ import annotations
 
 import argparse
-import functools
-import json
 import sys
 
 import jax
@@ -31,11 +29,22 @@ def spin_z(k: int, n: int) -> jax.Array:
     return jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], jnp.float32)
 
 
+def robust_mean(ups: jax.Array, inlier_deg: float = 10.0) -> jax.Array:
+    """(B, K, 3) unit vectors → (B, 3): the medoid (the prediction closest to all others), then the
+    mean of the predictions within ``inlier_deg`` of it.  One flipped copy cannot drag the result."""
+    u = ups / jnp.linalg.norm(ups, axis=-1, keepdims=True)
+    cos = jnp.einsum("bki,bji->bkj", u, u)
+    med = jnp.take_along_axis(u, jnp.argmax(cos.sum(-1), axis=1)[:, None, None], axis=1)[:, 0]
+    inlier = (jnp.einsum("bki,bi->bk", u, med) >= jnp.cos(jnp.radians(inlier_deg)))[..., None]
+    m = (u * inlier).sum(1)
+    return m / jnp.linalg.norm(m, axis=-1, keepdims=True)
+
+
 def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1):
     """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
 
     Test-time augmentation: the input is spun about its z axis by K evenly spaced angles, each
-    copy is oriented, the K predicted up vectors are turned back and averaged.
+    copy is oriented, the K predicted up vectors are turned back and combined by ``robust_mean``.
     """
     tta = max(1, int(tta))
 
@@ -59,7 +68,7 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
             s_k = jax.vmap(E.init_state)(state.points @ A.T, state.up_true @ A.T)
             o_k = jax.vmap(E.observe)(s_k)
             preds.append(predict(params, o_k, s_k) @ A)  # back to the input frame: Aᵀ u
-        pred = jnp.mean(jnp.stack(preds), axis=0)
+        pred = robust_mean(jnp.stack(preds, axis=1))
         oracle = jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, env_params).up_pred
         identity = jnp.broadcast_to(E.Z, state.up_true.shape)
         return dict(agent=E.angle_deg(pred, state.up_true), identity=E.angle_deg(identity, state.up_true),

@@ -96,7 +96,8 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
     ax.set_xlabel("environment steps")
     ax.set_ylabel("accuracy")
     ax.set_ylim(0, 1.02)
-    ax.legend(fontsize=7, loc="lower right")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="lower right")
     ax.set_title(title, fontsize=9)
     ax = axes[1]
     if tr and "reward" in tr[0]:
@@ -108,7 +109,8 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
         ax2.set_ylim(0, 1)
         ax2.legend(fontsize=7, loc="lower right")
     ax.set_xlabel("environment steps")
-    ax.legend(fontsize=7, loc="upper left")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
     plt.close(fig)

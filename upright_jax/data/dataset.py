@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import tempfile
-import zlib
+import hashlib
 from typing import Sequence
 
 import numpy as np
@@ -142,31 +142,19 @@ def resample(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray
 # ----------------------------------------------------------------------------- splits
 
 
-def split_by_name(names: Sequence[str], categories: np.ndarray, fractions=(0.8, 0.1, 0.1)) -> np.ndarray:
-    """Deterministic split by shape name, per category.
+def split_by_name(names: Sequence[str], categories: np.ndarray = None, fractions=(0.8, 0.1, 0.1)) -> np.ndarray:
+    """Deterministic split by shape name: 80 % train, 10 % val, 10 % test.
 
-    Within each category the distinct names are ordered by a stable hash (crc32) and the first
-    80 % go to train, the next 10 % to val and the rest to test.  The result depends only on the
-    names, never on the order of the rows or on a random seed, and every cloud of one name lands
-    in one split.
+    A name's split depends on its stable hash (BLAKE2b) alone, never on the other names, the order
+    of the rows or a random seed.  So every cloud of one name lands in one split, and a shape
+    keeps its split in every dataset built from it (complete, partial and single-scan clouds of
+    the procedural library, a collection built twice with different filters, ...): no test shape
+    is ever trained on.  ``categories`` is accepted for the callers' convenience and not needed.
     """
     names = np.asarray(names).astype(str)
-    categories = np.asarray(categories)
-    split = np.zeros(len(names), np.int8)
-    for c in np.unique(categories):
-        rows = np.flatnonzero(categories == c)
-        uniq = sorted(set(names[rows]), key=lambda s: (zlib.crc32(s.encode()), s))
-        k = len(uniq)
-        n_train = int(round(fractions[0] * k))
-        n_val = int(round(fractions[1] * k))
-        if k >= 3:  # every split gets at least one shape when the category can afford it
-            n_val = max(n_val, 1)
-            n_train = min(n_train, k - n_val - 1)
-        assign = {}
-        for i, s in enumerate(uniq):
-            assign[s] = 0 if i < n_train else (1 if i < n_train + n_val else 2)
-        split[rows] = [assign[s] for s in names[rows]]
-    return split
+    h = np.array([int.from_bytes(hashlib.blake2b(s.encode(), digest_size=8).digest(), "big") for s in names],
+                 np.float64) / 2.0**64
+    return np.where(h < fractions[0], 0, np.where(h < fractions[0] + fractions[1], 1, 2)).astype(np.int8)
 
 
 # ----------------------------------------------------------------------------- files

@@ -35,16 +35,18 @@ import functools
 import math
 import multiprocessing as mp
 import sys
+import warnings
 import time
 
 import numpy as np
 import trimesh
 
 from . import scans
+from .dataset import DatasetError
 from .dataset import ShapeDataset, atomic_write, save_dataset, split_by_name
 
 # Bump when the shapes change: the cached datasets are keyed by it.
-LIBRARY_VERSION = 2
+LIBRARY_VERSION = 3
 
 CATEGORIES: list[str] = [
     "plane", "cabinet", "car", "chair", "lamp", "couch", "table", "watercraft",
@@ -2751,7 +2753,10 @@ def _shape_job(args):
     ci, _k, mesh_seed, cloud_seed, n_points, scan, scan_params = args
     mesh = make_mesh(CATEGORIES[ci], mesh_seed)
     rng = np.random.default_rng(cloud_seed)
-    pts, up = scans.make_cloud(mesh, scan, n_points, rng, up=(0.0, 0.0, 1.0), **scan_params)
+    try:
+        pts, up = scans.make_cloud(mesh, scan, n_points, rng, up=(0.0, 0.0, 1.0), **scan_params)
+    except DatasetError as e:  # e.g. a scan that sees too little of a thin shape: skipped, reported
+        return str(e)
     return np.asarray(pts, np.float32), np.asarray(up, np.float32)
 
 
@@ -2791,24 +2796,37 @@ def build_procedural(n_shapes: int, n_points: int = 2048, seed: int = 0, scan: s
                dynamic_ncols=True) if tqdm is not None else None
     if workers > 1 and not _spawn_safe_main():
         workers = 1  # spawned workers would try to re-run an unreadable __main__ (python - < script)
+    ok = np.ones(n_shapes, bool)
+
+    def _take(i, res):
+        if isinstance(res, str):
+            ok[i] = False
+            warnings.warn(f"procedural shape {names[i]} skipped: {res}", stacklevel=3)
+        else:
+            points[i], ups[i] = res
+        if bar is not None:
+            bar.update(1)
+
     try:
         if workers <= 1:
-            results = map(_shape_job, jobs)
-            for i, (p, u) in enumerate(results):
-                points[i], ups[i] = p, u
-                if bar is not None:
-                    bar.update(1)
+            for i, res in enumerate(map(_shape_job, jobs)):
+                _take(i, res)
         else:
             ctx = mp.get_context("spawn")  # never fork a process that may hold JAX/XLA threads
             chunk = max(1, min(32, n_shapes // (workers * 8)))
             with ctx.Pool(workers) as pool:
-                for i, (p, u) in enumerate(pool.imap(_shape_job, jobs, chunksize=chunk)):
-                    points[i], ups[i] = p, u
-                    if bar is not None:
-                        bar.update(1)
+                for i, res in enumerate(pool.imap(_shape_job, jobs, chunksize=chunk)):
+                    _take(i, res)
     finally:
         if bar is not None:
             bar.close()
+    if not ok.all():
+        print(f"procedural {scan}: skipped {int((~ok).sum())} of {n_shapes} shapes (see warnings)", file=sys.stderr)
+        points, ups = points[ok], ups[ok]
+        names = [n for n, keep in zip(names, ok) if keep]
+        cats = [c for c, keep in zip(cats, ok) if keep]
+    if not names:
+        raise DatasetError(f"procedural {scan}: every shape failed")
     cats = np.asarray(cats, np.int32)
     ds = ShapeDataset(points=points, up=ups, category=cats, category_names=list(CATEGORIES), name=np.asarray(names),
                       source="procedural", split=split_by_name(names, cats), prerotated=(scan == "single"))

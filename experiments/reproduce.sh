@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Every number in the README's results tables, in order (2 CPU cores: about 2 hours in all).
+# Real collections: see README (apt-get download + dpkg -x into pkgs/).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+mkdir -p results runs data
+PKGS=${PKGS:-/tmp/pkgs}
+
+# data
+python -m upright_jax.data build --source sweethome3d --root "$PKGS/sweethome3d-furniture" --out data/sh3d.npz
+python -m upright_jax.data build --source flightgear --root "$PKGS/flightgear-data-models" --root "$PKGS/flightgear-data-ai" --out data/flightgear.npz
+python -m upright_jax.data build --source procedural --n-shapes 10000 --n-points 2048 --out data/procedural10k.npz
+python -m upright_jax.data build --source procedural --scan partial --n-shapes 4000 --n-points 1024 --out data/procedural_partial.npz
+python -m upright_jax.data build --source procedural --scan single --n-shapes 4000 --n-points 1024 --out data/procedural_single.npz
+
+# reach of the action spaces
+python experiments/oracle_ceiling.py --json results/oracle_ceiling.json | tee results/oracle_ceiling.txt
+
+# quick, guided (oracle imitation) and A2C alone, on the procedural library
+python -m upright_jax.train --config configs/quick.py --workdir runs/quick
+python -m upright_jax.train --config configs/quick_a2c.py --workdir runs/quick_a2c
+python -m upright_jax.train --config configs/quick_sh3d.py --workdir runs/quick_sh3d
+python -m upright_jax.train --config configs/basenet.py --workdir runs/basenet
+
+python experiments/eval_suite.py --checkpoint runs/quick --per-category --json results/quick.json \
+  --on procedural:test procedural_partial:test procedural_single:test sh3d:all flightgear:all | tee results/quick.txt
+python experiments/eval_suite.py --checkpoint runs/quick --tta 4 --json results/quick_tta4.json \
+  --on procedural:test sh3d:all flightgear:all | tee results/quick_tta4.txt
+python experiments/eval_suite.py --checkpoint runs/quick_a2c --json results/quick_a2c.json \
+  --on procedural:test sh3d:all flightgear:all | tee results/quick_a2c.txt
+python experiments/eval_suite.py --checkpoint runs/quick_sh3d --json results/quick_sh3d.json \
+  --on sh3d:test flightgear:all procedural:test | tee results/quick_sh3d.txt
+
+# throughput
+python experiments/bench_train.py --json results/bench_train.json | tee results/bench_train.txt
