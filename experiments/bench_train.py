@@ -6,7 +6,12 @@ gradient + Adam), and the fraction of XLA's float32 matrix-product rate it achie
 Settings: the ``paper`` configuration (2048 points, PointNet 3→64→128→1024, 20 steps) at batch 4
 and batch 16, and the ``quick`` configuration.  Environment steps = batch × t_max per update (every
 step of every environment is computed; the update's cost does not depend on when episodes stop).
-FLOPs per update come from XLA's own cost analysis of the compiled update.
+FLOPs per environment step are counted from the network's shapes (the per-point layers dominate;
+XLA's cost analysis counts a ``lax.scan`` body once, so it cannot be used here): the forward pass
+of every PointNet layer, the backward pass (2× forward) of all but the last, and the last layer's
+sparse backward (``networks.dense_relu_maxpool``).  ``dense-equiv`` is the same step counted as
+plain autodiff would compute it (3× forward everywhere), the figure the project notes use (about
+1.7 GFLOP per step of the paper network).
 """
 
 from __future__ import annotations
@@ -48,9 +53,7 @@ def bench(name: str, overrides: list[str], updates: int) -> dict:
     points, up = jnp.asarray(pts), jnp.tile(jnp.array([[0.0, 0.0, 1.0]]), (64, 1))
     state = init(jax.random.PRNGKey(0))
     compiled = jax.jit(update, donate_argnums=0).lower(state, points, up).compile()
-    cost = compiled.cost_analysis()
-    cost = cost[0] if isinstance(cost, (list, tuple)) else cost
-    flops = float(cost.get("flops", float("nan"))) if cost else float("nan")
+    flops_step, dense_step = step_flops(cfg)
     state, m = compiled(state, points, up)
     jax.block_until_ready(state)
     times = []
@@ -61,9 +64,23 @@ def bench(name: str, overrides: list[str], updates: int) -> dict:
         times.append(time.perf_counter() - t)
     dt = float(np.median(times))
     steps = cfg["train"]["num_envs"] * env_params.t_max
+    rate = steps / dt
     return {"config": name, "overrides": overrides, "batch": cfg["train"]["num_envs"], "n_points": cfg["env"]["n_points"],
-            "t_max": env_params.t_max, "s_per_update": dt, "env_steps_per_s": steps / dt,
-            "gflop_per_update": flops / 1e9, "achieved_gflops": flops / dt / 1e9}
+            "t_max": env_params.t_max, "s_per_update": dt, "env_steps_per_s": rate,
+            "gflop_per_step": flops_step / 1e9, "dense_gflop_per_step": dense_step / 1e9,
+            "achieved_gflops": rate * flops_step / 1e9, "dense_equiv_gflops": rate * dense_step / 1e9}
+
+
+def step_flops(cfg):
+    """(FLOPs of one training environment step as computed, the same with dense autodiff)."""
+    n = cfg["env"]["n_points"]
+    widths = [3] + list(cfg["model"]["encoder"])
+    layers = [2 * n * a * b for a, b in zip(widths[:-1], widths[1:])]  # forward, per cloud
+    fc = [widths[-1]] + list(cfg["model"]["fc"])
+    head = sum(2 * a * b for a, b in zip(fc[:-1], fc[1:])) + 2 * 4 * 2 * fc[-1] * cfg["model"]["lstm"]
+    ours = sum(layers) + 2 * sum(layers[:-1]) + 3 * head + 4 * widths[-1] * widths[-2]
+    dense = 3 * (sum(layers) + head)
+    return ours, dense
 
 
 def main():
@@ -80,11 +97,12 @@ def main():
     print(f"{datetime.date.today()}  {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"jax {jax.__version__} on {jax.devices()[0].platform}")
     print(f"XLA float32 matmul 2048x2048: {peak:.1f} GFLOP/s")
-    print(f"{'setting':<22}{'batch':>6}{'points':>7}{'s/update':>10}{'env steps/s':>13}{'GFLOP/upd':>11}"
-          f"{'GFLOP/s':>9}{'of matmul':>10}")
+    print(f"{'setting':<10}{'batch':>6}{'points':>7}{'s/update':>10}{'env steps/s':>13}{'GFLOP/step':>12}"
+          f"{'GFLOP/s':>9}{'of matmul':>10}{'dense-equiv GFLOP/s':>21}{'of matmul':>10}")
     for r in rows:
-        print(f"{r['config']:<22}{r['batch']:>6}{r['n_points']:>7}{r['s_per_update']:>10.3f}{r['env_steps_per_s']:>13.1f}"
-              f"{r['gflop_per_update']:>11.1f}{r['achieved_gflops']:>9.1f}{r['achieved_gflops'] / peak:>10.2f}")
+        print(f"{r['config']:<10}{r['batch']:>6}{r['n_points']:>7}{r['s_per_update']:>10.3f}{r['env_steps_per_s']:>13.1f}"
+              f"{r['gflop_per_step']:>12.3f}{r['achieved_gflops']:>9.1f}{r['achieved_gflops'] / peak:>10.2f}"
+              f"{r['dense_equiv_gflops']:>21.1f}{r['dense_equiv_gflops'] / peak:>10.2f}")
     print("reference: the authors' PyTorch release, same machine kind: 12.2 env steps/s at batch 4, 9.6 at batch 16")
     if args.json:
         from upright_jax.config import save_json_atomic

@@ -42,7 +42,7 @@ def main():
     results = {}
     for item in args.on:
         source, split = item.rsplit(":", 1) if ":" in item else (item, "test")
-        data_cfg = dict(config["data"]) if source == "procedural" else {**config["data"], "source": source}
+        data_cfg = {**config["data"], "source": source}  # "procedural": the library at the config's size
         ds = get_dataset(data_cfg, progress=False).select_split(split)
         rot = "none" if ds.prerotated else args.rotations
         run = make_batch_eval(network, env_params.replace(rotations=rot), config["model"]["kind"],

@@ -24,6 +24,8 @@ python -m upright_jax.train --config configs/basenet.py --workdir runs/basenet
 
 python experiments/eval_suite.py --checkpoint runs/quick --per-category --json results/quick.json \
   --on procedural:test procedural_partial:test procedural_single:test sh3d:all flightgear:all | tee results/quick.txt
+python experiments/eval_suite.py --checkpoint runs/quick --json results/quick_on_sh3d_test.json --on sh3d:test | tee results/quick_on_sh3d_test.txt
+python experiments/render_examples.py --checkpoint runs/quick --data sh3d --split all --n 8 --out assets/examples_sh3d.png
 python experiments/eval_suite.py --checkpoint runs/quick --tta 4 --json results/quick_tta4.json \
   --on procedural:test sh3d:all flightgear:all | tee results/quick_tta4.txt
 python experiments/eval_suite.py --checkpoint runs/quick_a2c --json results/quick_a2c.json \
@@ -33,3 +35,5 @@ python experiments/eval_suite.py --checkpoint runs/quick_sh3d --json results/qui
 
 # throughput
 python experiments/bench_train.py --json results/bench_train.json | tee results/bench_train.txt
+python experiments/eval_suite.py --checkpoint runs/basenet --json results/basenet.json \
+  --on procedural:test sh3d:all flightgear:all | tee results/basenet.txt

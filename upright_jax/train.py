@@ -118,8 +118,6 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
 
 def train(config: dict, workdir: str, resume: bool = False, progress: bool = True) -> dict:
     """Run (or continue) training.  Returns the last validation summary."""
-    check_workdir(workdir, config, resume)
-    os.makedirs(workdir, exist_ok=True)
     ds = get_dataset(config["data"], progress=progress)
     train_ds, val_ds = ds.select_split("train"), ds.select_split("val")
     if len(train_ds) == 0:
@@ -129,6 +127,8 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     if ds.prerotated and config["env"]["rotations"] != "none":
         print(f"note: {ds.source} holds prerotated clouds; training on them as they are (rotations=none)")
         config = {**config, "env": {**config["env"], "rotations": "none"}}
+    check_workdir(workdir, config, resume)
+    os.makedirs(workdir, exist_ok=True)
     save_json_atomic(config, os.path.join(workdir, "config.json"))
 
     tc = config["train"]
@@ -152,6 +152,7 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
     val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"])
+
     def steps_per_update(step):  # environment steps (network passes on a cloud) per update
         if config["model"]["kind"] == "basenet":
             return tc["num_envs"]
