@@ -147,7 +147,9 @@ def test_checkpoint_round_trip_and_corruption(tmp_path, tiny_data_path):
 
 
 def test_resume_reaches_the_same_parameters(tmp_path, tiny_data_path):
-    cfg = tiny(tiny_data_path, "train.num_updates=6", "checkpoint.every=3", "eval.every=3")
+    # two warm-start updates, then rollouts: the resume at update 3 is past the phase boundary
+    cfg = tiny(tiny_data_path, "train.num_updates=6", "checkpoint.every=3", "eval.every=3",
+               "oracle.pretrain_updates=2", "oracle.pretrain_batch=8")
     train(cfg, str(tmp_path / "full"), progress=False)
     half = {**cfg, "train": {**cfg["train"], "num_updates": 3}}
     train(half, str(tmp_path / "split"), progress=False)
@@ -161,6 +163,7 @@ def test_resume_reaches_the_same_parameters(tmp_path, tiny_data_path):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     rows = [json.loads(l) for l in open(tmp_path / "split" / "metrics.jsonl")]
     assert [r["update"] for r in rows] == list(range(1, 7))
+    assert [r["phase"] for r in rows] == ["pretrain"] * 2 + ["rollout"] * 4
     assert (tmp_path / "full" / "learning_curve.png").stat().st_size > 1000
     # a workdir that holds a run: no overwrite without --resume, and no resume with another config
     with pytest.raises(RunError, match="already holds"):

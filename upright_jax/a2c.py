@@ -41,9 +41,6 @@ class Trainer(NamedTuple):
     pretrain: Any = None
     pretrain_updates: int = 0
 
-    def step_fn(self, step: int):
-        return self.pretrain if step < self.pretrain_updates else self.update
-
 
 class Transition(NamedTuple):
     logits: jax.Array  # (B, A)

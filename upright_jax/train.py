@@ -134,7 +134,8 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     tc = config["train"]
     trainer = make_trainer(config)
     network, env_params = trainer.network, trainer.env_params
-    jitted = {id(f): jax.jit(f, donate_argnums=0) for f in (trainer.update, trainer.pretrain) if f is not None}
+    update = jax.jit(trainer.update, donate_argnums=0)
+    pretrain = jax.jit(trainer.pretrain, donate_argnums=0) if trainer.pretrain_updates else None
     state = trainer.init(jax.random.PRNGKey(config["seed"]))
     ckpt = Checkpointer(workdir, keep=config["checkpoint"]["keep"])
     metrics_path = os.path.join(workdir, "metrics.jsonl")
@@ -184,7 +185,7 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     log_every, eval_every, ckpt_every = config["log"]["every"], config["eval"]["every"], config["checkpoint"]["every"]
     acc_window: list = []
     while int(state.step) < total:
-        state, m = jitted[id(trainer.step_fn(int(state.step)))](state, points, up)
+        state, m = (pretrain if int(state.step) < trainer.pretrain_updates else update)(state, points, up)
         step = int(state.step)
         acc_window.append(m)
         bar.update(1)
