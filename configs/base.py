@@ -68,6 +68,12 @@ def get_config():
             "pretrain_updates": 0,
             "pretrain_batch": 256,
             "pretrain_near_frac": 0.5,
+            # ... to within this fraction of their initial tilt (uniform in [0, near_max])
+            "pretrain_near_max": 0.25,
+            # imitation targets (warm start and DAgger): 0 = the oracle's action (one-hot); > 0 = a
+            # softmax over the actions' resulting errors with this temperature in degrees
+            # (E.oracle_targets)
+            "soft_tau_deg": 0.0,
         },
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)

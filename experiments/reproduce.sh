@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every number in the README's results tables, in order (2 CPU cores: about 2 hours in all).
+# Every number in the README's results tables, in order (2 CPU cores: about 3 hours in all).
 # Real collections: see README (apt-get download + dpkg -x into pkgs/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,6 +16,9 @@ python -m upright_jax.data build --source procedural --scan single --n-shapes 40
 # reach of the action spaces
 python experiments/oracle_ceiling.py --json results/oracle_ceiling.json | tee results/oracle_ceiling.txt
 
+# the warm-start ablation behind quick's recipe (10 short runs, about 50 minutes)
+python experiments/ablate_warmstart.py --json results/ablation_warmstart.json | tee results/ablation_warmstart.txt
+
 # quick, guided (oracle imitation) and A2C alone, on the procedural library
 python -m upright_jax.train --config configs/quick.py --workdir runs/quick
 python -m upright_jax.train --config configs/quick_a2c.py --workdir runs/quick_a2c
@@ -25,6 +28,7 @@ python -m upright_jax.train --config configs/basenet.py --workdir runs/basenet
 python experiments/eval_suite.py --checkpoint runs/quick --per-category --json results/quick.json \
   --on procedural:test procedural_partial:test procedural_single:test sh3d:all flightgear:all | tee results/quick.txt
 python experiments/eval_suite.py --checkpoint runs/quick --json results/quick_on_sh3d_test.json --on sh3d:test | tee results/quick_on_sh3d_test.txt
+python experiments/failure_modes.py --checkpoint runs/quick | tee results/failure_modes.txt
 python experiments/render_examples.py --checkpoint runs/quick --data sh3d --split all --n 8 --out assets/examples_sh3d.png
 python experiments/eval_suite.py --checkpoint runs/quick --tta 4 --json results/quick_tta4.json \
   --on procedural:test sh3d:all flightgear:all | tee results/quick_tta4.txt

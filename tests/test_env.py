@@ -131,6 +131,24 @@ def test_oracle_reduces_error_and_stops(params):
         assert float(E.error_of(s3)) < float(E.error_of(s2)) and float(r) > 0
 
 
+def test_soft_oracle_targets(params):
+    keys = jax.random.split(jax.random.PRNGKey(3), 256)
+    pts = jnp.zeros((8, 3), jnp.float32)
+    _, states = jax.vmap(lambda k: E.reset(k, pts, E.Z, params))(keys)
+    oracle = np.asarray(jax.vmap(E.oracle_action, in_axes=(0, None))(states, params))
+    hard = np.asarray(jax.vmap(E.oracle_targets, in_axes=(0, None, None))(states, params, 0.0))
+    np.testing.assert_array_equal(hard, np.eye(params.num_actions)[oracle])
+    soft = np.asarray(jax.vmap(E.oracle_targets, in_axes=(0, None, None))(states, params, 1.0))
+    np.testing.assert_allclose(soft.sum(-1), 1.0, atol=1e-5)
+    assert (soft > 0).all() and (soft.max(-1) < 1.0).any()
+    np.testing.assert_array_equal(soft.argmax(-1), oracle)  # the best action keeps the most mass
+    # an action 1 degree worse than the best gets e^-1 of its weight
+    errs = np.asarray(jax.vmap(E.candidate_errors, in_axes=(0, None))(states, params))
+    ang = np.degrees(2 * np.arcsin(errs / 2))
+    ratio = soft / soft.max(-1, keepdims=True)
+    np.testing.assert_allclose(ratio, np.exp(-(ang - ang.min(-1, keepdims=True))), rtol=1e-3, atol=1e-6)
+
+
 def test_multiscale_action_set_is_data():
     p = E.make_params((2.0, 4.0, 8.0), t_max=20)
     assert p.num_actions == 13 and p.stop_action == 12

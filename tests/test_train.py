@@ -10,7 +10,7 @@ import pytest
 
 from upright_jax.a2c import Transition, a2c_losses, make_trainer, n_step_returns
 from upright_jax.checkpoint import Checkpointer, CheckpointError, find_checkpoint_dir, restore
-from upright_jax.config import ConfigError, load_config
+from upright_jax.config import ConfigError, base_config, load_config, with_defaults
 from upright_jax.networks import ActorCritic, BaseNet
 from upright_jax.train import RunError, train
 
@@ -48,7 +48,7 @@ def test_returns_bootstrap_and_stop():
     # three steps; env 0 stops at step 1, env 1 runs to t_max and is bootstrapped with V(s_T)
     reward = jnp.array([[5.0, 5.0], [-1.0, -1.0], [0.0, 5.0]])
     stopped = jnp.array([[False, False], [True, False], [False, False]])
-    traj = Transition(logits=None, value=None, action=None, oracle=None, reward=reward, valid=None,
+    traj = Transition(logits=None, value=None, action=None, oracle=None, oracle_p=None, reward=reward, valid=None,
                       stopped=stopped, up=None, up_target=None)
     R = np.asarray(n_step_returns(traj, jnp.array([100.0, 10.0]), 0.5))
     assert np.isclose(R[1, 0], -1.0) and np.isclose(R[0, 0], 5.0 + 0.5 * -1.0)
@@ -61,7 +61,8 @@ def test_losses_ignore_steps_after_the_end():
     rng = np.random.default_rng(0)
     logits = jnp.asarray(rng.normal(size=(T, B, A)), jnp.float32)
     base = dict(logits=logits, value=jnp.zeros((T, B)), action=jnp.zeros((T, B), jnp.int32),
-                oracle=jnp.ones((T, B), jnp.int32), reward=jnp.ones((T, B)), stopped=jnp.zeros((T, B), bool),
+                oracle=jnp.ones((T, B), jnp.int32), oracle_p=jax.nn.one_hot(jnp.ones((T, B), jnp.int32), A),
+                reward=jnp.ones((T, B)), stopped=jnp.zeros((T, B), bool),
                 up=jnp.zeros((T, B, 3)), up_target=jnp.ones((T, B, 3)))
     valid = jnp.array([[1, 1], [1, 1], [0, 1], [0, 1]], bool)
     L1 = a2c_losses(Transition(valid=valid, **base), jnp.ones((T, B)), {})
@@ -117,6 +118,27 @@ def test_imitation_learns_the_oracle(tiny_data_path):
     first, last = np.mean(hist[:20], axis=0), np.mean(hist[-20:], axis=0)
     assert last[0] < 0.75 * first[0]  # cross-entropy on the oracle's actions falls
     assert last[1] > 0.5 and first[1] < 0.4  # argmax agrees with the oracle (5 actions: chance 0.2)
+
+
+@pytest.mark.parametrize("tau", [0.0, 1.0])
+def test_warm_start_learns_the_oracle(tiny_data_path, tau):
+    """The single-state warm start, with one-hot or soft targets, learns the oracle's choices."""
+    from upright_jax.data import load_dataset
+
+    cfg = tiny(tiny_data_path, f"oracle.soft_tau_deg={tau}", "oracle.pretrain_updates=200",
+               "oracle.pretrain_batch=64", "train.lr=3e-3")
+    ds = load_dataset(tiny_data_path)
+    pts, up = jnp.asarray(ds.points), jnp.asarray(ds.up)
+    tr = make_trainer(cfg)
+    pretrain = jax.jit(tr.pretrain)
+    s = tr.init(jax.random.PRNGKey(0))
+    hist = []
+    for i in range(200):
+        s, m = pretrain(s, pts, up)
+        hist.append((float(m["imitation"]), float(m["oracle_agree"])))
+    first, last = np.mean(hist[:10], axis=0), np.mean(hist[-10:], axis=0)
+    assert np.isfinite(last).all() and last[0] < first[0]
+    assert last[1] > 0.5 and first[1] < 0.4
 
 
 def test_checkpoint_round_trip_and_corruption(tmp_path, tiny_data_path):
@@ -182,6 +204,17 @@ def test_config_errors():
         load_config("tiny", ["train.lr=fast"])
     c = load_config("quick", ["train.lr=3e-4", "env.step_degrees=[2.0, 4.0]"])
     assert c["train"]["lr"] == 3e-4 and c["env"]["step_degrees"] == [2.0, 4.0]
+
+
+def test_old_saved_config_gets_new_keys_with_defaults():
+    c = load_config("quick")
+    old = json.loads(json.dumps(c))
+    del old["oracle"]["soft_tau_deg"], old["eval"]
+    filled = with_defaults(old)
+    assert filled["oracle"]["soft_tau_deg"] == base_config()["oracle"]["soft_tau_deg"]
+    assert filled["eval"] == base_config()["eval"]
+    assert filled["oracle"]["pretrain_updates"] == c["oracle"]["pretrain_updates"]  # kept, not reset
+    assert "soft_tau_deg" not in old["oracle"]  # the input is not modified
 
 
 def _cli(*args, cwd=REPO):

@@ -47,6 +47,7 @@ class Transition(NamedTuple):
     value: jax.Array  # (B,)
     action: jax.Array  # (B,)
     oracle: jax.Array  # (B,) the greedy oracle's action at this state
+    oracle_p: jax.Array  # (B, A) the imitation target (E.oracle_targets; one-hot of oracle at tau 0)
     reward: jax.Array  # (B,)
     valid: jax.Array  # (B,) the step belongs to a live episode
     stopped: jax.Array  # (B,) this step was a stop
@@ -95,12 +96,14 @@ def reset_batch(key: chex.PRNGKey, pts: jax.Array, up: jax.Array, env_params: E.
 
 
 def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, state: E.EnvState,
-            greedy: bool = False, behaviour_mix: jax.Array | float = 0.0):
-    """Run the policy for ``t_max`` steps on a batch.  Returns ``(final_state, transitions, last_value)``."""
+            greedy: bool = False, behaviour_mix: jax.Array | float = 0.0, soft_tau: float = 0.0):
+    """Run the policy for ``t_max`` steps on a batch.  Returns ``(final_state, transitions, last_value)``.
+    ``soft_tau`` (degrees) sets the imitation targets recorded with each step (E.oracle_targets)."""
     batch = obs.shape[0]
     carry = network.initial_carry(batch)
     vstep = jax.vmap(E.step, in_axes=(0, 0, None))
     voracle = jax.vmap(E.oracle_action, in_axes=(0, None))
+    vtargets = jax.vmap(E.oracle_targets, in_axes=(0, None, None))
 
     def body(c, k):
         lstm, s, o = c
@@ -110,14 +113,14 @@ def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, st
             action = jnp.argmax(logits, axis=-1).astype(jnp.int32)
         else:
             action = jax.random.categorical(ka, jax.lax.stop_gradient(logits)).astype(jnp.int32)
-        oracle = voracle(s, env_params)
+        oracle, oracle_p = voracle(s, env_params), vtargets(s, env_params, soft_tau)
         use_oracle = jax.random.uniform(km, (batch,)) < behaviour_mix
         action = jnp.where(use_oracle, oracle, action)
         o2, s2, reward, _, info = vstep(s, action, env_params)
         stopped = info.valid & (action == env_params.stop_action)
         up_target = jnp.einsum("bji,bj->bi", s.rot, s.up_true)
-        return (lstm, s2, o2), Transition(logits, value, action, oracle, reward, info.valid, stopped, up,
-                                          up_target)
+        return (lstm, s2, o2), Transition(logits, value, action, oracle, oracle_p, reward, info.valid,
+                                          stopped, up, up_target)
 
     keys = jax.random.split(key, env_params.t_max)
     (lstm, final, last_obs), traj = jax.lax.scan(body, (carry, state, obs), keys)
@@ -156,8 +159,7 @@ def a2c_losses(traj: Transition, returns: jax.Array, tc: dict):
     policy = -(mask * logp_a * adv).sum() / n
     value = (mask * 0.5 * (returns - traj.value) ** 2).sum() / n
     entropy = (mask * -(jnp.exp(logp) * logp).sum(-1)).sum() / n
-    logp_o = jnp.take_along_axis(logp, traj.oracle[..., None], axis=-1)[..., 0]
-    imitation = -(mask * logp_o).sum() / n
+    imitation = -(mask * (traj.oracle_p * logp).sum(-1)).sum() / n
     agree = (mask * (jnp.argmax(traj.logits, -1) == traj.oracle)).sum() / n
     up_err = (mask * jnp.linalg.norm(traj.up - traj.up_target, axis=-1)).sum() / n
     return dict(policy=policy, value=value, entropy=entropy, imitation=imitation, oracle_agree=agree,
@@ -199,6 +201,7 @@ def make_trainer(config: dict, axis_name: str | None = None):
     tc, oc = config["train"], config["oracle"]
     optimizer = make_optimizer(tc)
     batch, n_points = int(tc["num_envs"]), int(config["env"]["n_points"])
+    soft_tau = float(oc["soft_tau_deg"])
 
     def init(key: chex.PRNGKey) -> TrainState:
         k_init, k_state = jax.random.split(key)
@@ -210,7 +213,7 @@ def make_trainer(config: dict, axis_name: str | None = None):
         k_reset, k_roll = jax.random.split(key)
         obs, state = reset_batch(k_reset, pts, up, env_params)
         final, traj, last_value = rollout(network, params, env_params, k_roll, obs, state,
-                                          behaviour_mix=oc["behaviour_mix"])
+                                          behaviour_mix=oc["behaviour_mix"], soft_tau=soft_tau)
         returns = n_step_returns(traj, last_value, tc["gamma"])
         L = a2c_losses(traj, returns, tc)
         a2c_on = (step >= oc["a2c_start"]).astype(jnp.float32)
@@ -227,6 +230,7 @@ def make_trainer(config: dict, axis_name: str | None = None):
         return loss, metrics
 
     pre_batch, near = int(oc["pretrain_batch"]), float(oc["pretrain_near_frac"])
+    near_max = float(oc["pretrain_near_max"])
 
     def pretrain_loss(params, key, pts, up, step):
         """Imitation warm start on single states: one forward per sample instead of a rollout."""
@@ -235,7 +239,7 @@ def make_trainer(config: dict, axis_name: str | None = None):
         # Half of the states near upright, where the agent spends most of its steps: pull the
         # predicted frame part of the way toward the truth (a partial rotation about u×ẑ).
         frac = jnp.where(jax.random.uniform(k_near, (pts.shape[0],)) < near,
-                         jax.random.uniform(k_scale, (pts.shape[0],), maxval=0.25), 1.0)
+                         jax.random.uniform(k_scale, (pts.shape[0],), maxval=near_max), 1.0)
         state = state._replace(rot=jax.vmap(partial_turn)(state.up_true, 1.0 - frac))
         state = state._replace(up_pred=state.rot[:, :, 2])
         obs = jax.vmap(E.observe)(state)
@@ -243,7 +247,8 @@ def make_trainer(config: dict, axis_name: str | None = None):
         oracle = jax.vmap(E.oracle_action, in_axes=(0, None))(state, env_params)
         target = jnp.einsum("bji,bj->bi", state.rot, state.up_true)
         logp = jax.nn.log_softmax(logits)
-        ce = -jnp.take_along_axis(logp, oracle[:, None], axis=-1).mean()
+        targets = jax.vmap(E.oracle_targets, in_axes=(0, None, None))(state, env_params, soft_tau)
+        ce = -(targets * logp).sum(-1).mean()
         up_err = jnp.linalg.norm(up_hat - target, axis=-1).mean()
         loss = ce + tc["aux_up_coef"] * up_err
         agree = (jnp.argmax(logits, -1) == oracle).mean()

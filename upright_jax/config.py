@@ -70,6 +70,19 @@ def base_config() -> dict:
     return _load_module(REPO_CONFIGS / "base.py")
 
 
+def with_defaults(cfg: dict, defaults: dict | None = None) -> dict:
+    """``cfg`` with every key it lacks filled in from ``base.py``: a config saved by an older
+    version (a checkpoint's, a workdir's) still loads.  A new key's default keeps the old behaviour."""
+    defaults = base_config() if defaults is None else defaults
+    out = dict(cfg)
+    for k, v in defaults.items():
+        if k not in out:
+            out[k] = v
+        elif isinstance(v, dict) and isinstance(out[k], dict):
+            out[k] = with_defaults(out[k], v)
+    return out
+
+
 def check_keys(cfg: dict, where: str) -> None:
     valid = flatten(base_config())
     unknown = sorted(set(flatten(cfg)) - set(valid))

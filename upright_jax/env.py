@@ -216,6 +216,16 @@ def oracle_action(state: EnvState, params: EnvParams) -> jax.Array:
     return jnp.where(errs[best] < errs[-1], best, params.stop_action).astype(jnp.int32)
 
 
+def oracle_targets(state: EnvState, params: EnvParams, tau_deg: float) -> jax.Array:
+    """(A,) soft imitation targets: a softmax over how much each action falls short of the best
+    one, ``exp(-(e_a - e_min) / tau)`` with the errors as angles in degrees.  ``tau_deg <= 0``
+    gives the greedy oracle's one-hot action."""
+    if tau_deg <= 0:
+        return jax.nn.one_hot(oracle_action(state, params), params.num_actions, dtype=jnp.float32)
+    ang = jnp.degrees(2.0 * jnp.arcsin(jnp.clip(candidate_errors(state, params) / 2.0, 0.0, 1.0)))
+    return jax.nn.softmax(-(ang - ang.min()) / tau_deg)
+
+
 def rollout_oracle(state: EnvState, params: EnvParams) -> EnvState:
     """Run the greedy oracle to the end of the episode (no network needed)."""
 

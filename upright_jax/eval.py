@@ -11,6 +11,7 @@ numbers do not depend on the batch size and the same seed gives the same numbers
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 
 import jax
@@ -40,6 +41,13 @@ def robust_mean(ups: jax.Array, inlier_deg: float = 10.0) -> jax.Array:
     return m / jnp.linalg.norm(m, axis=-1, keepdims=True)
 
 
+def draw_sample(key, pts, up, env_params: E.EnvParams, n_points: int):
+    """One evaluation sample: ``n_points`` of the cloud's points and a rotation, from ``key``."""
+    k_rot, k_pts = jax.random.split(key)
+    idx = jax.random.choice(k_pts, pts.shape[0], (n_points,), replace=pts.shape[0] < n_points)
+    return E.reset(k_rot, pts[idx], up, env_params)
+
+
 def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1):
     """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
 
@@ -47,11 +55,7 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
     copy is oriented, the K predicted up vectors are turned back and combined by ``robust_mean``.
     """
     tta = max(1, int(tta))
-
-    def draw(key, pts, up):
-        k_rot, k_pts = jax.random.split(key)
-        idx = jax.random.choice(k_pts, pts.shape[0], (n_points,), replace=pts.shape[0] < n_points)
-        return E.reset(k_rot, pts[idx], up, env_params)
+    draw = functools.partial(draw_sample, env_params=env_params, n_points=n_points)
 
     def predict(params, obs, state):
         if kind == "basenet":
@@ -145,10 +149,11 @@ def load_model(checkpoint: str, which: str = "best"):
     """``(config, network, env_params, params)`` from a run directory or a checkpoint folder."""
     from .a2c import make_trainer
     from .checkpoint import find_checkpoint_dir, read_meta, restore
+    from .config import with_defaults
 
     d = find_checkpoint_dir(checkpoint, which)
     meta = read_meta(d)
-    config = meta["config"]
+    config = with_defaults(meta["config"])
     tr = make_trainer(config)
     network, env_params, init = tr.network, tr.env_params, tr.init
     template = jax.eval_shape(init, jax.random.PRNGKey(0))

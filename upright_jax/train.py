@@ -20,7 +20,7 @@ import numpy as np
 
 from .a2c import make_trainer
 from .checkpoint import Checkpointer, CheckpointError, restore
-from .config import ConfigError, fingerprint, load_config, save_json_atomic, to_json
+from .config import ConfigError, fingerprint, load_config, save_json_atomic, to_json, with_defaults
 from .data.dataset import DatasetError, atomic_write, get_dataset
 from .eval import make_batch_eval, evaluate_errors, summarize
 
@@ -37,7 +37,7 @@ def check_workdir(workdir: str, config: dict, resume: bool) -> None:
         return
     try:
         with open(path) as f:
-            old = json.load(f)
+            old = with_defaults(json.load(f))
     except (OSError, json.JSONDecodeError) as e:
         raise RunError(f"{path}: unreadable ({e}); choose another --workdir") from e
     same = fingerprint(old) == fingerprint(config)
