@@ -1,5 +1,6 @@
 """``quick`` with A2C alone (no oracle guidance, no auxiliary head; the same network, data and
-rotations): the side-by-side comparison, given 12 minutes of wall time (compare with the guided run's validation curve at the same time)."""
+rotations): the side-by-side comparison, given 12 minutes of wall time (compare with the guided
+run's validation curve at the same time)."""
 
 from quick import get_config as quick_config
 

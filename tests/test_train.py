@@ -48,8 +48,8 @@ def test_returns_bootstrap_and_stop():
     # three steps; env 0 stops at step 1, env 1 runs to t_max and is bootstrapped with V(s_T)
     reward = jnp.array([[5.0, 5.0], [-1.0, -1.0], [0.0, 5.0]])
     stopped = jnp.array([[False, False], [True, False], [False, False]])
-    traj = Transition(logits=None, value=None, action=None, oracle=None, oracle_p=None, reward=reward, valid=None,
-                      stopped=stopped, up=None, up_target=None)
+    traj = Transition(logits=None, value=None, action=None, oracle=None, oracle_p=None, reward=reward,
+                      valid=None, stopped=stopped, up=None, up_target=None)
     R = np.asarray(n_step_returns(traj, jnp.array([100.0, 10.0]), 0.5))
     assert np.isclose(R[1, 0], -1.0) and np.isclose(R[0, 0], 5.0 + 0.5 * -1.0)
     assert np.isclose(R[2, 1], 5.0 + 0.5 * 10.0)
@@ -215,6 +215,8 @@ def test_old_saved_config_gets_new_keys_with_defaults():
     assert filled["eval"] == base_config()["eval"]
     assert filled["oracle"]["pretrain_updates"] == c["oracle"]["pretrain_updates"]  # kept, not reset
     assert "soft_tau_deg" not in old["oracle"]  # the input is not modified
+    with pytest.raises(ConfigError, match="mapping"):
+        with_defaults([1, 2])
 
 
 def _cli(*args, cwd=REPO):

@@ -74,6 +74,8 @@ def with_defaults(cfg: dict, defaults: dict | None = None) -> dict:
     """``cfg`` with every key it lacks filled in from ``base.py``: a config saved by an older
     version (a checkpoint's, a workdir's) still loads.  A new key's default keeps the old behaviour."""
     defaults = base_config() if defaults is None else defaults
+    if not isinstance(cfg, dict):
+        raise ConfigError(f"a config must be a mapping of keys to values, got {type(cfg).__name__}")
     out = dict(cfg)
     for k, v in defaults.items():
         if k not in out:

@@ -38,7 +38,7 @@ def check_workdir(workdir: str, config: dict, resume: bool) -> None:
     try:
         with open(path) as f:
             old = with_defaults(json.load(f))
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, json.JSONDecodeError, ConfigError) as e:
         raise RunError(f"{path}: unreadable ({e}); choose another --workdir") from e
     same = fingerprint(old) == fingerprint(config)
     if not resume:
