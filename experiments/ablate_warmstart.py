@@ -27,7 +27,8 @@ import time
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-from upright_jax.config import fingerprint, load_config, save_json_atomic, with_defaults  # noqa: E402
+from upright_jax.config import load_config, save_json_atomic  # noqa: E402
+from upright_jax.train import check_workdir  # noqa: E402
 
 UPDATES = 1500
 # the recipe before this ablation (the first committed quick), expressed as overrides of quick
@@ -66,10 +67,7 @@ def finished(workdir: str, config: dict) -> bool:
     path = os.path.join(workdir, "config.json")
     if not os.path.exists(path):
         return False
-    with open(path) as f:
-        old = with_defaults(json.load(f))
-    if fingerprint(old) != fingerprint(config):
-        raise SystemExit(f"{workdir}: holds a different run; remove it or pass another --workdirs")
+    check_workdir(workdir, config, resume=True)  # RunError if it holds a different run
     rows = [json.loads(line) for line in open(os.path.join(workdir, "metrics.jsonl"))]
     return bool(rows) and rows[-1].get("update", 0) >= UPDATES
 

@@ -25,7 +25,7 @@ sys.path.insert(0, REPO)
 from upright_jax import env as E  # noqa: E402
 from upright_jax.a2c import rollout  # noqa: E402
 from upright_jax.data.dataset import get_dataset  # noqa: E402
-from upright_jax.eval import draw_sample, load_model  # noqa: E402
+from upright_jax.eval import draw_sample, evaluate_errors, load_model  # noqa: E402
 
 
 def analyse(checkpoint: str, split: str, which: str, seed: int = 0) -> None:
@@ -34,7 +34,7 @@ def analyse(checkpoint: str, split: str, which: str, seed: int = 0) -> None:
     n_points = config["env"]["n_points"]
 
     @jax.jit
-    def run(pts, up, keys):
+    def run(params, pts, up, keys):
         obs, st = jax.vmap(lambda k, p, u: draw_sample(k, p, u, env_params, n_points))(keys, pts, up)
         final, traj, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, st, greedy=True)
         aux_first = traj.up[0] / jnp.linalg.norm(traj.up[0], axis=-1, keepdims=True)  # rot = I at t = 0
@@ -43,16 +43,7 @@ def analyse(checkpoint: str, split: str, which: str, seed: int = 0) -> None:
                     aux_first=E.angle_deg(aux_first, st.up_true),
                     steps=traj.valid.sum(0))
 
-    base = jax.random.PRNGKey(seed)
-    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(len(ds)))
-    out = {}
-    for s in range(0, len(ds), 64):
-        e = min(s + 64, len(ds))
-        sl = np.concatenate([np.arange(s, e), np.full(64 - (e - s), e - 1)])
-        r = run(jnp.asarray(ds.points[sl]), jnp.asarray(ds.up[sl]), keys[sl])
-        for k, v in r.items():
-            out.setdefault(k, []).append(np.asarray(v)[: e - s])
-    r = {k: np.concatenate(v) for k, v in out.items()}
+    r = evaluate_errors(run, params, ds.points, ds.up, seed)
     miss = r["err"] > 15.0
     print(f"{ckpt} ({config['name']}) on {ds.source}:{split}, n={len(ds)}, greedy, seed {seed}")
     print(f"  agent ≤15°: {1 - miss.mean():.3f}; the auxiliary head's up estimate at the first step alone "

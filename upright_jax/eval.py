@@ -83,11 +83,12 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
 
 def evaluate_errors(run, params, points: np.ndarray, up: np.ndarray, seed: int = 0, batch: int = 64,
                     progress: bool = False) -> dict:
-    """Errors (degrees) of every sample, for the agent, doing nothing and the oracle."""
+    """Every sample's outputs of ``run`` (from ``make_batch_eval``: the errors in degrees of the
+    agent, doing nothing and the oracle), as arrays of length ``len(points)``."""
     n = points.shape[0]
     base = jax.random.PRNGKey(seed)
     keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.arange(n))
-    out = {"agent": [], "identity": [], "oracle": []}
+    out = {}
     starts = range(0, n, batch)
     if progress:
         from tqdm import tqdm
@@ -98,8 +99,8 @@ def evaluate_errors(run, params, points: np.ndarray, up: np.ndarray, seed: int =
         pad = batch - (e - s)  # pad the last batch so one compiled shape serves all
         sl = np.concatenate([np.arange(s, e), np.full(pad, e - 1)])
         r = run(params, jnp.asarray(points[sl]), jnp.asarray(up[sl]), keys[sl])
-        for k in out:
-            out[k].append(np.asarray(r[k])[: e - s])
+        for k, v in r.items():
+            out.setdefault(k, []).append(np.asarray(v)[: e - s])
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
