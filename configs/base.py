@@ -16,6 +16,16 @@ def get_config():
             "n_shapes": 2000,  # procedural source only
             "stored_points": 2048,  # points kept per cloud in the cache
             "library_seed": 0,  # seed of the procedural shapes
+            # several sources with weights instead of data.source, e.g.
+            # [{"source": "procedural", "scan": "partial", "weight": 1.0}, {"source": "sh3d", "weight": 2.0}];
+            # an entry may set any key above; clouds are resampled to stored_points (data/sources.py)
+            "mixture": [],
+        },
+        # training-time perturbations of the drawn clouds (a2c.augment_clouds); 0 = off
+        "augment": {
+            "noise_std": 0.0,  # gaussian jitter, in unit radii
+            "scale": 0.0,  # per-axis scale factor exp(U[-scale, scale])
+            "density": 0.0,  # uneven density: points drawn with weight exp(k p·d), k ~ U[0, density]
         },
         "env": {
             "step_degrees": [4.0],  # ω; several values give a multi-scale action set
@@ -24,6 +34,9 @@ def get_config():
             "reward_better": 5.0,
             "reward_worse": -1.0,
             "rotations": "hemisphere",  # hemisphere | sphere | none
+            # the frame an episode starts from: identity (the cloud as given, the paper) | pca (its
+            # principal axes, in one of four sign variants; env.start_state)
+            "start": "identity",
             "n_points": 2048,  # points the agent sees, resampled from the cache every draw
         },
         "model": {
@@ -78,6 +91,8 @@ def get_config():
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)
             "n_val": 256,  # validation samples (fixed rotations)
+            # mixture labels to validate on (data/sources.py); [] = every source's val split
+            "val_sources": [],
             "batch": 64,
         },
         "log": {"every": 20},

@@ -79,7 +79,7 @@ def main():
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
 
-    from upright_jax.data.dataset import get_dataset
+    from upright_jax.data.sources import get_dataset
     from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, summarize
 
     rows = {}

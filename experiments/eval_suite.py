@@ -1,67 +1,105 @@
-"""Evaluate one trained model on several datasets, each beside the do-nothing baseline and the
-greedy-oracle ceiling on the same rotated samples.
+"""Evaluate one trained model on several datasets, rotation samplers and TTA settings, each beside
+the do-nothing baseline and the greedy-oracle ceiling on the same rotated samples.
 
-    python experiments/eval_suite.py --checkpoint runs/quick \
-        --on procedural:test sh3d:all flightgear:all [--tta 1] [--json results/x.json]
+    python experiments/eval_suite.py [--checkpoint assets/models/orient] \
+        --on sh3d:test sh3d_partial:test flightgear:all procedural:test procedural_partial:test \
+        [--rotations hemisphere sphere] [--tta 1 8] [--json results/x.json] [--md results/x.md]
 
-Each ``--on`` item is ``SOURCE:SPLIT``; SOURCE is ``procedural`` (the config's own library), a
-dataset name (``data/NAME.npz``) or a path.  Rotations are the paper's hemisphere ones unless
-``--rotations`` says otherwise (prerotated single scans are used as they are).
+Each ``--on`` item is ``SOURCE:SPLIT``.  SOURCE is ``procedural`` (the library at the model
+config's size, complete clouds), ``procedural_partial`` / ``procedural_single`` (its partial or
+single-scan clouds), a dataset name (``data/NAME.npz``) or a path.  Prerotated clouds (single
+scans) are used in the pose they were scanned in, so their rows do not depend on ``--rotations``;
+they are evaluated once, under the rotation label ``as scanned``.  Results are deterministic for a
+seed: every sample's rotation and points come from ``fold_in(PRNGKey(seed), i)``.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import platform
-
+import time
 
 from upright_jax.config import save_json_atomic
-from upright_jax.data.dataset import get_dataset
+from upright_jax.data.dataset import atomic_write
+from upright_jax.data.sources import get_dataset, named_source
 from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, report
+
+
+def dataset_for(item: str, config: dict):
+    source, split = item.rsplit(":", 1) if ":" in item else (item, "test")
+    return get_dataset(named_source(config["data"], source), progress=False).select_split(split), split
+
+
+def fmt(s):
+    return f"{s['acc15']:.3f} / {s['acc10']:.3f} / {s['acc5']:.3f}"
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
     ap.add_argument("--on", nargs="+", required=True, metavar="SOURCE:SPLIT")
-    ap.add_argument("--rotations", default="hemisphere")
-    ap.add_argument("--tta", type=int, default=1)
+    ap.add_argument("--rotations", nargs="+", default=["hemisphere"], choices=["hemisphere", "sphere"])
+    ap.add_argument("--tta", nargs="+", type=int, default=[1])
+    ap.add_argument("--coarse", nargs="+", type=int, default=[0], choices=[0, 1],
+                    help="1: start from the auxiliary head's one-shot guess (eval.coarse_start); '0 1' runs both")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--per-category", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--md", default=None, help="also write the table as Markdown")
     args = ap.parse_args()
 
+    t0 = time.time()
     config, network, env_params, params, ckpt = load_model(args.checkpoint)
-    print(f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; model {ckpt} "
-          f"({config['name']}, trained on {config['data']['source']}/{config['data']['scan']}), tta={args.tta}")
-    hdr = f"{'tested on':<30}{'n':>6}   {'agent 15/10/5':<20}{'do nothing 15/10/5':<22}{'oracle 15/10/5':<20}{'agent mean/median':<18}"
+    trained_on = ([e["source"] + ("" if e["source"] != "procedural" else f"/{e.get('scan', 'complete')}")
+                   for e in config["data"]["mixture"]] or [f"{config['data']['source']}/{config['data']['scan']}"])
+    head = (f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; model {os.path.relpath(ckpt)} "
+            f"({config['name']}, trained on {' + '.join(trained_on)}; train splits only)")
+    print(head)
+    hdr = (f"{'tested on':<28}{'rotations':<18}{'tta':>4}{'n':>6}   {'agent 15/10/5':<24}{'do nothing 15/10/5':<24}"
+           f"{'oracle 15/10/5':<24}{'agent mean/median':<18}")
     print(hdr)
     print("-" * len(hdr))
-    results = {}
+    md = [head, "", "| tested on | rotations | TTA | n | agent ≤15 / ≤10 / ≤5 | do nothing | oracle | mean / median error |",
+          "|---|---|---|---|---|---|---|---|"]
+    results = []
     for item in args.on:
-        source, split = item.rsplit(":", 1) if ":" in item else (item, "test")
-        data_cfg = {**config["data"], "source": source}  # "procedural": the library at the config's size
-        ds = get_dataset(data_cfg, progress=False).select_split(split)
-        rot = "none" if ds.prerotated else args.rotations
-        run = make_batch_eval(network, env_params.replace(rotations=rot), config["model"]["kind"],
-                              config["env"]["n_points"], args.tta)
-        errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
-        rep = report(errors, ds.category, ds.category_names)
-        rep.update(rotations=rot, split=split, data=ds.source)
-        results[item] = rep
-        f = lambda s: f"{s['acc15']:.3f}/{s['acc10']:.3f}/{s['acc5']:.3f}"
-        b = rep["baselines"]
-        label = item
-        print(f"{label:<30}{rep['n']:>6}   {f(rep):<20}{f(b['identity']):<22}{f(b['oracle']):<20}"
-              f"{rep['mean_err_deg']:.1f}/{rep['median_err_deg']:.1f}")
-        if args.per_category:
-            for cat, d in rep["per_category"].items():
-                print(f"  {cat:<28}{d['agent']['n']:>6}   {f(d['agent']):<20}{f(d['identity']):<22}{f(d['oracle']):<20}")
+        ds, split = dataset_for(item, config)
+        rots = ["as scanned"] if ds.prerotated else args.rotations
+        for rot in rots:
+            for tta, coarse in [(t, c) for t in args.tta for c in args.coarse]:
+                run = make_batch_eval(network, env_params.replace(rotations="none" if ds.prerotated else rot),
+                                      config["model"]["kind"], config["env"]["n_points"], tta, bool(coarse))
+                errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
+                rep = report(errors, ds.category, ds.category_names)
+                rep.update(on=item, rotations=rot, split=split, data=ds.source, tta=tta, coarse=bool(coarse))
+                results.append(rep)
+                b = rep["baselines"]
+                rlabel = rot + ("+coarse" if coarse else "")
+                print(f"{item:<28}{rlabel:<18}{tta:>4}{rep['n']:>6}   {fmt(rep):<24}{fmt(b['identity']):<24}"
+                      f"{fmt(b['oracle']):<24}{rep['mean_err_deg']:.1f}/{rep['median_err_deg']:.1f}", flush=True)
+                md.append(f"| {item} | {rlabel} | {tta} | {rep['n']} | **{fmt(rep)}** | {fmt(b['identity'])} | "
+                          f"{fmt(b['oracle'])} | {rep['mean_err_deg']:.1f}° / {rep['median_err_deg']:.1f}° |")
+                if args.per_category:
+                    for cat, d in rep["per_category"].items():
+                        print(f"  {cat:<26}{'':<18}{'':>4}{d['agent']['n']:>6}   {fmt(d['agent']):<24}"
+                              f"{fmt(d['identity']):<24}{fmt(d['oracle']):<24}")
+    took = time.time() - t0
+    print(f"total {took:.0f} s")
+    md.append("")
+    md.append(f"`python {' '.join(__import__('sys').argv)}` ({took:.0f} s)")
     if args.json:
-        save_json_atomic({"date": str(datetime.date.today()), "checkpoint": ckpt, "trained_on": config["data"],
-                          "config": config["name"], "tta": args.tta, "results": results}, args.json)
+        save_json_atomic({"date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs",
+                          "checkpoint": os.path.relpath(ckpt), "trained_on": trained_on, "config": config["name"],
+                          "seconds": took, "results": results}, args.json)
+    if args.md:
+        def _w(tmp):
+            with open(tmp, "w") as f:
+                f.write("\n".join(md) + "\n")
+
+        atomic_write(args.md, _w)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ sys.path.insert(0, REPO)
 
 from upright_jax import env as E  # noqa: E402
 from upright_jax.a2c import rollout  # noqa: E402
-from upright_jax.data.dataset import get_dataset  # noqa: E402
+from upright_jax.data.sources import get_dataset  # noqa: E402
 from upright_jax.eval import draw_sample, evaluate_errors, load_model  # noqa: E402
 
 

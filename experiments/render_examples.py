@@ -17,7 +17,8 @@ import numpy as np
 
 from upright_jax import env as E
 from upright_jax.a2c import rollout
-from upright_jax.data.dataset import atomic_write, get_dataset
+from upright_jax.data.dataset import atomic_write
+from upright_jax.data.sources import get_dataset
 from upright_jax.eval import load_model
 
 

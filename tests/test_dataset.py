@@ -3,8 +3,9 @@ import os
 import numpy as np
 import pytest
 
-from upright_jax.data.dataset import (DatasetError, atomic_write, get_dataset, load_dataset, normalize_cloud,
-                                      save_dataset, split_by_name)
+from upright_jax.data.dataset import (DatasetError, atomic_write, load_dataset, normalize_cloud, save_dataset,
+                                      split_by_name)
+from upright_jax.data.sources import get_dataset
 
 from conftest import synthetic_dataset
 

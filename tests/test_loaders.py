@@ -131,6 +131,167 @@ def test_modelnet_missing_layout(tmp_path):
         loaders.load_modelnet(tmp_path, **build_kw())
 
 
+# ----------------------------------------------------------------------------- ModelNet40 point clouds
+
+# the fixtures' shapes: three airplanes (cones, apex +Y) and two night stands (boxes tall along +Y);
+# both releases are +Y up
+MN_SHAPES = [("airplane_0001", "train"), ("airplane_0002", "train"), ("airplane_0003", "train"),
+             ("airplane_0004", "test"), ("night_stand_0001", "train"), ("night_stand_0002", "test")]
+
+
+def yup_cloud(sid, n=300):
+    mesh = cone_up("+y") if sid.startswith("airplane") else tall_box(1)
+    pts = trimesh.sample.sample_surface(mesh, n, seed=int(sid[-4:]))[0]
+    return pts * 3.0 + [1.0, 2.0, -0.5]  # not centred, not unit: the loader normalises
+
+
+def modelnet_resampled_tree(root, n=300):
+    d = root / "modelnet40_normal_resampled"
+    for sid, _ in MN_SHAPES:
+        cls = sid.rsplit("_", 1)[0]
+        (d / cls).mkdir(parents=True, exist_ok=True)
+        p = yup_cloud(sid, n if sid != "night_stand_0002" else 100)  # fewer points than asked: resampled up
+        nrm = np.tile([0.0, 1.0, 0.0], (len(p), 1))
+        np.savetxt(d / cls / f"{sid}.txt", np.c_[p, nrm], fmt="%.6f", delimiter=",")
+    for part in ("train", "test"):
+        (d / f"modelnet40_{part}.txt").write_text("".join(f"{s}\n" for s, sp in MN_SHAPES if sp == part))
+    (d / "modelnet40_shape_names.txt").write_text("airplane\nnight_stand\n")
+    return d
+
+
+def check_modelnet_clouds(ds, parts):
+    """``parts``: {shape name: "train" or "test"}, the release's split."""
+    assert ds.category_names == ["airplane", "night_stand"] and ds.points.shape == (6, N, 3)
+    assert sorted(ds.name) == sorted(parts)
+    for i, name in enumerate(ds.name):
+        p = ds.points[i]
+        np.testing.assert_allclose(p.mean(0), 0, atol=1e-5)  # dataset.normalize_cloud
+        assert np.linalg.norm(p, axis=1).max() == pytest.approx(1.0, abs=1e-5)
+        if name.startswith("airplane"):
+            assert apex_is_up(p)  # +Y went to +Z, not -Z
+        else:
+            assert tall_axis(p) == 2
+    np.testing.assert_array_equal(ds.up, np.tile([0, 0, 1], (6, 1)))
+    assert not ds.prerotated
+    split = dict(zip(ds.name, ds.split))
+    for name, part in parts.items():  # the official test split is kept; val comes out of train
+        want = (SPLITS["test"],) if part == "test" else (SPLITS["train"], SPLITS["val"])
+        assert split[name] in want, (name, split[name])
+    # three train airplanes: one goes to validation (by name, as for the OFF meshes); one night stand stays
+    assert [split[n] for n in parts if n.startswith("airplane")].count(SPLITS["val"]) == 1
+    assert SPLITS["val"] not in [split[n] for n in parts if n.startswith("night_stand")]
+
+
+def test_modelnet_resampled(tmp_path):
+    d = modelnet_resampled_tree(tmp_path)
+    ds = loaders.load_modelnet_resampled(d, **build_kw())
+    check_modelnet_clouds(ds, {f"{s.rsplit('_', 1)[0]}/{s}": part for s, part in MN_SHAPES})
+    assert ds.source == "modelnet40_resampled:complete"
+    # the folder that holds the release folder works too; the same seed gives the same clouds
+    ds2 = loaders.load_modelnet_resampled(tmp_path, **build_kw())
+    np.testing.assert_array_equal(ds.points, ds2.points)
+    np.testing.assert_array_equal(ds.split, ds2.split)
+    only = loaders.load_modelnet_resampled(d, categories=["night_stand"], **build_kw())
+    assert only.category_names == ["night_stand"] and len(only) == 2
+    assert len(loaders.load_modelnet_resampled(d, max_shapes=3, **build_kw())) == 3
+
+
+def test_modelnet_resampled_errors(tmp_path):
+    with pytest.raises(DatasetError, match="modelnet40_train.txt"):
+        loaders.load_modelnet_resampled(tmp_path, **build_kw())
+    d = modelnet_resampled_tree(tmp_path)
+    with pytest.raises(DatasetError, match="complete clouds"):
+        loaders.load_modelnet_resampled(d, scan="partial", **build_kw())
+    with pytest.raises(DatasetError, match="modelnet10_train.txt"):
+        loaders.load_modelnet_resampled(d, classes=10, **build_kw())
+    bad = d / "airplane" / "airplane_0002.txt"
+    bad.write_text("0.1,0.2,0.3,0,1,0\n0.1,0.2\n")
+    with pytest.raises(DatasetError, match=f"{bad}.*malformed"):
+        loaders.load_modelnet_resampled(d, **build_kw())
+    bad.unlink()
+    with pytest.raises(DatasetError, match=f"{bad}: missing.*modelnet40_train.txt"):
+        loaders.load_modelnet_resampled(d, **build_kw())
+    (d / "modelnet40_test.txt").write_text("chair_0001\n")
+    with pytest.raises(DatasetError, match="chair_0001.*modelnet40_shape_names.txt"):
+        loaders.load_modelnet_resampled(d, **build_kw())
+    (d / "modelnet40_test.txt").write_text("airplane\n")
+    with pytest.raises(DatasetError, match="modelnet40_test.txt: line 1: bad shape id"):
+        loaders.load_modelnet_resampled(d, **build_kw())
+    (d / "modelnet40_test.txt").unlink()
+    with pytest.raises(DatasetError, match="modelnet40_test.txt: missing"):
+        loaders.load_modelnet_resampled(d, **build_kw())
+
+
+def modelnet_h5_tree(root, id2file=True):
+    d = root / "modelnet40_ply_hdf5_2048"
+    d.mkdir(parents=True)
+    (d / "shape_names.txt").write_text("airplane\nnight_stand\n")
+    for part, k in (("train", 0), ("test", 0)):
+        sids = [s for s, sp in MN_SHAPES if sp == part]
+        with h5py.File(d / f"ply_data_{part}{k}.h5", "w") as h:
+            h["data"] = np.stack([yup_cloud(s) for s in sids]).astype(np.float32)
+            h["label"] = np.array([[0 if s.startswith("airplane") else 1] for s in sids], np.uint8)
+            h["normal"] = np.zeros((len(sids), 300, 3), np.float32)  # the release has normals; unused
+        if id2file and part == "test":
+            (d / f"ply_data_{part}_{k}_id2file.json").write_text(
+                "[" + ", ".join(f'"{s.rsplit("_", 1)[0]}/{s}.ply"' for s in sids) + "]")
+    return d
+
+
+def test_modelnet_h5(tmp_path):
+    d = modelnet_h5_tree(tmp_path)
+    ds = loaders.load_modelnet_h5(d, **build_kw())
+    # test names from ply_data_test_0_id2file.json, train names from the file and index
+    parts = {"airplane/airplane_0004": "test", "night_stand/night_stand_0002": "test"}
+    parts.update({f"{c}/ply_data_train0_{i:04d}": "train" for i, c in enumerate(["airplane"] * 3 + ["night_stand"])})
+    check_modelnet_clouds(ds, parts)
+    assert ds.source == "modelnet40_h5:complete"
+    ds2 = loaders.load_modelnet_h5(tmp_path, **build_kw())  # the folder holding the release folder
+    np.testing.assert_array_equal(ds.points, ds2.points)
+
+
+def test_modelnet_h5_errors(tmp_path):
+    with pytest.raises(DatasetError, match="ply_data_train"):
+        loaders.load_modelnet_h5(tmp_path, **build_kw())
+    d = modelnet_h5_tree(tmp_path / "a")
+    (d / "shape_names.txt").unlink()
+    with pytest.raises(DatasetError, match="shape_names.txt: missing"):
+        loaders.load_modelnet_h5(d, **build_kw())
+    d = modelnet_h5_tree(tmp_path / "b")
+    with h5py.File(d / "ply_data_test0.h5", "a") as h:
+        h["label"][0] = 7
+    with pytest.raises(DatasetError, match="ply_data_test0.h5: labels must be"):
+        loaders.load_modelnet_h5(d, **build_kw())
+    with h5py.File(d / "ply_data_test0.h5", "a") as h:
+        del h["label"]
+    with pytest.raises(DatasetError, match="ply_data_test0.h5: no 'label'"):
+        loaders.load_modelnet_h5(d, **build_kw())
+    (d / "ply_data_test0.h5").write_bytes(b"not hdf5")
+    with pytest.raises(DatasetError, match="ply_data_test0.h5: cannot read HDF5"):
+        loaders.load_modelnet_h5(d, **build_kw())
+    d = modelnet_h5_tree(tmp_path / "c")
+    (d / "ply_data_test_0_id2file.json").write_text('["airplane/airplane_0004.ply"]')
+    with pytest.raises(DatasetError, match="id2file.json: expected a list of 2"):
+        loaders.load_modelnet_h5(d, **build_kw())
+
+
+def test_cli_modelnet_clouds(tmp_path, capsys):
+    for source, tree in (("modelnet-resampled", modelnet_resampled_tree), ("modelnet-h5", modelnet_h5_tree)):
+        d = tree(tmp_path / source)
+        out = tmp_path / f"{source}.npz"
+        assert cli_main(["build", "--source", source, "--root", str(d), "--n-points", "64", "--quiet",
+                         "--out", str(out)]) == 0
+        ds = load_dataset(out)
+        assert ds.points.shape == (6, 64, 3) and (ds.split == SPLITS["test"]).sum() == 2
+    capsys.readouterr()
+    assert cli_main(["build", "--source", "modelnet-resampled", "--modelnet-classes", "10", "--root",
+                     str(tmp_path / "modelnet-resampled"), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "modelnet10_train.txt" in capsys.readouterr().err
+    assert cli_main(["build", "--source", "modelnet-h5", "--root", str(tmp_path / "modelnet-h5"), "--scan",
+                     "partial", "--out", str(tmp_path / "x.npz")]) == 2
+    assert "complete clouds" in capsys.readouterr().err
+
+
 # ----------------------------------------------------------------------------- ShapeNet
 
 

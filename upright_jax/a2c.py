@@ -58,7 +58,7 @@ class Transition(NamedTuple):
 def env_params_from(config: dict) -> E.EnvParams:
     e = config["env"]
     return E.make_params(e["step_degrees"], e["t_max"], e["mu"], e["reward_better"], e["reward_worse"],
-                         e["rotations"])
+                         e["rotations"], e.get("start", "identity"))
 
 
 def make_optimizer(tc: dict) -> optax.GradientTransformation:
@@ -81,13 +81,64 @@ def make_optimizer(tc: dict) -> optax.GradientTransformation:
     return optax.chain(*parts)
 
 
-def sample_batch(key: chex.PRNGKey, points: jax.Array, up: jax.Array, batch: int, n_points: int):
-    """Draw ``batch`` shapes and ``n_points`` of each stored cloud's points, on the device."""
+def sample_batch(key: chex.PRNGKey, points: jax.Array, up: jax.Array, batch: int, n_points: int,
+                 weights: jax.Array | None = None, augment: dict | None = None):
+    """Draw ``batch`` shapes and ``n_points`` of each stored cloud's points, on the device.
+
+    ``weights`` (S,): the probability of each shape (a mixture's, ``sources.Pool.weights``);
+    None draws uniformly.  ``augment`` (the config's ``augment`` section) perturbs the drawn clouds
+    (``augment_clouds``); None or all zeros leaves them as stored."""
     chex.assert_rank(points, 3)
-    k1, k2 = jax.random.split(key)
-    idx = jax.random.randint(k1, (batch,), 0, points.shape[0])
-    pidx = jax.random.randint(k2, (batch, n_points), 0, points.shape[1])
-    return points[idx[:, None], pidx], up[idx]
+    k1, k2 = jax.random.split(key)  # as before augmentation existed: old runs draw the same batches
+    k3 = jax.random.fold_in(key, 1)
+    if weights is None:
+        idx = jax.random.randint(k1, (batch,), 0, points.shape[0])
+    else:
+        chex.assert_shape(weights, (points.shape[0],))
+        idx = jax.random.choice(k1, points.shape[0], (batch,), p=weights)
+    aug = augment or {}
+    pidx = draw_point_indices(k2, points[idx] if aug.get("density", 0.0) > 0 else points.shape[1],
+                              n_points, aug.get("density", 0.0), batch)
+    pts, u = points[idx[:, None], pidx], up[idx]
+    if any(aug.get(k, 0.0) > 0 for k in AUGMENTATIONS):
+        pts, u = augment_clouds(k3, pts, u, aug)
+    return pts, u
+
+
+AUGMENTATIONS = ("noise_std", "scale", "density")
+
+
+def draw_point_indices(key: chex.PRNGKey, clouds, n_points: int, density: float = 0.0, batch: int = 1):
+    """(batch, n_points) indices into stored clouds.  ``density`` 0: uniform with replacement
+    (``clouds`` may be just the number of stored points).  ``density`` > 0: uneven density, a
+    draw without replacement with weights ``exp(k p·d)`` for a random direction ``d`` and
+    ``k ~ U[0, density]`` per cloud (``clouds``: the (batch, M, 3) stored clouds)."""
+    if density <= 0:
+        m = clouds if isinstance(clouds, int) else clouds.shape[1]
+        return jax.random.randint(key, (batch, n_points), 0, m)
+    kd, kw, kg = jax.random.split(key, 3)
+    d = jax.random.normal(kd, (clouds.shape[0], 3))
+    d = d / jnp.linalg.norm(d, axis=-1, keepdims=True)
+    strength = jax.random.uniform(kw, (clouds.shape[0], 1), maxval=density)
+    logits = strength * jnp.einsum("bmi,bi->bm", clouds, d)
+    return jax.lax.top_k(logits + jax.random.gumbel(kg, logits.shape), n_points)[1]
+
+
+def augment_clouds(key: chex.PRNGKey, pts: jax.Array, up: jax.Array, aug: dict):
+    """Noise and per-axis scaling of a batch of clouds (B, N, 3), then re-centred and scaled to unit
+    radius as the stored clouds are.  Scaling by ``S`` maps the ground plane's normal ``u`` to
+    ``S⁻¹ u`` (normalised), so the up vectors stay true."""
+    kn, ks = jax.random.split(key)
+    if aug.get("scale", 0.0) > 0:
+        s = jnp.exp(jax.random.uniform(ks, (pts.shape[0], 1, 3), minval=-aug["scale"], maxval=aug["scale"]))
+        pts = pts * s
+        up = up / s[:, 0]
+        up = up / jnp.linalg.norm(up, axis=-1, keepdims=True)
+    if aug.get("noise_std", 0.0) > 0:
+        pts = pts + aug["noise_std"] * jax.random.normal(kn, pts.shape)
+    pts = pts - pts.mean(axis=1, keepdims=True)
+    pts = pts / jnp.max(jnp.linalg.norm(pts, axis=-1), axis=1)[:, None, None]
+    return pts, up
 
 
 def reset_batch(key: chex.PRNGKey, pts: jax.Array, up: jax.Array, env_params: E.EnvParams):
@@ -166,17 +217,19 @@ def a2c_losses(traj: Transition, returns: jax.Array, tc: dict):
                 aux_up=up_err)
 
 
-def make_sgd_update(loss_fn, optimizer, batch: int, n_points: int, axis_name: str | None = None):
+def make_sgd_update(loss_fn, optimizer, batch: int, n_points: int, axis_name: str | None = None,
+                    augment: dict | None = None):
     """One optimiser step of ``loss_fn(params, key, points, up, step) -> (loss, metrics)`` on a
-    batch of ``batch`` shapes drawn on the device.  Under ``axis_name`` every device draws its
-    own batch and the gradients and metrics are averaged across devices (data parallel)."""
+    batch of ``batch`` shapes drawn on the device (``weights``: each shape's probability, or None
+    for uniform).  Under ``axis_name`` every device draws its own batch and the gradients and
+    metrics are averaged across devices (data parallel)."""
 
-    def update(ts: TrainState, points: jax.Array, up: jax.Array):
+    def update(ts: TrainState, points: jax.Array, up: jax.Array, weights: jax.Array | None = None):
         key, k_batch, k_loss = jax.random.split(ts.key, 3)
         if axis_name is not None:  # a different batch on every device
             k_batch = jax.random.fold_in(k_batch, jax.lax.axis_index(axis_name))
             k_loss = jax.random.fold_in(k_loss, jax.lax.axis_index(axis_name))
-        pts, u = sample_batch(k_batch, points, up, batch, n_points)
+        pts, u = sample_batch(k_batch, points, up, batch, n_points, weights, augment)
         grads, metrics = jax.grad(loss_fn, has_aux=True)(ts.params, k_loss, pts, u, ts.step)
         if axis_name is not None:
             grads = jax.lax.pmean(grads, axis_name)
@@ -240,7 +293,11 @@ def make_trainer(config: dict, axis_name: str | None = None):
         # predicted frame part of the way toward the truth (a partial rotation about u×ẑ).
         frac = jnp.where(jax.random.uniform(k_near, (pts.shape[0],)) < near,
                          jax.random.uniform(k_scale, (pts.shape[0],), maxval=near_max), 1.0)
-        state = state._replace(rot=jax.vmap(partial_turn)(state.up_true, 1.0 - frac))
+        if env_params.start == "identity":
+            state = state._replace(rot=jax.vmap(partial_turn)(state.up_true, 1.0 - frac))
+        else:  # from the start frame, the same fraction of the way toward upright
+            turn = jax.vmap(turn_toward)(state.up_pred, state.up_true, 1.0 - frac)
+            state = state._replace(rot=jnp.einsum("bij,bjk->bik", turn, state.rot))
         state = state._replace(up_pred=state.rot[:, :, 2])
         obs = jax.vmap(E.observe)(state)
         _, logits, _, up_hat = network.apply(params, network.initial_carry(pts.shape[0]), obs)
@@ -254,8 +311,9 @@ def make_trainer(config: dict, axis_name: str | None = None):
         agree = (jnp.argmax(logits, -1) == oracle).mean()
         return loss, dict(loss=loss, imitation=ce, aux_up=up_err, oracle_agree=agree)
 
-    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name)
-    pretrain = make_sgd_update(pretrain_loss, optimizer, pre_batch, n_points, axis_name)
+    aug = config.get("augment")
+    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, aug)
+    pretrain = make_sgd_update(pretrain_loss, optimizer, pre_batch, n_points, axis_name, aug)
     return Trainer(network, env_params, optimizer, init, update, pretrain, int(oc["pretrain_updates"]))
 
 
@@ -265,6 +323,17 @@ def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:
     s = jnp.linalg.norm(axis)
     angle = jnp.arctan2(s, u[2]) * frac
     safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), jnp.array([1.0, 0.0, 0.0]))
+    return E.axis_angle(safe, angle)
+
+
+def turn_toward(a: jax.Array, b: jax.Array, frac: jax.Array) -> jax.Array:
+    """The rotation that turns unit ``a`` a fraction ``frac`` of the way toward unit ``b`` (about a×b)."""
+    axis = jnp.cross(a, b)
+    s = jnp.linalg.norm(axis)
+    angle = jnp.arctan2(s, jnp.dot(a, b)) * frac
+    # antiparallel (or equal): any axis perpendicular to a
+    perp = jnp.cross(a, jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0])))
+    safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), perp / jnp.linalg.norm(perp))
     return E.axis_angle(safe, angle)
 
 
@@ -288,5 +357,5 @@ def make_supervised_trainer(config: dict, axis_name: str | None = None):
         err = E.angle_deg(pred, state.up_true)
         return loss, dict(loss=loss, acc15=(err <= 15.0).mean(), err_deg=err.mean())
 
-    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name)
+    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
     return Trainer(network, env_params, optimizer, init, update)

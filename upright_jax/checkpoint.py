@@ -59,6 +59,61 @@ class Checkpointer:
         self.best.close()
 
 
+def export_model(ckpt_dir: str, out_dir: str, extra_meta: dict | None = None) -> str:
+    """Write the parameters of the latest save in ``ckpt_dir`` to ``out_dir`` as a model to ship:
+    no optimiser state (a third of the size), the config and metrics kept, ``params_only`` set.
+    Written to a temporary folder beside ``out_dir`` and renamed, so a killed export leaves the
+    previous model whole.  ``out_dir`` also gets ``config.json``.  Returns ``out_dir``."""
+    import json
+    import shutil
+    import tempfile
+
+    meta = read_meta(ckpt_dir)
+    src = _manager(ckpt_dir, None, create=False)
+    step = src.latest_step()
+    raw = src.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
+    out_dir = os.path.abspath(out_dir)
+    parent = os.path.dirname(out_dir)
+    os.makedirs(parent, exist_ok=True)
+    tmp = tempfile.mkdtemp(dir=parent, prefix="." + os.path.basename(out_dir) + ".")
+    try:
+        mngr = _manager(tmp, None)
+        meta = {**meta, **(extra_meta or {}), "params_only": True}
+        mngr.save(int(meta["step"]), args=ocp.args.Composite(
+            state=ocp.args.StandardSave({"params": raw["params"], "step": raw["step"]}),
+            meta=ocp.args.JsonSave(meta)))
+        mngr.wait_until_finished()
+        mngr.close()
+        with open(os.path.join(tmp, "config.json"), "w") as f:
+            json.dump(meta["config"], f, sort_keys=True, indent=1)
+        old = out_dir + ".old"
+        if os.path.exists(out_dir):
+            os.replace(out_dir, old)
+        os.replace(tmp, out_dir)
+        shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
+
+
+def restore_params(ckpt_dir: str, template: TrainState, step: int | None = None):
+    """The parameters alone, from a full save (``restore``) or an exported model (``export_model``)."""
+    meta = read_meta(ckpt_dir, step)
+    if not meta.get("params_only"):
+        return restore(ckpt_dir, template, step)[0].params
+    mngr = _manager(ckpt_dir, None, create=False)
+    step = mngr.latest_step() if step is None else step
+    tree = {"params": template.params, "step": template.step}
+    abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, tree)
+    try:
+        out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
+    except Exception as e:
+        raise CheckpointError(f"{ckpt_dir}: model {step} is missing, corrupt or of another shape "
+                              f"({type(e).__name__}: {e})") from e
+    return out["state"]["params"]
+
+
 def find_checkpoint_dir(path: str, which: str = "best") -> str:
     """Accept a workdir (uses ``best/`` or ``checkpoints/``) or a checkpoint folder itself."""
     if not os.path.isdir(path):

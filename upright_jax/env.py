@@ -26,6 +26,9 @@ from flax import struct
 
 Z = jnp.array([0.0, 0.0, 1.0], jnp.float32)
 ROTATION_SAMPLERS = ("hemisphere", "sphere", "none")
+STARTS = ("identity", "pca")
+#: the four proper rotations that flip the signs of two principal axes
+SIGN_FLIPS = np.array([np.diag(d) for d in ((1, 1, 1), (-1, -1, 1), (-1, 1, -1), (1, -1, -1))], np.float32)
 
 
 # ----------------------------------------------------------------------------- rotations
@@ -116,6 +119,7 @@ class EnvParams:
     reward_better: float = struct.field(pytree_node=False, default=5.0)
     reward_worse: float = struct.field(pytree_node=False, default=-1.0)
     rotations: str = struct.field(pytree_node=False, default="hemisphere")
+    start: str = struct.field(pytree_node=False, default="identity")
 
     @property
     def num_actions(self) -> int:
@@ -128,13 +132,15 @@ class EnvParams:
 
 def make_params(step_degrees: Sequence[float] = (4.0,), t_max: int = 20, mu: float = 0.001,
                 reward_better: float = 5.0, reward_worse: float = -1.0,
-                rotations: str = "hemisphere") -> EnvParams:
+                rotations: str = "hemisphere", start: str = "identity") -> EnvParams:
     if rotations not in ROTATION_SAMPLERS:
         raise ValueError(f"unknown rotation sampler {rotations!r}; expected one of {ROTATION_SAMPLERS}")
+    if start not in STARTS:
+        raise ValueError(f"unknown start frame {start!r}; expected one of {STARTS}")
     if t_max < 1:
         raise ValueError("t_max must be at least 1")
     return EnvParams(jnp.asarray(move_rotations(step_degrees)), int(t_max), float(mu),
-                     float(reward_better), float(reward_worse), rotations)
+                     float(reward_better), float(reward_worse), rotations, start)
 
 
 class EnvState(NamedTuple):
@@ -167,14 +173,38 @@ def init_state(points: jax.Array, up_true: jax.Array) -> EnvState:
     return EnvState(points, up_true, eye, Z, jnp.zeros((), jnp.int32), jnp.zeros((), bool))
 
 
+def pca_frame(points: jax.Array) -> jax.Array:
+    """(N, 3) → (3, 3) proper rotation whose columns are the cloud's principal axes, the axis of
+    greatest spread first and of least spread last.  The axes' signs are whatever the eigen solver
+    gives (``start_state`` draws one of the four sign variants on top)."""
+    c = points - points.mean(axis=0, keepdims=True)
+    _, v = jnp.linalg.eigh(c.T @ c / points.shape[0])  # ascending eigenvalues
+    v = v[:, ::-1]
+    v = v.at[:, 2].set(v[:, 2] * jnp.sign(jnp.linalg.det(v) + 1e-12))  # det +1
+    return jax.lax.stop_gradient(v.astype(jnp.float32))
+
+
+def start_state(state: EnvState, params: EnvParams, flip: jax.Array | int = 0) -> EnvState:
+    """The frame an episode starts from.  ``identity`` (the paper): the cloud as given.  ``pca``:
+    the cloud's principal axes (``pca_frame``) times ``SIGN_FLIPS[flip]``, so the agent sees every
+    shape in one of four canonical poses instead of any pose of SO(3)."""
+    if params.start == "identity":
+        return state
+    rot = pca_frame(state.points) @ jnp.asarray(SIGN_FLIPS)[flip]
+    return state._replace(rot=rot, up_pred=rot[:, 2])
+
+
 def reset(key: chex.PRNGKey, points: jax.Array, up: jax.Array, params: EnvParams):
     """Rotate an upright cloud (up vector ``up`` in its frame) by a fresh random rotation.
 
     Returns ``(obs, state)``.  ``params.rotations == 'none'`` keeps the cloud as it is
-    (for prerotated data such as single scans).
+    (for prerotated data such as single scans).  The episode starts from ``start_state`` (with
+    ``start == 'pca'``, one of the four sign variants drawn from ``key``).
     """
     rot = sample_rotation(key, params.rotations)
     state = init_state(points @ rot.T, rot @ up)
+    if params.start != "identity":
+        state = start_state(state, params, jax.random.randint(jax.random.fold_in(key, 1), (), 0, 4))
     return observe(state), state
 
 

@@ -48,11 +48,27 @@ def draw_sample(key, pts, up, env_params: E.EnvParams, n_points: int):
     return E.reset(k_rot, pts[idx], up, env_params)
 
 
-def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1):
+def coarse_start(network, params, state: E.EnvState) -> E.EnvState:
+    """The *coarse first guess* design: one pass of the network on the untouched cloud, its
+    auxiliary up head's estimate taken as the up vector, and the episode started from the frame
+    that puts that estimate at ẑ (the agent then refines it; the LSTM starts afresh)."""
+    from .a2c import partial_turn
+
+    obs = jax.vmap(E.observe)(state)
+    _, _, _, up_obs = network.apply(params, network.initial_carry(obs.shape[0]), obs)
+    rot = jnp.einsum("bij,bjk->bik", state.rot, jax.vmap(partial_turn)(up_obs, jnp.ones(obs.shape[0])))
+    return state._replace(rot=rot, up_pred=rot[:, :, 2])
+
+
+def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1,
+                    coarse: bool = False):
     """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
 
     Test-time augmentation: the input is spun about its z axis by K evenly spaced angles, each
     copy is oriented, the K predicted up vectors are turned back and combined by ``robust_mean``.
+    With the ``pca`` start frame the K copies start instead from the sign variants of the
+    principal frame (``E.SIGN_FLIPS``; spins would give the same frame), so K ≤ 4 differ.
+    ``coarse``: start each episode from the auxiliary head's one-shot guess (``coarse_start``).
     """
     tta = max(1, int(tta))
     draw = functools.partial(draw_sample, env_params=env_params, n_points=n_points)
@@ -60,6 +76,9 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
     def predict(params, obs, state):
         if kind == "basenet":
             return network.apply(params, obs)
+        if coarse:
+            state = coarse_start(network, params, state)
+            obs = jax.vmap(E.observe)(state)
         final, _, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
         return final.up_pred
 
@@ -68,6 +87,11 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
         _, state = jax.vmap(draw)(keys, pts, up)
         preds = []
         for k in range(tta):
+            if env_params.start == "pca":  # the k-th sign variant of the principal frame (K ≤ 4 differ)
+                rot = jnp.einsum("bij,jk->bik", state.rot, jnp.asarray(E.SIGN_FLIPS)[k % 4])
+                s_k = state._replace(rot=rot, up_pred=rot[:, :, 2])
+                preds.append(predict(params, jax.vmap(E.observe)(s_k), s_k))
+                continue
             A = spin_z(k, tta)
             s_k = jax.vmap(E.init_state)(state.points @ A.T, state.up_true @ A.T)
             o_k = jax.vmap(E.observe)(s_k)
@@ -149,29 +173,38 @@ def format_table(rep: dict, title: str = "") -> str:
 def load_model(checkpoint: str, which: str = "best"):
     """``(config, network, env_params, params)`` from a run directory or a checkpoint folder."""
     from .a2c import make_trainer
-    from .checkpoint import find_checkpoint_dir, read_meta, restore
+    from .checkpoint import find_checkpoint_dir, read_meta, restore_params
     from .config import with_defaults
 
-    d = find_checkpoint_dir(checkpoint, which)
+    d = find_checkpoint_dir(checkpoint or default_checkpoint(), which)
     meta = read_meta(d)
     config = with_defaults(meta["config"])
     tr = make_trainer(config)
     network, env_params, init = tr.network, tr.env_params, tr.init
     template = jax.eval_shape(init, jax.random.PRNGKey(0))
     template = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), template)
-    state, _ = restore(d, template)
-    return config, network, env_params, state.params, d
+    return config, network, env_params, restore_params(d, template), d
+
+
+def default_checkpoint() -> str:
+    """The shipped full-sphere model, ``assets/models/orient`` in the repository."""
+    import os
+
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "assets", "models", "orient")
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m upright_jax.eval", description=__doc__.split("\n\n")[0])
-    p.add_argument("--checkpoint", required=True, help="a training workdir or a checkpoint folder")
+    p.add_argument("--checkpoint", default=None,
+                   help="a training workdir or a checkpoint folder (default: the shipped assets/models/orient)")
     p.add_argument("--which", default="best", choices=["best", "latest"], help="which save of a workdir")
     p.add_argument("--split", default="test", choices=["train", "val", "test", "all"])
     p.add_argument("--data", default=None, help="dataset to test on (default: the one it trained on)")
     p.add_argument("--rotations", default=None, choices=list(E.ROTATION_SAMPLERS),
                    help="rotation sampler (default: the training config's)")
     p.add_argument("--tta", type=int, default=1, help="test-time augmentation: K spins about z")
+    p.add_argument("--coarse", action="store_true",
+                   help="start from the auxiliary up head's one-shot guess, then let the agent refine it")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--max-samples", type=int, default=0, help="evaluate only the first M samples (0: all)")
@@ -180,30 +213,35 @@ def main(argv=None) -> int:
 
     from .checkpoint import CheckpointError
     from .config import save_json_atomic
-    from .data.dataset import DatasetError, get_dataset
+    from .data.dataset import DatasetError
+    from .data.sources import get_dataset, load_mixture, make_pool, named_source
 
     try:
         config, network, env_params, params, ckpt_dir = load_model(args.checkpoint, args.which)
-        data_cfg = dict(config["data"])
         if args.data:
-            data_cfg["source"] = args.data
-        ds = get_dataset(data_cfg).select_split(args.split)
+            ds = get_dataset(named_source(config["data"], args.data)).select_split(args.split)
+        else:  # what it trained on: every source of its mixture, this split of each
+            ds = make_pool(*load_mixture(config["data"]), args.split).dataset
         if len(ds) == 0:
-            raise DatasetError(f"{data_cfg['source']}: split {args.split!r} is empty")
+            raise DatasetError(f"{ds.source}: split {args.split!r} is empty")
         if args.max_samples:
             ds = ds.subset(np.arange(len(ds)) < args.max_samples)
         rotations = "none" if ds.prerotated else (args.rotations or config["env"]["rotations"])
         env_params = env_params.replace(rotations=rotations)
-        run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta)
+        run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta,
+                              args.coarse)
         errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
     except (CheckpointError, DatasetError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    from .data.sources import mixture_entries
+
+    trained_on = "+".join(e["label"] for e in mixture_entries(config["data"]))
     rep = report(errors, ds.category, ds.category_names)
     rep.update(checkpoint=ckpt_dir, data=ds.source, split=args.split, rotations=rotations, tta=args.tta,
-               seed=args.seed, trained_on=config["data"]["source"])
+               coarse=args.coarse, seed=args.seed, trained_on=trained_on)
     title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
-             f"model trained on {config['data']['source']} ({config['name']})")
+             f"model trained on {trained_on} ({config['name']})")
     print(format_table(rep, title))
     if args.json:
         save_json_atomic(rep, args.json)

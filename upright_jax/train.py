@@ -21,7 +21,8 @@ import numpy as np
 from .a2c import make_trainer
 from .checkpoint import Checkpointer, CheckpointError, restore
 from .config import ConfigError, fingerprint, load_config, save_json_atomic, to_json, with_defaults
-from .data.dataset import DatasetError, atomic_write, get_dataset
+from .data.dataset import DatasetError, atomic_write
+from .data.sources import check_disjoint, load_mixture, make_pool
 from .eval import make_batch_eval, evaluate_errors, summarize
 
 
@@ -118,12 +119,22 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
 
 def train(config: dict, workdir: str, resume: bool = False, progress: bool = True) -> dict:
     """Run (or continue) training.  Returns the last validation summary."""
-    ds = get_dataset(config["data"], progress=progress)
-    train_ds, val_ds = ds.select_split("train"), ds.select_split("val")
+    entries, parts = load_mixture(config["data"], progress=progress)
+    check_disjoint(parts)
+    train_pool = make_pool(entries, parts, "train")
+    val_pool = make_pool(entries, parts, "val")
+    if config["eval"]["val_sources"]:
+        val_pool = val_pool.select(config["eval"]["val_sources"])
+    train_ds, val_ds = train_pool.dataset, val_pool.dataset
+    ds = train_ds
     if len(train_ds) == 0:
         raise DatasetError(f"{ds.source}: the train split is empty")
     if len(val_ds) == 0:
         val_ds = train_ds
+    if len(entries) > 1 and progress:
+        for k, e in enumerate(entries):
+            print(f"source {e['label']}: weight {train_pool.source_weights[k]:.3f}, "
+                  f"{int((train_pool.source_index == k).sum())} train / {int((val_pool.source_index == k).sum())} val clouds")
     if ds.prerotated and config["env"]["rotations"] != "none":
         print(f"note: {ds.source} holds prerotated clouds; training on them as they are (rotations=none)")
         config = {**config, "env": {**config["env"], "rotations": "none"}}
@@ -150,6 +161,7 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
 
     points = jnp.asarray(train_ds.points)
     up = jnp.asarray(train_ds.up)
+    weights = jnp.asarray(train_pool.weights) if len(entries) > 1 else None
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
     val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"])
@@ -185,7 +197,7 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     log_every, eval_every, ckpt_every = config["log"]["every"], config["eval"]["every"], config["checkpoint"]["every"]
     acc_window: list = []
     while int(state.step) < total:
-        state, m = (pretrain if int(state.step) < trainer.pretrain_updates else update)(state, points, up)
+        state, m = (pretrain if int(state.step) < trainer.pretrain_updates else update)(state, points, up, weights)
         step = int(state.step)
         acc_window.append(m)
         bar.update(1)

@@ -2,6 +2,8 @@
 
     python -m upright_jax.data build --source flightgear --root /tmp/pkgs/flightgear-data-models \\
         --root /tmp/pkgs/flightgear-data-ai --scan complete --n-points 2048 --out data/flightgear.npz
+    python -m upright_jax.data build --source modelnet-resampled --root /tmp/modelnet40_normal_resampled \\
+        --n-points 2048 --out data/modelnet40.npz
     python -m upright_jax.data info data/flightgear.npz
 
 Errors (a missing folder, an unreadable file, an empty result) print one line on stderr naming the
@@ -18,7 +20,8 @@ import warnings
 
 from .dataset import DatasetError, load_dataset, save_dataset
 
-SOURCES = ("procedural", "modelnet", "shapenet", "uprightrl-h5", "folder", "sweethome3d", "flightgear")
+SOURCES = ("procedural", "modelnet", "modelnet-resampled", "modelnet-h5", "shapenet", "uprightrl-h5", "folder",
+           "sweethome3d", "flightgear")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -38,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--csv", default=None, help="folder: CSV with columns file,category")
     b.add_argument("--categories", default=None, help="comma-separated categories to keep")
     b.add_argument("--category", default=None, help="uprightrl-h5: the category of the file(s)")
+    b.add_argument("--modelnet-classes", type=int, default=40, choices=(10, 40),
+                   help="modelnet-resampled: use the modelnet10_* or modelnet40_* split lists")
     b.add_argument("--split-n", type=int, default=None,
                    help="uprightrl-h5: first n shapes test, next n val (default: the paper's n per category)")
     b.add_argument("--depth-noise", type=float, default=None, help="partial/single: gaussian depth noise std")
@@ -81,7 +86,8 @@ def _build(a) -> int:
         from . import loaders
 
         more = dict(scans_per_mesh=a.scans_per_mesh, max_shapes=a.max_shapes, categories=cats)
-        if a.source in ("modelnet", "shapenet", "folder", "uprightrl-h5") and not root:
+        if a.source in ("modelnet", "modelnet-resampled", "modelnet-h5", "shapenet", "folder", "uprightrl-h5") \
+                and not root:
             raise DatasetError(f"--source {a.source} needs --root")
         if isinstance(root, list) and a.source not in ("flightgear", "sweethome3d"):
             raise DatasetError(f"--source {a.source} takes one --root")
@@ -92,6 +98,8 @@ def _build(a) -> int:
                 ds = loaders.load_uprightrl_h5(root, category=a.category, split_n=a.split_n, n_points=a.n_points,
                                                seed=a.seed, progress=not a.quiet, categories=cats,
                                                max_shapes=a.max_shapes, report=rep)
+            elif a.source == "modelnet-resampled":
+                ds = loaders.load_modelnet_resampled(root, classes=a.modelnet_classes, **common, **more)
             else:
                 ds = loaders.LOADERS[a.source](root, **common, **more)
         except DatasetError:

@@ -1,0 +1,120 @@
+"""Mixtures of sources, the weighted sampler, augmentation and the full-sphere action set."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from upright_jax import env as E
+from upright_jax.a2c import augment_clouds, draw_point_indices, sample_batch
+from upright_jax.data.dataset import DatasetError, save_dataset, split_by_name
+from upright_jax.data.sources import check_disjoint, load_mixture, make_pool, mixture_entries
+
+from conftest import synthetic_dataset
+
+
+def _renamed(ds, prefix, n_points=None):
+    names = np.asarray([f"{prefix}{n}" for n in ds.name])
+    return dataclasses.replace(ds, name=names, split=split_by_name(names), source=prefix)
+
+
+@pytest.fixture()
+def two_sources(tmp_path):
+    a = _renamed(synthetic_dataset(60, 128, seed=1), "a")
+    b = _renamed(synthetic_dataset(20, 64, seed=2), "b")
+    pa, pb = tmp_path / "a.npz", tmp_path / "b.npz"
+    save_dataset(a, str(pa))
+    save_dataset(b, str(pb))
+    cfg = {"source": "procedural", "scan": "complete", "n_shapes": 10, "stored_points": 96, "library_seed": 0,
+           "mixture": [{"source": str(pa), "weight": 1.0}, {"source": str(pb), "weight": 3.0}]}
+    return cfg
+
+
+def test_mixture_sampler_draws_each_source_at_its_weight(two_sources):
+    entries, parts = load_mixture(two_sources, progress=False)
+    assert [p.n_points for p in parts] == [96, 96]  # resampled to stored_points
+    pool = make_pool(entries, parts, "train")
+    np.testing.assert_allclose(pool.source_weights, [0.25, 0.75])
+    np.testing.assert_allclose(pool.weights.sum(), 1.0, rtol=1e-5)
+    pts, up, w = jnp.asarray(pool.dataset.points), jnp.asarray(pool.dataset.up), jnp.asarray(pool.weights)
+    # tag every cloud by its source through its first coordinate, then count draws
+    tag = jnp.asarray(pool.source_index, jnp.float32)
+    pts = pts.at[:, :, 0].set(tag[:, None])
+    drawn, _ = jax.jit(sample_batch, static_argnums=(3, 4))(jax.random.PRNGKey(0), pts, up, 20000, 4, w)
+    frac_b = float((drawn[:, 0, 0] == 1.0).mean())
+    assert abs(frac_b - 0.75) < 0.015, frac_b
+    # uniform within a source: source a's 60·0.8 clouds are all drawn at about the same rate
+    a_rows = np.flatnonzero(pool.source_index == 0)
+    assert np.allclose(pool.weights[a_rows], pool.weights[a_rows[0]])
+
+
+def test_mixture_splits_stay_disjoint_by_name(two_sources):
+    entries, parts = load_mixture(two_sources, progress=False)
+    pools = {s: make_pool(entries, parts, s) for s in ("train", "val", "test")}
+    names = {s: set(p.dataset.name.tolist()) for s, p in pools.items()}
+    assert names["train"] and names["val"] and names["test"]
+    assert not (names["train"] & names["val"]) and not (names["train"] & names["test"])
+    assert not (names["val"] & names["test"])
+    check_disjoint(parts)
+    # the same shape name in two splits (a mesh built twice with different splits) is refused
+    bad = dataclasses.replace(parts[1], name=parts[0].name[: len(parts[1])],
+                              split=(parts[0].split[: len(parts[1])] + 1) % 3)
+    with pytest.raises(DatasetError, match="two splits"):
+        check_disjoint([parts[0], bad])
+
+
+def test_mixture_entries_are_checked():
+    base = {"source": "procedural", "scan": "complete", "n_shapes": 10, "stored_points": 64, "library_seed": 0}
+    assert mixture_entries(base)[0]["label"] == "procedural_complete"
+    with pytest.raises(DatasetError, match="weight"):
+        mixture_entries({**base, "mixture": [{"source": "x", "weight": -1}]})
+    with pytest.raises(DatasetError, match="unknown key"):
+        mixture_entries({**base, "mixture": [{"source": "x", "colour": 1}]})
+    with pytest.raises(DatasetError, match="label"):
+        mixture_entries({**base, "mixture": [{"source": "procedural"}, {"source": "procedural"}]})
+
+
+def test_augmentation_keeps_up_true_and_clouds_normalised():
+    key = jax.random.PRNGKey(3)
+    # a flat slab (up +z) tilted: after per-axis scaling the slab's normal must still be the up vector
+    rng = np.random.default_rng(0)
+    slab = np.c_[rng.uniform(-1, 1, (256, 2)), np.zeros(256)]
+    R = np.asarray(E.sample_sphere_rotation(jax.random.PRNGKey(1)))
+    pts = jnp.asarray((slab @ R.T)[None], jnp.float32)
+    up = jnp.asarray((R @ [0.0, 0.0, 1.0])[None], jnp.float32)
+    p2, u2 = augment_clouds(key, pts, up, {"scale": 0.3, "noise_std": 0.0})
+    c = np.asarray(p2[0])
+    normal = np.linalg.svd(c - c.mean(0))[2][-1]  # least-spread direction of the scaled slab
+    assert abs(abs(float(normal @ np.asarray(u2[0]))) - 1.0) < 1e-4
+    np.testing.assert_allclose(np.linalg.norm(u2, axis=-1), 1.0, rtol=1e-5)
+    np.testing.assert_allclose(np.abs(c.mean(0)), 0.0, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(c, axis=-1).max(), 1.0, rtol=1e-5)
+    p3, _ = augment_clouds(key, pts, up, {"noise_std": 0.05})
+    assert float(jnp.abs(p3 - pts).max()) > 0.01  # noise did something
+    # uneven density draws distinct points (without replacement) and favours one side
+    big = jnp.asarray(rng.uniform(-1, 1, size=(64, 1024, 3)), jnp.float32)
+    idx = draw_point_indices(key, big, 128, 8.0)
+    assert all(len(np.unique(np.asarray(x))) == 128 for x in idx)
+    picked = np.take_along_axis(np.asarray(big), np.asarray(idx)[..., None], axis=1)
+    assert np.linalg.norm(picked.mean(1), axis=-1).mean() > 0.3  # pulled toward a random side
+    uniform = np.take_along_axis(np.asarray(big), np.asarray(draw_point_indices(key, 1024, 128, 0.0, 64))[..., None], 1)
+    assert np.linalg.norm(uniform.mean(1), axis=-1).mean() < 0.15
+    d, _ = sample_batch(key, big, jnp.tile(E.Z, (64, 1)), 8, 128, None, {"density": 8.0})
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(d), axis=-1).max(1), 1.0, rtol=1e-5)
+
+
+def test_sphere_action_set_turns_an_upside_down_shape_over():
+    params = E.make_params([4.0, 16.0], t_max=20, rotations="sphere")
+    pts = jnp.asarray(np.random.default_rng(0).normal(size=(64, 3)), jnp.float32)
+    for axis in ([1.0, 0.0, 0.0], [0.3, 0.7, 0.0], [0.0, 1.0, 0.0]):
+        flip = E.axis_angle(jnp.asarray(axis), jnp.pi)  # exactly upside down: up = -z in the input
+        state = E.init_state(pts @ flip.T, flip @ E.Z)
+        assert float(E.angle_deg(state.up_pred, state.up_true)) > 179.0
+        final = E.rollout_oracle(state, params)
+        assert float(E.angle_deg(final.up_pred, final.up_true)) < 5.0
+    # the hemisphere action set (4° only) cannot: 20 x 4° = 80° of turning at most
+    small = E.make_params([4.0], t_max=20)
+    final = E.rollout_oracle(E.init_state(pts @ flip.T, flip @ E.Z), small)
+    assert float(E.angle_deg(final.up_pred, final.up_true)) > 90.0

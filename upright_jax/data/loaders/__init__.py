@@ -1,0 +1,81 @@
+"""Loaders that turn real shape collections into one ``ShapeDataset``, one module a collection.
+
+``meshes``       the common part: ``MeshSource``, ``build_dataset``, ``load_mesh``, ``read_off``,
+                 ``up_rotation``, ``BuildReport``; and ``load_folder`` (any folder of meshes)
+``modelnet``     ModelNet (OFF meshes, the resampled text clouds, PointNet's HDF5 clouds),
+                 ShapeNet, and the UprightRL release's HDF5 clouds
+``sweethome3d``  the Sweet Home 3D furniture catalogs
+``flightgear``   FlightGear's vehicle models (through ``upright_jax.data.ac3d``)
+
+Axis conventions, as checked on the data (see each loader):
+
+=============================  =======  ==================================================
+collection                     stored   loader
+=============================  =======  ==================================================
+ModelNet10/40 aligned OFF      +Z up    as it is
+ModelNet40 resampled / HDF5    +Y up    rotate +Y to +Z
+ShapeNetCore v1 / v2           +Y up    rotate +Y to +Z
+UprightRL HDF5                 y-up     swap the y and z columns (complete / partial files)
+folder of meshes               declared rotate the declared axis to +Z
+Sweet Home 3D                  +Y up    after ``modelRotation`` and the catalog size; rotate
+FlightGear ``.ac``             +Y up    X along the fuselage, Z the wing span; rotate
+=============================  =======  ==================================================
+
+Everything is importable from here (``from upright_jax.data.loaders import load_modelnet``);
+``LOADERS`` maps the data CLI's ``--source`` names to the loaders.
+"""
+
+from .flightgear import FG_DEFAULT, FG_ENV, FG_EXCLUDE_OBJECTS, FG_HELP, flightgear_roots, load_flightgear
+from .meshes import (
+    MESH_EXTENSIONS,
+    BuildReport,
+    MeshSource,
+    SkippedMeshWarning,
+    build_dataset,
+    check_mesh,
+    load_folder,
+    load_mesh,
+    mesh_rng,
+    read_off,
+    up_rotation,
+)
+from .modelnet import (
+    PAPER_SPLIT_N,
+    SHAPENET_SYNSETS,
+    load_modelnet,
+    load_modelnet_h5,
+    load_modelnet_resampled,
+    load_shapenet,
+    load_uprightrl_h5,
+)
+from .sweethome3d import (  # _sh3d_entries: the tests read catalog entries with it
+    SH3D_DEFAULT,
+    SH3D_ENV,
+    SH3D_HELP,
+    _sh3d_entries,  # noqa: F401
+    load_sweethome3d,
+    parse_properties,
+    sweethome3d_model,
+    sweethome3d_roots,
+)
+
+__all__ = [
+    "SkippedMeshWarning", "MeshSource", "BuildReport", "up_rotation", "read_off", "load_mesh",
+    "check_mesh", "build_dataset", "load_modelnet", "load_modelnet_resampled", "load_modelnet_h5",
+    "load_shapenet", "load_uprightrl_h5", "load_folder", "load_sweethome3d", "load_flightgear",
+    "SHAPENET_SYNSETS", "PAPER_SPLIT_N", "parse_properties", "sweethome3d_model", "sweethome3d_roots",
+    "flightgear_roots", "mesh_rng", "MESH_EXTENSIONS", "SH3D_ENV", "SH3D_DEFAULT", "SH3D_HELP", "FG_ENV",
+    "FG_DEFAULT", "FG_HELP", "FG_EXCLUDE_OBJECTS", "LOADERS",
+]
+
+#: the CLI's sources (procedural is handled by the CLI itself)
+LOADERS = {
+    "modelnet": load_modelnet,
+    "modelnet-resampled": load_modelnet_resampled,
+    "modelnet-h5": load_modelnet_h5,
+    "shapenet": load_shapenet,
+    "uprightrl-h5": load_uprightrl_h5,
+    "folder": load_folder,
+    "sweethome3d": load_sweethome3d,
+    "flightgear": load_flightgear,
+}
