@@ -49,6 +49,9 @@ def get_config():
             # exact gradient through the last PointNet layer + max-pool that touches only the
             # winning points (networks.dense_relu_maxpool); False = plain autodiff
             "sparse_grad": True,
+            # a 6-way head on the first pass: which signed axis of the observed (principal) frame
+            # is up; trained with train.axis_coef, used by eval.coarse = "axis"
+            "axis_head": False,
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update
@@ -66,7 +69,12 @@ def get_config():
             # auxiliary regression of the up vector in the observed frame (L2, like BaseNet's loss)
             # from the LSTM state; 0 = off (the paper)
             "aux_up_coef": 0.0,
+            # cross-entropy of the axis head (model.axis_head) on the warm start's unturned states
+            "axis_coef": 0.0,
             "time_limit_minutes": 0.0,  # stop early after this wall time; 0 = no limit
+            # stop after this update (0 = run to num_updates); the schedule still spans num_updates,
+            # so a short run is the first part of the full one (ablations)
+            "stop_at_update": 0,
         },
         "oracle": {
             # Imitation of the greedy oracle at the states the agent visits (DAgger).
@@ -91,6 +99,10 @@ def get_config():
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)
             "n_val": 256,  # validation samples (fixed rotations)
+            # how an episode's first frame is chosen at test time (eval.coarse_start): none | head
+            # (the auxiliary up head's guess) | snap (that guess snapped to a principal axis) | axis
+            # (the axis head's choice); validation, eval and the orient tool use it
+            "coarse": "none",
             # mixture labels to validate on (data/sources.py); [] = every source's val split
             "val_sources": [],
             "batch": 64,

@@ -22,10 +22,13 @@ import os
 import platform
 import time
 
+import numpy as np
+
 from upright_jax.config import save_json_atomic
 from upright_jax.data.dataset import atomic_write
 from upright_jax.data.sources import get_dataset, named_source
-from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, report
+from upright_jax.eval import (PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report, stable_pose_up,
+                              summarize)
 
 
 def dataset_for(item: str, config: dict):
@@ -43,8 +46,14 @@ def main():
     ap.add_argument("--on", nargs="+", required=True, metavar="SOURCE:SPLIT")
     ap.add_argument("--rotations", nargs="+", default=["hemisphere"], choices=["hemisphere", "sphere"])
     ap.add_argument("--tta", nargs="+", type=int, default=[1])
-    ap.add_argument("--coarse", nargs="+", type=int, default=[0], choices=[0, 1],
-                    help="1: start from the auxiliary head's one-shot guess (eval.coarse_start); '0 1' runs both")
+    ap.add_argument("--coarse", nargs="+", default=None, choices=["none", "head", "snap", "axis"],
+                    help="start from the auxiliary head's one-shot guess (head), that guess snapped to a "
+                         "principal axis (snap), or the axis head's choice (axis), then refine "
+                         "(eval.coarse_start); several run each; default: the model's eval.coarse")
+    ap.add_argument("--baselines", action="store_true",
+                    help="add the PCA-axis baseline (eval.pca_baselines) on the same samples")
+    ap.add_argument("--pca-variant", default="pca_least_more", choices=list(PCA_BASELINES),
+                    help="which PCA variant the table shows (all four go to the JSON)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--per-category", action="store_true")
     ap.add_argument("--json", default=None)
@@ -53,6 +62,7 @@ def main():
 
     t0 = time.time()
     config, network, env_params, params, ckpt = load_model(args.checkpoint)
+    args.coarse = args.coarse or [config["eval"].get("coarse", "none")]  # default: the model's own
     trained_on = ([e["source"] + ("" if e["source"] != "procedural" else f"/{e.get('scan', 'complete')}")
                    for e in config["data"]["mixture"]] or [f"{config['data']['source']}/{config['data']['scan']}"])
     head = (f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; model {os.path.relpath(ckpt)} "
@@ -62,26 +72,41 @@ def main():
            f"{'oracle 15/10/5':<24}{'agent mean/median':<18}")
     print(hdr)
     print("-" * len(hdr))
-    md = [head, "", "| tested on | rotations | TTA | n | agent ≤15 / ≤10 / ≤5 | do nothing | oracle | mean / median error |",
-          "|---|---|---|---|---|---|---|---|"]
-    results = []
+    pcol = f" PCA ({args.pca_variant[4:]}) | stable pose |" if args.baselines else ""
+    md = [head, "", f"| tested on | rotations | TTA | n | agent ≤15 / ≤10 / ≤5 | do nothing | oracle |{pcol} "
+          "agent mean / median error |", "|---|---|---|---|---|---|---|---|" + ("---|---|" if args.baselines else "")]
+    results, runs, stable = [], {}, {}
     for item in args.on:
         ds, split = dataset_for(item, config)
         rots = ["as scanned"] if ds.prerotated else args.rotations
         for rot in rots:
             for tta, coarse in [(t, c) for t in args.tta for c in args.coarse]:
-                run = make_batch_eval(network, env_params.replace(rotations="none" if ds.prerotated else rot),
-                                      config["model"]["kind"], config["env"]["n_points"], tta, bool(coarse))
+                ck = ("none" if ds.prerotated else rot, tta, coarse)
+                if ck not in runs:  # one compiled function per setting (and per cloud size)
+                    runs[ck] = make_batch_eval(network, env_params.replace(rotations=ck[0]), config["model"]["kind"],
+                                               config["env"]["n_points"], tta, coarse, args.baselines)
+                run = runs[ck]
                 errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
                 rep = report(errors, ds.category, ds.category_names)
-                rep.update(on=item, rotations=rot, split=split, data=ds.source, tta=tta, coarse=bool(coarse))
+                rep.update(on=item, rotations=rot, split=split, data=ds.source, tta=tta, coarse=coarse)
+                if args.baselines:
+                    rep["baselines"].update({k: summarize(errors[k]) for k in PCA_BASELINES})
+                    if (item, rot) not in stable:  # the same samples for every TTA setting
+                        stable[(item, rot)] = np.array([
+                            float(np.degrees(np.arccos(np.clip(stable_pose_up(p) @ u, -1.0, 1.0))))
+                            for p, u in zip(errors["points"], errors["up_true"])])
+                    rep["baselines"]["stable_pose"] = summarize(stable[(item, rot)])
                 results.append(rep)
                 b = rep["baselines"]
-                rlabel = rot + ("+coarse" if coarse else "")
+                rlabel = rot + ("" if coarse == "none" else f"+{coarse}")
                 print(f"{item:<28}{rlabel:<18}{tta:>4}{rep['n']:>6}   {fmt(rep):<24}{fmt(b['identity']):<24}"
                       f"{fmt(b['oracle']):<24}{rep['mean_err_deg']:.1f}/{rep['median_err_deg']:.1f}", flush=True)
+                pca = f" {fmt(b[args.pca_variant])} | {fmt(b['stable_pose'])} |" if args.baselines else ""
                 md.append(f"| {item} | {rlabel} | {tta} | {rep['n']} | **{fmt(rep)}** | {fmt(b['identity'])} | "
-                          f"{fmt(b['oracle'])} | {rep['mean_err_deg']:.1f}° / {rep['median_err_deg']:.1f}° |")
+                          f"{fmt(b['oracle'])} |{pca} {rep['mean_err_deg']:.1f}° / {rep['median_err_deg']:.1f}° |")
+                if args.baselines:
+                    print(f"{'':<28}{'':<18}{'':>4}{'':>6}   PCA " + "  ".join(
+                        f"{k[4:]} {fmt(b[k])}" for k in PCA_BASELINES) + f"  stable pose {fmt(b['stable_pose'])}")
                 if args.per_category:
                     for cat, d in rep["per_category"].items():
                         print(f"  {cat:<26}{'':<18}{'':>4}{d['agent']['n']:>6}   {fmt(d['agent']):<24}"

@@ -9,6 +9,13 @@ PKGS=${PKGS:-/tmp/pkgs}
 # data
 python -m upright_jax.data build --source sweethome3d --root "$PKGS/sweethome3d-furniture" --out data/sh3d.npz
 python -m upright_jax.data build --source flightgear --root "$PKGS/flightgear-data-models" --root "$PKGS/flightgear-data-ai" --out data/flightgear.npz
+# partial scans (4 views a mesh) and single scans (hemisphere and sphere poses) of the same meshes
+python -m upright_jax.data build --source sweethome3d --root "$PKGS/sweethome3d-furniture" --scan partial --n-points 1024 --scans-per-mesh 4 --out data/sh3d_partial.npz
+python -m upright_jax.data build --source flightgear --root "$PKGS/flightgear-data-models" --root "$PKGS/flightgear-data-ai" --scan partial --n-points 1024 --scans-per-mesh 4 --out data/flightgear_partial.npz
+for rot in hemisphere sphere; do sfx=$([ $rot = sphere ] && echo _sphere || true)
+  python -m upright_jax.data build --source sweethome3d --root "$PKGS/sweethome3d-furniture" --scan single --rotation $rot --n-points 1024 --out data/sh3d_single$sfx.npz
+  python -m upright_jax.data build --source flightgear --root "$PKGS/flightgear-data-models" --root "$PKGS/flightgear-data-ai" --scan single --rotation $rot --n-points 1024 --out data/flightgear_single$sfx.npz
+done
 python -m upright_jax.data build --source procedural --n-shapes 10000 --n-points 2048 --out data/procedural10k.npz
 python -m upright_jax.data build --source procedural --scan partial --n-shapes 4000 --n-points 1024 --out data/procedural_partial.npz
 python -m upright_jax.data build --source procedural --scan single --n-shapes 4000 --n-points 1024 --out data/procedural_single.npz
@@ -41,3 +48,19 @@ python experiments/eval_suite.py --checkpoint runs/quick_sh3d --json results/qui
 python experiments/bench_train.py --json results/bench_train.json | tee results/bench_train.txt
 python experiments/eval_suite.py --checkpoint runs/basenet --json results/basenet.json \
   --on procedural:test sh3d:all flightgear:all | tee results/basenet.txt
+
+# the shipped full-sphere model (issue 8): train, export, evaluate (about 80 minutes of training)
+python -m upright_jax.train --config configs/orient_axis.py --workdir runs/orient_axis
+python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_axis/best', 'assets/models/orient')"
+python experiments/eval_suite.py --checkpoint assets/models/orient --baselines --rotations sphere hemisphere --tta 1 4 \
+  --on sh3d:test sh3d_partial:test flightgear:test flightgear_partial:test flightgear:all flightgear_partial:all \
+       procedural:test procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
+  --json results/orient.json --md results/orient.md
+# first-guess designs and TTA on the validation splits
+python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere --tta 1 4 --coarse none head snap axis \
+  --on sh3d:val sh3d_partial:val --json results/orient_val_designs.json --md results/orient_val_designs.md
+# the orient tool on real files, its calibration and speed; renders
+python experiments/orient_files.py --checkpoint assets/models/orient --signals
+python experiments/render_orient.py --checkpoint assets/models/orient
+# grasp-and-place (issue 10)
+python experiments/grasp_place.py --checkpoint assets/models/orient

@@ -70,6 +70,8 @@ def test_mixture_entries_are_checked():
     assert mixture_entries(base)[0]["label"] == "procedural_complete"
     with pytest.raises(DatasetError, match="weight"):
         mixture_entries({**base, "mixture": [{"source": "x", "weight": -1}]})
+    with pytest.raises(DatasetError, match="every weight is 0"):
+        mixture_entries({**base, "mixture": [{"source": "x", "weight": 0}]})
     with pytest.raises(DatasetError, match="unknown key"):
         mixture_entries({**base, "mixture": [{"source": "x", "colour": 1}]})
     with pytest.raises(DatasetError, match="label"):
@@ -108,13 +110,36 @@ def test_augmentation_keeps_up_true_and_clouds_normalised():
 def test_sphere_action_set_turns_an_upside_down_shape_over():
     params = E.make_params([4.0, 16.0], t_max=20, rotations="sphere")
     pts = jnp.asarray(np.random.default_rng(0).normal(size=(64, 3)), jnp.float32)
+    oracle = jax.jit(lambda st: E.rollout_oracle(st, params))
     for axis in ([1.0, 0.0, 0.0], [0.3, 0.7, 0.0], [0.0, 1.0, 0.0]):
         flip = E.axis_angle(jnp.asarray(axis), jnp.pi)  # exactly upside down: up = -z in the input
         state = E.init_state(pts @ flip.T, flip @ E.Z)
         assert float(E.angle_deg(state.up_pred, state.up_true)) > 179.0
-        final = E.rollout_oracle(state, params)
+        final = oracle(state)
         assert float(E.angle_deg(final.up_pred, final.up_true)) < 5.0
     # the hemisphere action set (4° only) cannot: 20 x 4° = 80° of turning at most
     small = E.make_params([4.0], t_max=20)
-    final = E.rollout_oracle(E.init_state(pts @ flip.T, flip @ E.Z), small)
+    final = jax.jit(lambda st: E.rollout_oracle(st, small))(E.init_state(pts @ flip.T, flip @ E.Z))
     assert float(E.angle_deg(final.up_pred, final.up_true)) > 90.0
+
+
+def test_pca_start_frame_is_a_proper_rotation_equivariant_up_to_sign_flips():
+    rng = np.random.default_rng(0)
+    pts = jnp.asarray(rng.normal(size=(300, 3)) * [3.0, 2.0, 1.0], jnp.float32)
+    V = np.asarray(E.pca_frame(pts))
+    np.testing.assert_allclose(V.T @ V, np.eye(3), atol=1e-5)
+    assert abs(np.linalg.det(V) - 1.0) < 1e-5
+    assert abs(abs(V[0, 0]) - 1.0) < 0.01 and abs(abs(V[2, 2]) - 1.0) < 0.01  # greatest spread first
+    for i in range(5):
+        R = np.asarray(E.sample_sphere_rotation(jax.random.PRNGKey(i)))
+        M = (R @ V).T @ np.asarray(E.pca_frame(pts @ R.T))  # must be one of the four sign flips
+        assert min(np.abs(M - F).max() for F in E.SIGN_FLIPS) < 1e-3
+    # every start the environment draws is one of the four variants, and the oracle finishes from it
+    params = E.make_params([4.0, 16.0], rotations="sphere", start="pca")
+    keys = jax.random.split(jax.random.PRNGKey(0), 24)
+    _, s = jax.jit(jax.vmap(lambda k: E.reset(k, pts, E.Z, params)))(keys)
+    final = jax.jit(jax.vmap(lambda st: E.rollout_oracle(st, params)))(s)
+    assert float(E.angle_deg(final.up_pred, final.up_true).max()) < 5.0
+    V2 = np.asarray(jax.vmap(E.pca_frame)(s.points))
+    seen = {int(np.argmin([np.abs(V2[i] @ F - np.asarray(s.rot[i])).max() for F in E.SIGN_FLIPS])) for i in range(24)}
+    assert seen == {0, 1, 2, 3}

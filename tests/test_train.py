@@ -362,30 +362,7 @@ def test_robust_tta_mean_ignores_a_flipped_copy():
     assert np.linalg.norm(plain) < 0.8  # the plain mean is dragged by the flip
 
 
-def test_exported_model_loads_without_optimiser_state(tmp_path, tiny_data_path):
-    from upright_jax.checkpoint import export_model
-    from upright_jax.eval import load_model
-
-    cfg = tiny(tiny_data_path, "train.num_updates=2", "eval.every=2", "checkpoint.every=2")
-    train(cfg, str(tmp_path / "run"), progress=False)
-    src = find_checkpoint_dir(str(tmp_path / "run"), "best")
-    out = export_model(src, str(tmp_path / "model"), {"note": "test"})
-    assert os.path.exists(os.path.join(out, "config.json"))
-    c1, _, _, p1, _ = load_model(str(tmp_path / "run"))
-    c2, _, _, p2, d2 = load_model(out)
-    assert c1 == c2 and d2 == out
-    for a, b in zip(jax.tree_util.tree_leaves(p1), jax.tree_util.tree_leaves(p2)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-
-    def size(d):
-        return sum(os.path.getsize(os.path.join(r, f)) for r, _, fs in os.walk(d) for f in fs)
-
-    assert size(out) < size(src)  # no optimiser state
-    export_model(src, out)  # exporting again replaces it whole
-    assert sorted(os.listdir(tmp_path)) == ["model", "run"]
-
-
-def test_training_on_a_mixture_under_sphere_rotations(tmp_path):
+def _two_source_mixture(tmp_path):
     import dataclasses
 
     from conftest import synthetic_dataset
@@ -397,11 +374,53 @@ def test_training_on_a_mixture_under_sphere_rotations(tmp_path):
         names = np.asarray([f"{prefix}{n}" for n in ds.name])
         save_dataset(dataclasses.replace(ds, name=names, split=split_by_name(names)), str(tmp_path / f"{prefix}.npz"))
         paths.append(str(tmp_path / f"{prefix}.npz"))
-    mix = [{"source": paths[0], "weight": 1.0}, {"source": paths[1], "weight": 2.0}]
+    return [{"source": paths[0], "weight": 1.0}, {"source": paths[1], "weight": 2.0}]
+
+
+def test_full_sphere_mixture_run_with_axis_head_exports_and_serves(tmp_path):
+    """One tiny run of the shipped recipe's parts: a two-source mixture, sphere rotations, the
+    {4°, 16°} actions, the pca start, augmentation, the axis head as the first guess; then the
+    exported model (no optimiser state) loads with the same parameters and evaluates."""
+    from upright_jax.a2c import SIGNED_AXES, axis_targets
+    from upright_jax.checkpoint import export_model
+    from upright_jax.eval import evaluate_errors, load_model, make_batch_eval
+
+    up = jnp.array([[0.1, 0.2, -0.9], [0.8, 0.1, 0.2], [-0.2, -0.9, 0.1]])
+    np.testing.assert_array_equal(np.asarray(axis_targets(up)), [5, 0, 3])
+    assert np.asarray(SIGNED_AXES)[4] @ [0, 0, 1] == 1.0  # class 4 is +z
+    mix = _two_source_mixture(tmp_path)
     cfg = load_config("tiny", [f"data.mixture={mix!r}", "env.rotations=sphere", "env.step_degrees=[4.0, 16.0]",
-                               "augment.noise_std=0.01", "augment.density=1.0", "augment.scale=0.1",
-                               "eval.val_sources=['b']", "oracle.pretrain_updates=2", "oracle.pretrain_batch=8"])
+                               "env.start=pca", "augment.noise_std=0.01", "augment.density=1.0", "augment.scale=0.1",
+                               "model.axis_head=True", "train.axis_coef=1.0", "eval.coarse=axis",
+                               "eval.val_sources=['b']", "oracle.pretrain_updates=2", "oracle.pretrain_batch=8",
+                               "train.num_updates=4", "eval.every=2", "checkpoint.every=2"])
     val = train(cfg, str(tmp_path / "run"), progress=False)
     assert 0.0 <= val["val_acc15"] <= 1.0 and val["val_oracle_acc15"] >= val["val_identity_acc15"]
     rows = [json.loads(l) for l in open(tmp_path / "run" / "metrics.jsonl")]
-    assert len(rows) == cfg["train"]["num_updates"] and all(np.isfinite(r["loss"]) for r in rows)
+    assert len(rows) == 4 and all(np.isfinite(r["loss"]) for r in rows)
+    assert all(np.isfinite(r["axis_ce"]) for r in rows if r["phase"] == "pretrain")
+
+    src = find_checkpoint_dir(str(tmp_path / "run"), "best")
+    out = export_model(src, str(tmp_path / "model"), {"note": "test"})
+    assert os.path.exists(os.path.join(out, "config.json"))
+    c1, _, _, p1, _ = load_model(str(tmp_path / "run"))
+    c2, network, env_params, p2, d2 = load_model(out)
+    assert c1 == c2 and d2 == out
+    for a, b in zip(jax.tree_util.tree_leaves(p1), jax.tree_util.tree_leaves(p2)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+    def size(d):
+        return sum(os.path.getsize(os.path.join(r, f)) for r, _, fs in os.walk(d) for f in fs)
+
+    assert size(out) < size(src)  # no optimiser state
+    export_model(src, out)  # exporting again replaces it whole
+    assert sorted(os.listdir(tmp_path)) == ["a.npz", "b.npz", "model", "run"]
+
+    from upright_jax.data import load_dataset
+
+    ds = load_dataset(mix[1]["source"])
+    run = make_batch_eval(network, env_params, "actor_critic", 64, tta=2, coarse="axis")
+    err = evaluate_errors(run, p2, ds.points[:8], ds.up[:8], batch=8)
+    assert err["agent"].shape == (8,) and np.all(np.isfinite(err["agent"]))
+    with pytest.raises(ValueError, match="axis_head"):
+        make_trainer(load_config("tiny", ["train.axis_coef=1.0"]))

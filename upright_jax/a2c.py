@@ -283,6 +283,9 @@ def make_trainer(config: dict, axis_name: str | None = None):
         return loss, metrics
 
     pre_batch, near = int(oc["pretrain_batch"]), float(oc["pretrain_near_frac"])
+    axis_coef = float(tc.get("axis_coef", 0.0))
+    if axis_coef > 0 and not config["model"].get("axis_head"):
+        raise ValueError("train.axis_coef > 0 needs model.axis_head = True")
     near_max = float(oc["pretrain_near_max"])
 
     def pretrain_loss(params, key, pts, up, step):
@@ -300,7 +303,12 @@ def make_trainer(config: dict, axis_name: str | None = None):
             state = state._replace(rot=jnp.einsum("bij,bjk->bik", turn, state.rot))
         state = state._replace(up_pred=state.rot[:, :, 2])
         obs = jax.vmap(E.observe)(state)
-        _, logits, _, up_hat = network.apply(params, network.initial_carry(pts.shape[0]), obs)
+        carry0 = network.initial_carry(pts.shape[0])
+        if axis_coef > 0:
+            (_, logits, _, up_hat), inter = network.apply(params, carry0, obs, mutable=["intermediates"])
+            axis_logits = inter["intermediates"]["axis_logits"][0]
+        else:
+            _, logits, _, up_hat = network.apply(params, carry0, obs)
         oracle = jax.vmap(E.oracle_action, in_axes=(0, None))(state, env_params)
         target = jnp.einsum("bji,bj->bi", state.rot, state.up_true)
         logp = jax.nn.log_softmax(logits)
@@ -309,7 +317,16 @@ def make_trainer(config: dict, axis_name: str | None = None):
         up_err = jnp.linalg.norm(up_hat - target, axis=-1).mean()
         loss = ce + tc["aux_up_coef"] * up_err
         agree = (jnp.argmax(logits, -1) == oracle).mean()
-        return loss, dict(loss=loss, imitation=ce, aux_up=up_err, oracle_agree=agree)
+        extra = {}
+        if axis_coef > 0:  # on the unturned start states only, where the observed axes are principal
+            start = (frac >= 1.0).astype(jnp.float32)
+            cls = axis_targets(target)
+            axis_ce = -(start * jnp.take_along_axis(jax.nn.log_softmax(axis_logits), cls[:, None], 1)[:, 0]).sum()
+            axis_ce = axis_ce / jnp.maximum(start.sum(), 1.0)
+            loss = loss + axis_coef * axis_ce
+            extra = dict(axis_ce=axis_ce,
+                         axis_acc=(start * (jnp.argmax(axis_logits, -1) == cls)).sum() / jnp.maximum(start.sum(), 1.0))
+        return loss, dict(loss=loss, imitation=ce, aux_up=up_err, oracle_agree=agree, **extra)
 
     aug = config.get("augment")
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, aug)
@@ -324,6 +341,15 @@ def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:
     angle = jnp.arctan2(s, u[2]) * frac
     safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), jnp.array([1.0, 0.0, 0.0]))
     return E.axis_angle(safe, angle)
+
+
+#: the six signed axes, in the axis head's class order: +x, -x, +y, -y, +z, -z
+SIGNED_AXES = jnp.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], jnp.float32)
+
+
+def axis_targets(up_obs: jax.Array) -> jax.Array:
+    """(B, 3) up vectors in the observed frame → (B,) the class of the nearest signed axis."""
+    return jnp.argmax(up_obs @ SIGNED_AXES.T, axis=-1).astype(jnp.int32)
 
 
 def turn_toward(a: jax.Array, b: jax.Array, frac: jax.Array) -> jax.Array:

@@ -48,27 +48,48 @@ def draw_sample(key, pts, up, env_params: E.EnvParams, n_points: int):
     return E.reset(k_rot, pts[idx], up, env_params)
 
 
-def coarse_start(network, params, state: E.EnvState) -> E.EnvState:
-    """The *coarse first guess* design: one pass of the network on the untouched cloud, its
-    auxiliary up head's estimate taken as the up vector, and the episode started from the frame
-    that puts that estimate at ẑ (the agent then refines it; the LSTM starts afresh)."""
-    from .a2c import partial_turn
+COARSE_MODES = ("none", "head", "snap", "axis")
+
+
+def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.EnvState:
+    """The *coarse first guess* design: one pass of the network on the cloud as the episode would
+    start, its auxiliary up head's estimate taken as the up vector, and the episode started from the
+    frame that puts that estimate at ẑ (the agent then refines it; the LSTM starts afresh).
+    ``snap``: the estimate is first snapped to the nearest of the cloud's six signed principal
+    axes (most man-made objects stand on one of them).  ``axis``: the signed axis of the observed
+    frame that the axis head (``model.axis_head``) chooses."""
+    from .a2c import SIGNED_AXES, partial_turn
 
     obs = jax.vmap(E.observe)(state)
-    _, _, _, up_obs = network.apply(params, network.initial_carry(obs.shape[0]), obs)
+    if mode == "axis":
+        _, inter = network.apply(params, network.initial_carry(obs.shape[0]), obs, mutable=["intermediates"])
+        up_obs = SIGNED_AXES[jnp.argmax(inter["intermediates"]["axis_logits"][0], axis=-1)]
+    else:
+        _, _, _, up_obs = network.apply(params, network.initial_carry(obs.shape[0]), obs)
+    if mode == "snap":
+        V = jax.vmap(E.pca_frame)(obs)  # principal axes in the observed frame, as columns
+        proj = jnp.einsum("bji,bj->bi", V, up_obs)
+        i = jnp.argmax(jnp.abs(proj), axis=-1)
+        sign = jnp.sign(jnp.take_along_axis(proj, i[:, None], axis=1))
+        up_obs = jnp.take_along_axis(V, i[:, None, None], axis=2)[:, :, 0] * sign
+    elif mode not in ("head", "axis"):
+        raise ValueError(f"unknown coarse mode {mode!r}; expected one of {COARSE_MODES}")
     rot = jnp.einsum("bij,bjk->bik", state.rot, jax.vmap(partial_turn)(up_obs, jnp.ones(obs.shape[0])))
     return state._replace(rot=rot, up_pred=rot[:, :, 2])
 
 
 def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1,
-                    coarse: bool = False):
+                    coarse: bool | str = False, with_points: bool = False):
     """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
 
     Test-time augmentation: the input is spun about its z axis by K evenly spaced angles, each
     copy is oriented, the K predicted up vectors are turned back and combined by ``robust_mean``.
     With the ``pca`` start frame the K copies start instead from the sign variants of the
     principal frame (``E.SIGN_FLIPS``; spins would give the same frame), so K ≤ 4 differ.
-    ``coarse``: start each episode from the auxiliary head's one-shot guess (``coarse_start``).
+    ``coarse``: start each episode from the auxiliary head's one-shot guess (``coarse_start``;
+    True or ``"head"``, or ``"snap"`` to snap it to a principal axis first).
+    ``with_points``: also return the PCA baselines' errors (``pca_baselines``), the rotated clouds
+    and the true up vectors (for host-side baselines such as ``stable_pose_up``).
     """
     tta = max(1, int(tta))
     draw = functools.partial(draw_sample, env_params=env_params, n_points=n_points)
@@ -76,8 +97,8 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
     def predict(params, obs, state):
         if kind == "basenet":
             return network.apply(params, obs)
-        if coarse:
-            state = coarse_start(network, params, state)
+        if coarse and coarse != "none":
+            state = coarse_start(network, params, state, "head" if coarse is True else coarse)
             obs = jax.vmap(E.observe)(state)
         final, _, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
         return final.up_pred
@@ -96,13 +117,70 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
             s_k = jax.vmap(E.init_state)(state.points @ A.T, state.up_true @ A.T)
             o_k = jax.vmap(E.observe)(s_k)
             preds.append(predict(params, o_k, s_k) @ A)  # back to the input frame: Aᵀ u
-        pred = robust_mean(jnp.stack(preds, axis=1))
+        stack = jnp.stack(preds, axis=1)
+        pred = robust_mean(stack)
         oracle = jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, env_params).up_pred
         identity = jnp.broadcast_to(E.Z, state.up_true.shape)
-        return dict(agent=E.angle_deg(pred, state.up_true), identity=E.angle_deg(identity, state.up_true),
-                    oracle=E.angle_deg(oracle, state.up_true))
+        out = dict(agent=E.angle_deg(pred, state.up_true), identity=E.angle_deg(identity, state.up_true),
+                   oracle=E.angle_deg(oracle, state.up_true),
+                   # the share of the K predictions within 15° of the combined one (1 when K = 1)
+                   agreement=(E.angle_deg(stack, pred[:, None]) <= 15.0).mean(-1))
+        if with_points:  # the classical baselines on the same samples, and the samples themselves
+            for name, u in pca_baselines(state.points).items():
+                out[name] = E.angle_deg(u, state.up_true)
+            out.update(points=state.points, up_true=state.up_true)
+        return out
 
     return run
+
+
+PCA_BASELINES = ("pca_least_more", "pca_least_fewer", "pca_greatest_more", "pca_greatest_fewer")
+
+
+def pca_baselines(points: jax.Array) -> dict:
+    """The classical guess: up along the principal axis of least (or greatest) spread, pointing
+    to the side of the centroid that holds more (or fewer) of the points.  (B, N, 3) → four (B, 3)."""
+    c = points - points.mean(axis=1, keepdims=True)
+    _, v = jnp.linalg.eigh(jnp.einsum("bni,bnj->bij", c, c))
+    out = {}
+    for which, col in (("least", 0), ("greatest", 2)):
+        a = v[:, :, col]
+        more = jnp.sign((jnp.einsum("bni,bi->bn", c, a) > 0).mean(-1) - 0.5 + 1e-6)
+        out[f"pca_{which}_more"] = a * more[:, None]
+        out[f"pca_{which}_fewer"] = -a * more[:, None]
+    return out
+
+
+def stable_pose_up(points: np.ndarray) -> np.ndarray:
+    """The up of the convex hull's most probable resting pose, in the spirit of Fu et al. 2008.
+
+    The hull's faces are grouped into planar facets (trimesh); a facet is a stable base when the
+    centre of mass (the cloud's centroid) projects inside it, and its probability is taken as the
+    solid angle it subtends from the centre of mass (area × cos / distance², the share of random
+    drops that end on it).  Up is the outward normal of the most probable base, negated.
+    (N, 3) → (3,) unit vector."""
+    import trimesh
+
+    hull = trimesh.convex.convex_hull(np.asarray(points, np.float64))
+    c = np.asarray(points, np.float64).mean(0)
+    groups = [list(f) for f in hull.facets]
+    grouped = set(i for g in groups for i in g)
+    groups += [[i] for i in range(len(hull.faces)) if i not in grouped]
+    best, best_score = np.array([0.0, 0.0, 1.0]), -1.0
+    tri = hull.triangles
+    for g in groups:
+        n = hull.face_normals[g[0]]
+        d = float((tri[g[0], 0] - c) @ n)  # distance from the centre of mass to the plane
+        if d <= 1e-9:
+            continue
+        q = c + d * n  # the centre of mass dropped onto the plane
+        bary = trimesh.triangles.points_to_barycentric(tri[g], np.repeat(q[None], len(g), 0))
+        if not np.any(np.all(bary >= -1e-9, axis=1)):
+            continue  # it would tip over
+        score = float(hull.area_faces[g].sum()) / d**2
+        if score > best_score:
+            best, best_score = -n, score
+    return best / np.linalg.norm(best)
 
 
 def evaluate_errors(run, params, points: np.ndarray, up: np.ndarray, seed: int = 0, batch: int = 64,
@@ -203,8 +281,9 @@ def main(argv=None) -> int:
     p.add_argument("--rotations", default=None, choices=list(E.ROTATION_SAMPLERS),
                    help="rotation sampler (default: the training config's)")
     p.add_argument("--tta", type=int, default=1, help="test-time augmentation: K spins about z")
-    p.add_argument("--coarse", action="store_true",
-                   help="start from the auxiliary up head's one-shot guess, then let the agent refine it")
+    p.add_argument("--coarse", default=None, choices=list(COARSE_MODES),
+                   help="start from the auxiliary up head's one-shot guess (head), or that guess snapped to "
+                        "the nearest principal axis (snap), then let the agent refine it")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--max-samples", type=int, default=0, help="evaluate only the first M samples (0: all)")
@@ -227,9 +306,10 @@ def main(argv=None) -> int:
         if args.max_samples:
             ds = ds.subset(np.arange(len(ds)) < args.max_samples)
         rotations = "none" if ds.prerotated else (args.rotations or config["env"]["rotations"])
+        coarse = args.coarse or config["eval"].get("coarse", "none")
         env_params = env_params.replace(rotations=rotations)
         run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta,
-                              args.coarse)
+                              coarse)
         errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
     except (CheckpointError, DatasetError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -239,7 +319,7 @@ def main(argv=None) -> int:
     trained_on = "+".join(e["label"] for e in mixture_entries(config["data"]))
     rep = report(errors, ds.category, ds.category_names)
     rep.update(checkpoint=ckpt_dir, data=ds.source, split=args.split, rotations=rotations, tta=args.tta,
-               coarse=args.coarse, seed=args.seed, trained_on=trained_on)
+               coarse=coarse, seed=args.seed, trained_on=trained_on)
     title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
              f"model trained on {trained_on} ({config['name']})")
     print(format_table(rep, title))

@@ -109,6 +109,7 @@ class ActorCritic(nn.Module):
     norm: str = "layer"
     remat: bool = False
     sparse_grad: bool = True
+    axis_head: bool = False  # sow "axis_logits" (B, 6): which signed axis of the observed frame is up
 
     def initial_carry(self, batch: int):
         z = jnp.zeros((batch, self.lstm), jnp.float32)
@@ -126,6 +127,8 @@ class ActorCritic(nn.Module):
         enc_cls = nn.remat(PointNetEncoder) if self.remat else PointNetEncoder
         feat = enc_cls(self.encoder, self.sparse_grad, name="encoder")(points)
         feat = FCStack(self.fc, self.norm, name="fc")(feat)
+        if self.axis_head:  # read with apply(..., mutable=["intermediates"]); see a2c.axis_targets
+            self.sow("intermediates", "axis_logits", nn.Dense(6, name="axis_head")(feat))
         carry, h = nn.OptimizedLSTMCell(self.lstm, bias_init=nn.initializers.zeros, name="lstm")(carry, feat)
         logits = nn.Dense(self.num_actions, kernel_init=nn.initializers.normal(0.01),
                           bias_init=nn.initializers.zeros, name="actor")(h)
@@ -161,7 +164,8 @@ def make_network(model_cfg: dict, num_actions: int):
                   sparse_grad=bool(model_cfg.get("sparse_grad", True)))
     if kind == "actor_critic":
         return ActorCritic(num_actions=num_actions, lstm=int(model_cfg["lstm"]),
-                           remat=bool(model_cfg.get("remat", False)), **common)
+                           remat=bool(model_cfg.get("remat", False)),
+                           axis_head=bool(model_cfg.get("axis_head", False)), **common)
     if kind == "basenet":
         return BaseNet(**common)
     raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic' or 'basenet'")

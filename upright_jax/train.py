@@ -164,7 +164,8 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     weights = jnp.asarray(train_pool.weights) if len(entries) > 1 else None
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
-    val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"])
+    val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"],
+                              coarse=config["eval"].get("coarse", "none"))
 
     def steps_per_update(step):  # environment steps (network passes on a cloud) per update
         if config["model"]["kind"] == "basenet":
@@ -238,6 +239,9 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
         if step % ckpt_every == 0 or step == total:
             ckpt.save(state, config)
             plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
+        if tc.get("stop_at_update") and step >= int(tc["stop_at_update"]):
+            print(f"\nstopped at update {step} (train.stop_at_update)")
+            break
         if limit_s and time.time() - t0 > limit_s:
             print(f"\ntime limit of {tc['time_limit_minutes']} min reached at update {step}")
             break

@@ -11,7 +11,8 @@ A *source* is ``"procedural"`` (the built-in library, built once and cached unde
     {"source": "procedural", "scan": "partial", "weight": 1.0}
     {"source": "sh3d", "weight": 2.0}
 
-Each entry may set any key of the ``data`` section (``scan``, ``n_shapes``, ...); the rest come
+A weight of 0 keeps a source out of training but in the mixture's validation split (to choose
+checkpoints on a collection the model never trains on).  Each entry may set any key of the ``data`` section (``scan``, ``n_shapes``, ...); the rest come
 from the section itself.  Training draws a source with probability proportional to its weight,
 then a shape of that source uniformly (``Pool.weights``).  Every source keeps its own train, val
 and test splits, which are by shape name (``dataset.split_by_name``), so a test shape of any
@@ -101,10 +102,12 @@ def mixture_entries(data_cfg: dict) -> list[dict]:
         e = dict(base, weight=1.0)
         e.update(item)
         w = e["weight"]
-        if not isinstance(w, (int, float)) or isinstance(w, bool) or not np.isfinite(w) or w <= 0:
-            raise DatasetError(f"data.mixture[{i}]: weight must be a positive number, got {w!r}")
+        if not isinstance(w, (int, float)) or isinstance(w, bool) or not np.isfinite(w) or w < 0:
+            raise DatasetError(f"data.mixture[{i}]: weight must be a number >= 0, got {w!r}")
         e["label"] = str(item.get("label") or _label(e))
         out.append(e)
+    if not any(e["weight"] > 0 for e in out):
+        raise DatasetError("data.mixture: every weight is 0; at least one source must be trained on")
     labels = [e["label"] for e in out]
     if len(set(labels)) != len(labels):
         raise DatasetError(f"data.mixture: two entries share a label ({labels}); give each a 'label'")

@@ -1,0 +1,127 @@
+"""What makes the full-sphere `orient` model generalize: short runs of `configs/orient.py` with one
+change each, scored on the validation splits of the real collection it trains on (Sweet Home 3D,
+complete and partial clouds, sphere rotations: `eval.val_sources`), never on a test split.
+
+    python experiments/ablate_orient.py [--stop 1500] [--reference runs/orient] [--only NAME ...]
+
+Every variant trains the first ``--stop`` updates of the full schedule (``train.stop_at_update``;
+the learning-rate schedule still spans the full run), with the same seed, so its validation curve
+is comparable point by point with the reference run's, which is the full `orient` run itself (its
+metrics.jsonl up to the same update).  Runs go to runs/ablate_orient/NAME and are reused when
+complete.  Writes results/ablation_orient.{md,json} and assets/ablation_orient.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+VARIANTS = {
+    # name: (overrides, what it tests)
+    "axis_head": (["model.axis_head=True", "train.axis_coef=1.0", "eval.coarse=axis"],
+                  "an axis head picks the first frame (`configs/orient_axis.py`, whose own schedule is shorter)"),
+    "identity_start": (["env.start=identity"], "episodes start from the input frame, not the principal axes"),
+    "no_augment": (["augment.noise_std=0.0", "augment.scale=0.0", "augment.density=0.0"],
+                   "no jitter, scaling or uneven density"),
+    "procedural_only": (["data.mixture=[{'source': 'procedural', 'scan': 'complete', 'weight': 1.0}, "
+                         "{'source': 'procedural', 'scan': 'partial', 'weight': 1.0}, "
+                         "{'source': 'sh3d', 'weight': 0.0}, {'source': 'sh3d_partial', 'weight': 0.0}]"],
+                        "no real shapes in training (Sweet Home 3D at weight 0: validation only)"),
+    "points_512": (["env.n_points=512"], "512 points per cloud instead of 256"),
+}
+
+
+def read_rows(path):
+    rows = []
+    if os.path.exists(path):
+        for line in open(path):
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                pass
+    return [r for r in rows if "val_acc15" in r]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--stop", type=int, default=1500, help="updates per variant")
+    ap.add_argument("--reference", default="runs/orient", help="the full orient run (same seed)")
+    ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--no-train", action="store_true", help="only tabulate the runs that exist")
+    ap.add_argument("--workdir", default="runs/ablate_orient")
+    ap.add_argument("--extra", nargs="*", default=[], metavar="NAME=DIR",
+                    help="an existing workdir of a variant (e.g. identity_start=runs/orient_identity_start)")
+    args = ap.parse_args()
+    extra = dict(x.split("=", 1) for x in args.extra)
+    names = args.only or list(VARIANTS)
+    t0 = time.time()
+    curves = {"reference": [r for r in read_rows(os.path.join(args.reference, "metrics.jsonl")) if r["update"] <= args.stop]}
+    for name in names:
+        overrides, _ = VARIANTS[name]
+        wd = extra.get(name, os.path.join(args.workdir, name))
+        rows = read_rows(os.path.join(wd, "metrics.jsonl"))
+        if not args.no_train and (not rows or rows[-1]["update"] < args.stop):
+            cmd = [sys.executable, "-m", "upright_jax.train", "--config", "configs/orient.py", "--workdir", wd,
+                   "--no-progress", "-o", f"train.stop_at_update={args.stop}"]
+            for o in overrides:
+                cmd += ["-o", o]
+            if os.path.exists(os.path.join(wd, "config.json")):
+                cmd.append("--resume")
+            print(" ".join(cmd), flush=True)
+            subprocess.run(cmd, check=True)
+            rows = read_rows(os.path.join(wd, "metrics.jsonl"))
+        curves[name] = [r for r in rows if r["update"] <= args.stop]
+    took = time.time() - t0
+
+    marks = sorted({r["update"] for rows in curves.values() for r in rows})
+    marks = [m for m in marks if m % 500 == 0]
+    lines = [f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; validation accuracy within 15° "
+             "(argmax actions, the model's own first guess) on the Sweet Home 3D validation split, complete and "
+             "partial clouds (315 clouds, sphere rotations; do nothing 0.019, greedy oracle 1.000), against "
+             "updates of the same schedule and seed", "",
+             "| run | change against `configs/orient.py` | " + " | ".join(f"{m}" for m in marks) + " |",
+             "|---|---|" + "---|" * len(marks)]
+    for name, rows in curves.items():
+        what = "the reference" if name == "reference" else (VARIANTS[name][1] if name in VARIANTS else name)
+        by = {r["update"]: r for r in rows}
+        lines.append(f"| {name} | {what} | " + " | ".join(
+            f"{by[m]['val_acc15']:.3f}" if m in by else "" for m in marks) + " |")
+    lines += ["", f"`python {' '.join(sys.argv)}` ({took:.0f} s)"]
+    text = "\n".join(lines)
+    print(text)
+    os.makedirs("results", exist_ok=True)
+    from upright_jax.config import save_json_atomic
+    from upright_jax.data.dataset import atomic_write
+
+    save_json_atomic({"date": str(datetime.date.today()), "stop": args.stop, "variants":
+                      {k: {"change": VARIANTS[k][0] if k in VARIANTS else [], "val": v} for k, v in curves.items()}},
+                     "results/ablation_orient.json")
+
+    def _w(tmp):
+        with open(tmp, "w") as f:
+            f.write(text + "\n")
+
+    atomic_write("results/ablation_orient.md", _w)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, rows in curves.items():
+        ax.plot([r["update"] for r in rows], [r["val_acc15"] for r in rows], "o-", ms=3, label=name)
+    ax.set_xlabel("update")
+    ax.set_ylabel("val ≤15° (Sweet Home 3D, sphere)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    atomic_write("assets/ablation_orient.png", lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,417 @@
+"""Accuracy, calibration and speed of ``python -m upright_jax.orient`` on real files.
+
+    python experiments/orient_files.py [--checkpoint assets/models/orient] [--max-files N] [--tta 4]
+           [--out results/orient_files] [--skip-speed] [--keep DIR]
+
+1. Every test-split mesh of Sweet Home 3D (written as OBJ, its own format) and of FlightGear (its
+   AC3D files cannot be written by trimesh, so they are written as GLB) is turned by a seeded
+   uniform random rotation and written to a temporary folder; the tool is run on the folder as a
+   user would (a subprocess: start-up, compilation and file I/O included), and the ``up`` of its
+   report is scored against the truth (the rotated +Z): within 15° / 10° / 5°, mean and median
+   error.  Beside it, on the same files: **do nothing** (up = the file's +Z) and a **PCA axis**
+   (the axis of least or of greatest spread, signed toward the side with more or fewer points;
+   all four variants are computed and the best of them on each set is shown, named).
+2. The same for partial scans (what a depth camera sees from a random viewpoint,
+   ``data.scans.partial``, 2048 points) of the same test meshes, saved as PLY point clouds.
+3. Calibration: accuracy per bin of the reported confidence, over all the files of 1 and 2.
+4. Speed: 200 meshes of about 20k faces (deformed, randomly turned icospheres of 20,480 faces,
+   as OBJ) through the CLI, end to end; the time and files per second (target: 20 s on 2 cores).
+
+Writes ``OUT.md`` and ``OUT.json`` and prints the total time.  The meshes come from the
+Debian packages unpacked under /work/pkgs (see the README's data commands); ``--sh3d-root`` and
+``--fg-root`` point elsewhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import zlib
+
+import numpy as np
+import trimesh
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+
+from upright_jax.data.dataset import atomic_write, split_by_name  # noqa: E402
+from upright_jax.orient.geometry import angle_deg, pca_up  # noqa: E402
+
+THRESHOLDS = (15, 10, 5)
+PCA_VARIANTS = [(a, s) for a in ("least", "greatest") for s in ("below", "above")]
+BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0001)
+
+
+# ----------------------------------------------------------------------------- meshes and truth
+
+
+class _Captured(Exception):
+    pass
+
+
+def mesh_sources(loader, **kw):
+    """The ``MeshSource`` list a collection loader (``load_sweethome3d``, ``load_flightgear``) would
+    build its dataset from, and the keywords it would build with: its ``build_dataset`` call is
+    intercepted, nothing is sampled."""
+    g = loader.__globals__
+    if "build_dataset" not in g:
+        raise RuntimeError(f"{loader.__module__}.{loader.__name__} does not call build_dataset; update mesh_sources")
+    orig, got = g["build_dataset"], {}
+
+    def capture(sources, source, **k):
+        got.update(sources=list(sources), kw=k)
+        raise _Captured
+
+    g["build_dataset"] = capture
+    try:
+        loader(**kw)
+    except _Captured:
+        pass
+    finally:
+        g["build_dataset"] = orig
+    return got["sources"], got["kw"]
+
+
+def test_meshes(loader, roots, max_files: int):
+    """``[(name, category, upright Trimesh)]`` of the collection's test split (``split_by_name`` of
+    each source's group, as ``build_dataset`` does), in its build order; duplicates (same vertex
+    and face counts and relative extents) are kept once when the loader dedupes."""
+    from upright_jax.data import loaders
+
+    sources, kw = mesh_sources(loader, root=roots)
+    sources = sorted(sources, key=lambda s: (s.category, s.name))
+    groups = [s.group or s.name for s in sources]
+    split = split_by_name(groups)
+    out, seen = [], set()
+    for s, sp in zip(sources, split):
+        if (s.split if s.split is not None else sp) != 2:
+            continue
+        try:
+            m = s.load()
+            if isinstance(m, trimesh.Scene):
+                m = m.dump(concatenate=True)
+            m = loaders.check_mesh(m)
+            R = s.up_rotation
+            if R is not None:
+                m = trimesh.Trimesh(m.vertices @ np.asarray(R, np.float64).T, m.faces, process=False)
+        except Exception as e:  # noqa: BLE001 - the dataset builds skip these too
+            print(f"  skipped {s.path}: {e}", file=sys.stderr)
+            continue
+        if kw.get("dedupe"):
+            ext = np.ptp(m.vertices, axis=0)
+            sig = (s.category, len(m.vertices), len(m.faces), tuple(np.round(ext / max(ext.max(), 1e-12), 3)))
+            if sig in seen:
+                continue
+            seen.add(sig)
+        out.append((s.name, s.category, m))
+        if max_files and len(out) >= max_files:
+            break
+    return out
+
+
+def seeded_rotation(seed: int, name: str, salt: str = "") -> np.ndarray:
+    from upright_jax.data.scans import random_rotation
+
+    rng = np.random.default_rng([seed, zlib.crc32((salt + name).encode())])
+    return random_rotation(rng, "sphere")
+
+
+def safe_name(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def surface_points(m: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:
+    return np.asarray(trimesh.sample.sample_surface(m, n, seed=seed)[0])
+
+
+def write_sets(tmp: str, sets: dict, seed: int):
+    """Write every set's files; returns ``{set: [(path, truth up, points for the baselines)]}``."""
+    from upright_jax.data.scans import partial
+
+    files = {}
+    for label, (fmt, meshes) in sets.items():
+        rows = []
+        d = os.path.join(tmp, "files", label)
+        os.makedirs(d, exist_ok=True)
+        for name, cat, m in meshes:
+            Q = seeded_rotation(seed, name, label)
+            if fmt == "ply_scan":
+                rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+                try:
+                    pts = partial(m, 2048, rng)
+                except Exception as e:  # noqa: BLE001
+                    print(f"  no partial scan of {name}: {e}", file=sys.stderr)
+                    continue
+                pts = pts @ Q.T
+                path = os.path.join(d, safe_name(name) + ".ply")
+                trimesh.PointCloud(pts).export(path)
+                base = pts
+            else:
+                r = trimesh.Trimesh(m.vertices @ Q.T, m.faces, process=False)
+                path = os.path.join(d, safe_name(name) + "." + fmt)
+                r.export(path)
+                base = surface_points(r, 2048, seed)
+            rows.append(dict(path=path, truth=Q[:, 2], base=base, category=cat, name=name))
+        files[label] = rows
+    return files
+
+
+# ----------------------------------------------------------------------------- scoring
+
+
+def summarize(err) -> dict:
+    err = np.asarray(err, np.float64)
+    if err.size == 0:
+        return {"n": 0}
+    d = {f"acc{t}": float((err <= t).mean()) for t in THRESHOLDS}
+    d.update(mean_err_deg=float(err.mean()), median_err_deg=float(np.median(err)), n=int(err.size))
+    return d
+
+
+def auroc(score, correct) -> float | None:
+    """P(score of a correct file > score of a wrong one), ties counted half."""
+    score, correct = np.asarray(score, float), np.asarray(correct, bool)
+    pos, neg = score[correct], score[~correct]
+    if len(pos) == 0 or len(neg) == 0:
+        return None
+    gt = (pos[:, None] > neg[None]).mean()
+    eq = (pos[:, None] == neg[None]).mean()
+    return float(gt + 0.5 * eq)
+
+
+def calibration(conf, err) -> list[dict]:
+    conf, err = np.asarray(conf, float), np.asarray(err, float)
+    rows = []
+    for lo, hi in zip(BINS[:-1], BINS[1:]):
+        m = (conf >= lo) & (conf < hi)
+        row = {"bin": f"[{lo:.1f}, {min(hi, 1.0):.1f}{']' if hi > 1 else ')'}", "n": int(m.sum()),
+               "mean_conf": float(conf[m].mean()) if m.any() else None}
+        for t in THRESHOLDS:
+            row[f"acc{t}"] = float((err[m] <= t).mean()) if m.any() else None
+        rows.append(row)
+    return rows
+
+
+def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str, extra=()) -> tuple[dict, float, str]:
+    cmd = [sys.executable, "-m", "upright_jax.orient", folder, "--out", out, "--tta", str(tta), "--report", report,
+           "--no-progress", *extra]
+    if checkpoint:
+        cmd += ["--checkpoint", checkpoint]
+    t0 = time.time()
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
+    wall = time.time() - t0
+    if r.returncode not in (0, 1) or not os.path.exists(report):
+        raise RuntimeError(f"the tool failed ({r.returncode}):\n{r.stderr[-3000:]}")
+    with open(report) as f:
+        return json.load(f), wall, r.stdout.strip().splitlines()[-1]
+
+
+def score_set(rows, rep):
+    by = {os.path.abspath(e["input"]): e for e in rep["files"]}
+    err, conf, nothing, failed = [], [], [], []
+    pca = {v: [] for v in PCA_VARIANTS}
+    for r in rows:
+        e = by.get(os.path.abspath(r["path"]))
+        if e is None or e["error"]:
+            failed.append((r["path"], e["error"] if e else "not in the report"))
+            continue
+        err.append(angle_deg(e["up"], r["truth"]))
+        conf.append(e["confidence"])
+        nothing.append(angle_deg([0, 0, 1], r["truth"]))
+        for v in PCA_VARIANTS:
+            pca[v].append(angle_deg(pca_up(r["base"], *v), r["truth"]))
+    pca_s = {f"{a}/{s}": summarize(e) for (a, s), e in pca.items()}
+    best = max(pca_s, key=lambda k: (pca_s[k].get("acc15", 0), pca_s[k].get("acc5", 0)))
+    return dict(agent=summarize(err), do_nothing=summarize(nothing), pca_best=best, pca=pca_s,
+                failed=failed, err=err, conf=conf)
+
+
+def signal_scores(files: dict, checkpoint, tta: int) -> dict:
+    """The confidence's two parts, in process on the same files (``--signals``): for each of
+    ``confidence``, ``agreement`` (TTA spread) and ``self_check`` (auxiliary head at the final
+    state), the AUROC for ≤15° and the calibration table."""
+    from upright_jax.orient import Orienter, read_document
+    from upright_jax.orient.core import check_points
+
+    o = Orienter(checkpoint=checkpoint, tta=tta)
+    clouds, truth = [], []
+    for rows in files.values():
+        for r in rows:
+            try:
+                d = read_document(r["path"])
+                check_points(d.vertices)
+            except Exception:  # noqa: BLE001 - failures are counted by the CLI run
+                continue
+            clouds.append(o.sample(d.vertices, d.faces))
+            truth.append(r["truth"])
+    preds = o.predict(clouds)
+    err = np.array([angle_deg(p["up"], t) for p, t in zip(preds, truth)])
+    out = {}
+    for k in ("confidence", "agreement", "self_check"):
+        sc = np.array([float(p[k]) for p in preds])
+        out[k] = {"auroc15": auroc(sc, err <= 15), "calibration": calibration(sc, err)}
+    return out
+
+
+# ----------------------------------------------------------------------------- speed
+
+
+def speed_files(d: str, n: int, seed: int) -> float:
+    """``n`` OBJ meshes of 20,480 faces: icospheres with a random low-frequency bump field, stretched
+    and turned at random.  Returns the mean face count."""
+    os.makedirs(d, exist_ok=True)
+    base = trimesh.creation.icosphere(subdivisions=5)
+    rng = np.random.default_rng(seed)
+    for i in range(n):
+        v = base.vertices.copy()
+        k = rng.normal(size=(4, 3))
+        bump = 1 + 0.25 * np.tanh(np.sin(v @ k.T * 2.0).sum(1))
+        v = v * bump[:, None] * rng.uniform(0.4, 1.6, 3)
+        Q = seeded_rotation(seed, f"speed{i}")
+        trimesh.Trimesh(v @ Q.T, base.faces, process=False).export(os.path.join(d, f"m{i:03d}.obj"))
+    return float(len(base.faces))
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def fmt_acc(s):
+    if not s.get("n"):
+        return "–"
+    return f"{s['acc15']:.3f} / {s['acc10']:.3f} / {s['acc5']:.3f}"
+
+
+def to_markdown(res: dict) -> str:
+    L = [f"# `python -m upright_jax.orient` on real files ({res['date']})", "",
+         f"Checkpoint: `{res['checkpoint']}`; TTA K = {res['tta']}; seed {res['seed']}; "
+         f"{res['machine']}.", "",
+         "| files | format | n | tool ≤15 / ≤10 / ≤5 | tool mean / median | do nothing | PCA axis (best variant) |",
+         "|---|---|---|---|---|---|---|"]
+    for label, r in res["sets"].items():
+        a = r["agent"]
+        pca = r["pca"][r["pca_best"]]
+        L.append(f"| {label} | {r['format']} | {a.get('n', 0)} | **{fmt_acc(a)}** | "
+                 f"{a.get('mean_err_deg', float('nan')):.1f}° / {a.get('median_err_deg', float('nan')):.1f}° | "
+                 f"{fmt_acc(r['do_nothing'])} | {fmt_acc(pca)} ({r['pca_best']}) |")
+    L += ["", "PCA variants: `least`/`greatest` = the axis of least/greatest spread; `below`/`above` = signed "
+          "so that more of the points lie below/above the centroid.", "",
+          "Calibration (all files above): accuracy per bin of the reported confidence "
+          f"(AUROC of the confidence for ≤15°: {res['auroc15']:.3f})." if res["auroc15"] is not None else
+          "Calibration (all files above): accuracy per bin of the reported confidence.", "",
+          "| confidence | n | mean confidence | ≤15° | ≤10° | ≤5° |", "|---|---|---|---|---|---|"]
+    for row in res["calibration"]:
+        f = lambda x: "–" if x is None else f"{x:.3f}"  # noqa: E731
+        L.append(f"| {row['bin']} | {row['n']} | {f(row['mean_conf'])} | {f(row['acc15'])} | {f(row['acc10'])} | "
+                 f"{f(row['acc5'])} |")
+    if res.get("signals"):
+        L += ["", "The confidence's parts, in process on the same files (AUROC for ≤15°): " + ", ".join(
+            f"{k} {v['auroc15']:.3f}" if v["auroc15"] is not None else f"{k} –" for k, v in res["signals"].items())]
+    for s in res.get("speed", []):
+        L += ["", f"Speed, TTA {s['tta']}: {s['files']} OBJ meshes of {s['faces']:.0f} faces through the CLI, end to "
+              f"end (start-up, compilation, reading and writing): **{s['seconds']:.1f} s, {s['files_per_s']:.1f} "
+              f"files/s**{' (target: 200 files in ≤ 20 s on 2 cores)' if s['files'] == 200 else ''}. The tool's own line: `{s['line'].split('; report')[0]}`"]
+    for label, r in res["sets"].items():
+        if r["failed"]:
+            L += ["", f"{label}: {len(r['failed'])} file(s) failed: " +
+                  "; ".join(f"{os.path.basename(p)}: {m}" for p, m in r["failed"][:10])]
+    L += ["", f"Total time of the experiment: {res['total_seconds']:.1f} s."]
+    return "\n".join(L) + "\n"
+
+
+def write_text(path: str, text: str) -> None:
+    def w(tmp):
+        with open(tmp, "w") as f:
+            f.write(text)
+
+    atomic_write(path, w)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
+    ap.add_argument("--max-files", type=int, default=0, help="at most N meshes per collection (0: all)")
+    ap.add_argument("--tta", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sh3d-root", default="/work/pkgs/sweethome3d-furniture")
+    ap.add_argument("--fg-root", nargs="+",
+                    default=["/work/pkgs/flightgear-data-models", "/work/pkgs/flightgear-data-ai"])
+    ap.add_argument("--speed-files", type=int, default=200)
+    ap.add_argument("--skip-speed", action="store_true")
+    ap.add_argument("--speed-tta", default="4,1", help="TTA values to time the speed run with (default 4,1)")
+    ap.add_argument("--note", default="", help="a note for the results (e.g. what else ran on the machine)")
+    ap.add_argument("--signals", action="store_true", help="also score the confidence's parts (in process)")
+    ap.add_argument("--keep", default=None, help="keep the generated files in this folder (default: a temp folder)")
+    ap.add_argument("--out", default=os.path.join(REPO, "results", "orient_files"), help="OUT.md and OUT.json")
+    args = ap.parse_args()
+    t_start = time.time()
+
+    from upright_jax.data.loaders import load_flightgear, load_sweethome3d
+
+    tmp_ctx = None if args.keep else tempfile.TemporaryDirectory(prefix="orient_files_")
+    tmp = args.keep or tmp_ctx.name
+    print("collecting test-split meshes ...", flush=True)
+    sh3d = test_meshes(load_sweethome3d, args.sh3d_root, args.max_files)
+    fg = test_meshes(load_flightgear, args.fg_root, args.max_files)
+    print(f"  Sweet Home 3D: {len(sh3d)} test meshes; FlightGear: {len(fg)}", flush=True)
+    sets = {"Sweet Home 3D test, meshes": ("obj", sh3d), "FlightGear test, meshes": ("glb", fg),
+            "Sweet Home 3D test, partial scans": ("ply_scan", sh3d), "FlightGear test, partial scans": ("ply_scan", fg)}
+    keys = {"Sweet Home 3D test, meshes": "sh3d_mesh", "FlightGear test, meshes": "fg_mesh",
+            "Sweet Home 3D test, partial scans": "sh3d_scan", "FlightGear test, partial scans": "fg_scan"}
+    files = write_sets(tmp, {keys[k]: v for k, v in sets.items()}, args.seed)
+    folder = os.path.join(tmp, "files")
+    print(f"wrote {sum(len(v) for v in files.values())} files to {folder}; running the tool ...", flush=True)
+    rep, wall, line = run_cli(folder, os.path.join(tmp, "out"), args.checkpoint, args.tta,
+                              os.path.join(tmp, "report.json"))
+    print(f"  {line}  [{wall:.1f} s wall]", flush=True)
+
+    res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"], "tta": args.tta,
+           "seed": args.seed,
+           "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
+           + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,
+           "tool_wall_seconds": wall}
+    all_err, all_conf = [], []
+    for label, (fmt, _) in sets.items():
+        r = score_set(files[keys[label]], rep)
+        all_err += r.pop("err")
+        all_conf += r.pop("conf")
+        r["format"] = {"obj": "OBJ", "glb": "GLB (from AC3D)", "ply_scan": "PLY point cloud"}[fmt]
+        res["sets"][label] = r
+    res["calibration"] = calibration(all_conf, all_err)
+    res["auroc15"] = auroc(all_conf, np.asarray(all_err) <= 15)
+    res["per_file"] = {"err_deg": all_err, "confidence": all_conf}
+
+    if args.signals:
+        print("scoring the confidence's parts in process ...", flush=True)
+        res["signals"] = signal_scores(files, args.checkpoint, args.tta)
+
+    if not args.skip_speed:
+        d = os.path.join(tmp, "speed")
+        faces = speed_files(os.path.join(d, "in"), args.speed_files, args.seed)
+        res["speed"] = []
+        for k in [int(x) for x in args.speed_tta.split(",") if x]:
+            print(f"speed: {args.speed_files} meshes of {faces:.0f} faces, TTA {k} ...", flush=True)
+            out_k = os.path.join(d, f"out{k}")
+            srep, swall, sline = run_cli(os.path.join(d, "in"), out_k, args.checkpoint, k,
+                                         os.path.join(d, f"report{k}.json"))
+            res["speed"].append({"tta": k, "files": args.speed_files, "faces": faces, "seconds": swall,
+                                 "files_per_s": args.speed_files / swall, "line": sline,
+                                 "failed": srep["summary"]["failed"]})
+            print(f"  {sline}; end to end {swall:.1f} s, {args.speed_files / swall:.1f} files/s", flush=True)
+
+    res["total_seconds"] = time.time() - t_start
+    md = to_markdown(res)
+    print(md)
+    write_text(args.out + ".md", md)
+    write_text(args.out + ".json", json.dumps(res, indent=1, default=float) + "\n")
+    print(f"wrote {args.out}.md and {args.out}.json; total time {res['total_seconds']:.1f} s")
+    if tmp_ctx:
+        tmp_ctx.cleanup()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""Before/after renders of the orient tool on real meshes: tilted in, upright out.
+
+    python experiments/render_orient.py [--checkpoint assets/models/orient] [--n 12]
+           [--out assets/orient_examples.png]
+
+Test-split meshes of Sweet Home 3D and FlightGear (half each, evenly spaced over each split) are
+turned by the same seeded uniform random rotations as in ``experiments/orient_files.py`` and
+oriented with ``Orienter.orient_mesh`` (the tool's own code, TTA as the CLI's default).  Row 1:
+the tilted input with the predicted up (red arrow) and the true up (green, dashed).  Row 2: the
+output, where the predicted up is +Z, with the remaining error and the confidence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from orient_files import seeded_rotation, test_meshes  # noqa: E402
+
+from upright_jax.data.dataset import atomic_write  # noqa: E402
+from upright_jax.orient import Orienter  # noqa: E402
+from upright_jax.orient.geometry import angle_deg  # noqa: E402
+
+
+def draw(ax, mesh, arrows, title, max_faces=4000, seed=0):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    v = np.asarray(mesh.vertices, np.float64)
+    c = (v.min(0) + v.max(0)) / 2
+    r = np.linalg.norm(v - c, axis=1).max() or 1.0
+    v = (v - c) / r
+    f = np.asarray(mesh.faces)
+    if len(f) > max_faces:
+        f = f[np.random.default_rng(seed).choice(len(f), max_faces, replace=False)]
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True) + 1e-12
+    shade = 0.35 + 0.65 * np.abs(n @ np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8]))
+    pc = Poly3DCollection(tri, facecolors=np.c_[shade * 0.55, shade * 0.65, shade * 0.85], edgecolors="none")
+    ax.add_collection3d(pc)
+    for vec, color, style in arrows:
+        ax.quiver(0, 0, 0, *(1.3 * np.asarray(vec)), color=color, linestyle=style, linewidth=2,
+                  arrow_length_ratio=0.15)
+    for s in (ax.set_xlim, ax.set_ylim, ax.set_zlim):
+        s(-1, 1)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=15, azim=-60)
+    ax.set_axis_off()
+    ax.set_title(title, fontsize=7)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
+    ap.add_argument("--n", type=int, default=12)
+    ap.add_argument("--tta", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sh3d-root", default="/work/pkgs/sweethome3d-furniture")
+    ap.add_argument("--fg-root", nargs="+",
+                    default=["/work/pkgs/flightgear-data-models", "/work/pkgs/flightgear-data-ai"])
+    ap.add_argument("--out", default=os.path.join(REPO, "assets", "orient_examples.png"))
+    args = ap.parse_args()
+
+    import trimesh
+
+    from upright_jax.data.loaders import load_flightgear, load_sweethome3d
+
+    half = (args.n + 1) // 2
+    picks = []
+    for label, loader, root, k in (("sh3d_mesh", load_sweethome3d, args.sh3d_root, half),
+                                   ("fg_mesh", load_flightgear, args.fg_root, args.n - half)):
+        ms = test_meshes(loader, root, 0)
+        sel = np.linspace(0, len(ms) - 1, k).astype(int) if k else []
+        picks += [(label, ms[i]) for i in sel]
+    o = Orienter(checkpoint=args.checkpoint, tta=args.tta)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = len(picks)
+    fig = plt.figure(figsize=(1.9 * cols, 4.4))
+    errs = []
+    for i, (label, (name, cat, m)) in enumerate(picks):
+        Q = seeded_rotation(args.seed, name, label)
+        tilted = trimesh.Trimesh(m.vertices @ Q.T, m.faces, process=False)
+        truth = Q[:, 2]
+        out, r = o.orient_mesh(tilted)
+        err = angle_deg(r.up, truth)
+        errs.append(err)
+        short = name.split("/")[-1].split("#")[-1][:18]
+        draw(fig.add_subplot(2, cols, i + 1, projection="3d"), tilted,
+             [(r.up, "red", "-"), (truth, "green", "--")],
+             f"{short}\n{cat[:14]}, tilt {angle_deg([0, 0, 1], truth):.0f}°")
+        draw(fig.add_subplot(2, cols, cols + i + 1, projection="3d"), out,
+             [([0, 0, 1], "red", "-"), (r.rotation @ truth, "green", "--")],
+             f"error {err:.1f}°, conf {r.confidence:.2f}\n{r.steps} turns")
+    ckpt = o.checkpoint or "?"
+    fig.suptitle("python -m upright_jax.orient on test-split meshes. Top: the tilted input, red = predicted up, "
+                 "green dashed = true up. Bottom: the output.\n"
+                 f"Model {os.path.relpath(ckpt, REPO) if ckpt.startswith(REPO) else ckpt}, TTA {o.tta}; "
+                 f"median error {np.median(errs):.1f}°", fontsize=8)
+    fig.tight_layout()
+    atomic_write(args.out, lambda tmp: fig.savefig(tmp, dpi=90, format="png"), suffix=".png")
+    e = np.asarray(errs)
+    print(f"wrote {args.out}: {len(e)} meshes, error median {np.median(e):.1f}°, within 15° {np.mean(e <= 15):.2f}")
+
+
+if __name__ == "__main__":
+    main()

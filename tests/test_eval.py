@@ -1,0 +1,53 @@
+"""Evaluation helpers: angles, TTA combination, the classical PCA baseline, the coarse start."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from upright_jax import env as E
+from upright_jax.eval import PCA_BASELINES, pca_baselines, robust_mean
+
+
+def test_antiparallel_vectors_give_180_degrees_not_nan():
+    a = jnp.array([[0.0, 0.0, 1.0], [0.3, -0.2, 0.9]])
+    ang = np.asarray(E.angle_deg(a, -a))
+    assert np.all(np.isfinite(ang)) and np.allclose(ang, 180.0, atol=1e-3)
+    assert np.allclose(np.asarray(E.angle_deg(a, a)), 0.0, atol=0.1)
+
+
+def test_tta_on_a_perfect_predictor_changes_nothing():
+    u = jax.random.normal(jax.random.PRNGKey(0), (16, 3))
+    u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
+    for k in (1, 4, 8):
+        combined = robust_mean(jnp.repeat(u[:, None], k, axis=1))
+        np.testing.assert_allclose(np.asarray(combined), np.asarray(u), atol=1e-6)
+
+
+def test_pca_baseline_recovers_the_up_of_an_unrotated_asymmetric_shape():
+    rng = np.random.default_rng(0)
+    # a wide, heavy slab with a thin post on top: least spread along z, more points below the centroid
+    slab = np.c_[rng.uniform(-1, 1, (900, 2)), rng.uniform(0, 0.05, 900)]
+    post = np.c_[rng.uniform(-0.03, 0.03, (100, 2)), rng.uniform(0.05, 0.6, 100)]
+    pts = jnp.asarray(np.concatenate([slab, post])[None], jnp.float32)
+    out = pca_baselines(pts)
+    assert set(out) == set(PCA_BASELINES)
+    assert float(E.angle_deg(out["pca_least_fewer"], E.Z)[0]) < 5.0
+    assert float(E.angle_deg(out["pca_least_more"], E.Z)[0]) > 175.0
+    # a tall, thin pole with a heavy foot: greatest spread along z, more points below
+    foot = np.c_[rng.uniform(-0.2, 0.2, (600, 2)), rng.uniform(0, 0.1, 600)]
+    pole = np.c_[rng.uniform(-0.02, 0.02, (400, 2)), rng.uniform(0.1, 3.0, 400)]
+    out = pca_baselines(jnp.asarray(np.concatenate([foot, pole])[None], jnp.float32))
+    assert float(E.angle_deg(out["pca_greatest_fewer"], E.Z)[0]) < 5.0
+
+
+def test_stable_pose_baseline_recovers_the_up_of_a_resting_shape():
+    from upright_jax.eval import stable_pose_up
+
+    rng = np.random.default_rng(1)
+    # a wide flat-bottomed frustum: resting on its wide base is by far the most probable pose
+    z = rng.uniform(0, 1, 2000)
+    r = 1.0 - 0.6 * z
+    t = rng.uniform(0, 2 * np.pi, 2000)
+    pts = np.c_[r * np.cos(t), r * np.sin(t), 0.5 * z]
+    up = stable_pose_up(pts)
+    assert float(np.degrees(np.arccos(np.clip(up @ [0.0, 0.0, 1.0], -1, 1)))) < 5.0

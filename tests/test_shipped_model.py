@@ -1,0 +1,55 @@
+"""The shipped full-sphere model (assets/models/orient): it loads offline, within its size budget,
+and stands known shapes upright from upside down and from on their side."""
+
+import os
+
+import numpy as np
+import pytest
+import trimesh
+
+from upright_jax import env as E
+from upright_jax.eval import default_checkpoint, load_model
+
+MODEL = default_checkpoint()
+
+
+def _size(d):
+    return sum(os.path.getsize(os.path.join(r, f)) for r, _, fs in os.walk(d) for f in fs)
+
+
+def test_shipped_model_is_there_and_small():
+    assert os.path.isdir(MODEL), f"{MODEL}: the shipped model is missing"
+    assert os.path.exists(os.path.join(MODEL, "config.json"))
+    assert _size(MODEL) < 25e6
+    config, network, env_params, params, d = load_model(MODEL)  # offline: nothing is fetched
+    assert config["env"]["rotations"] == "sphere" and env_params.num_actions == 9
+
+
+# procedural shapes of the library's *test* split (named f"{category}_0_{k:05d}"), picked among
+# the first test shapes of their category as ones the model orients: this checks that the shipped
+# artifact loads and works, not how accurate it is (results/orient.md says that)
+KNOWN = [("table", 38), ("chair", 3), ("bottle", 36)]
+
+
+@pytest.fixture(scope="module")
+def orienter():
+    from upright_jax.orient import Orienter
+
+    return Orienter(checkpoint=MODEL, tta=4)  # loaded and compiled once for the module
+
+
+@pytest.mark.parametrize("category,k", KNOWN)
+def test_shipped_model_stands_a_known_shape_upright(orienter, category, k):
+    from upright_jax.data.dataset import split_by_name
+    from upright_jax.data.procedural.library import make_mesh, shape_seed
+
+    assert split_by_name([f"{category}_0_{k:05d}"])[0] == 2  # never trained on
+    mesh = make_mesh(category, shape_seed(0, k))
+    pts, _ = trimesh.sample.sample_surface(mesh, 2048, seed=0)
+    for axis, deg in (([1.0, 0.0, 0.0], 180.0), ([0.6, 0.8, 0.0], 100.0), ([0.0, 1.0, 0.0], 45.0)):
+        R = trimesh.transformations.rotation_matrix(np.radians(deg), axis)[:3, :3]
+        r = orienter.orient_points(np.asarray(pts) @ R.T)
+        truth = R @ [0.0, 0.0, 1.0]
+        err = float(E.angle_deg(np.asarray(r.up, np.float32), np.asarray(truth, np.float32)))
+        assert err < 15.0, (category, seed, axis, deg, err)
+        assert 0.0 <= r.confidence <= 1.0

@@ -1,0 +1,478 @@
+"""The ``Orienter``: sample clouds, run a predictor in fixed-size batches, turn the answers into
+rotations, and orient whole folders of files (``orient_files``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import geometry as G
+from .fileio import SUPPORTED, InputError, read_document
+
+#: a predicted tilt below this is "already upright": the file is left unrotated
+UPRIGHT_DEG = 2.0
+#: the confidence of a planar cloud is multiplied by this (a plane has two candidate ups)
+PLANE_CONFIDENCE = 0.5
+REPORT_KEYS = ("input", "output", "up", "rotation", "tilt_deg", "confidence", "steps", "seconds",
+               "already_upright", "error")
+
+
+class OrientError(RuntimeError):
+    """A problem with the command as a whole (missing checkpoint, a refused --out, no files)."""
+
+
+def default_checkpoint() -> str:
+    """The shipped full-sphere model: ``assets/models/orient`` in the repository."""
+    import upright_jax
+
+    return str(Path(upright_jax.__file__).resolve().parent.parent / "assets" / "models" / "orient")
+
+
+@dataclasses.dataclass
+class OrientResult:
+    """What the tool decided for one cloud, mesh or file.
+
+    ``up``: the predicted up, a unit vector in the input's own frame.  ``rotation``: the 3×3
+    rotation applied (``p' = R p``; exactly the identity when ``already_upright``).  ``tilt_deg``:
+    the angle between ``up`` and the target axis.  ``confidence`` in [0, 1].  ``steps``: the turns
+    the agent took (on the unspun TTA copy).  ``translation``: added after the rotation (non-zero
+    only with ``rest_on_ground``, or for a part under ``split``, which turns about its own centre).
+    """
+
+    up: np.ndarray
+    rotation: np.ndarray
+    tilt_deg: float
+    confidence: float
+    steps: int
+    already_upright: bool
+    planar: bool = False
+    translation: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    extra: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def transform(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.rotation, self.translation
+        return T
+
+    def apply(self, points: np.ndarray) -> np.ndarray:
+        """The points (N, 3) with the rotation (and translation) applied."""
+        return np.asarray(points, np.float64) @ self.rotation.T + self.translation
+
+
+def check_points(points: np.ndarray, what: str = "points"):
+    """Raise ``InputError`` for no points, NaN/inf, fewer than 3 distinct points or a line.
+    Returns ``(kind, plane_normal)`` (``kind`` is "solid" or "plane")."""
+    p = np.asarray(points)
+    if p.ndim != 2 or p.shape[-1] != 3:
+        raise InputError(f"expected {what} of shape (N, 3), got {p.shape}")
+    if len(p) == 0:
+        raise InputError(f"no {what} (empty)")
+    bad = ~np.isfinite(p).all(axis=1)
+    if bad.any():
+        raise InputError(f"holds NaN or inf ({int(bad.sum())} of {len(p)} {what})")
+    kind, normal = G.shape_kind(p)
+    if kind == "few":
+        raise InputError(f"degenerate: fewer than 3 distinct {what}")
+    if kind == "line":
+        raise InputError(f"degenerate: all {what} lie on a line (no up direction)")
+    return kind, normal
+
+
+class Orienter:
+    """A loaded model (or any predictor) and the geometry around it.
+
+    ``predictor``: a callable as described in ``predict`` (``FixedUp`` in tests); None loads
+    ``checkpoint`` (default: the shipped ``assets/models/orient``) as a ``ModelPredictor`` with
+    ``tta`` copies.  ``up``: the target axis, ``"z"`` or ``"y"``.  ``batch_size``: clouds per call of
+    the compiled function (the last batch is padded, so a folder compiles once).
+    """
+
+    def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
+                 up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG):
+        if up not in ("z", "y"):
+            raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
+        if predictor is None:
+            ckpt = checkpoint or default_checkpoint()
+            if not os.path.isdir(ckpt):
+                hint = (" (the shipped model is not in this checkout; pass --checkpoint RUN_DIR, a training "
+                        "workdir or a checkpoint folder)" if checkpoint is None else "")
+                raise OrientError(f"{ckpt}: no such checkpoint directory{hint}")
+            from ..checkpoint import CheckpointError
+            from .predict import ModelPredictor
+
+            try:
+                predictor = ModelPredictor(ckpt, which, tta)
+            except CheckpointError as e:
+                raise OrientError(str(e)) from e
+        self.predictor = predictor
+        self.checkpoint = getattr(predictor, "checkpoint", None)
+        self.n_points = int(predictor.n_points)
+        self.tta = int(getattr(predictor, "tta", 1))
+        self.up_axis = up
+        self.target = G.AXES[up]
+        self.batch_size = int(batch_size)
+        self.seed = int(seed)
+        self.upright_deg = float(upright_deg)
+
+    # ------------------------------------------------------------------ clouds
+
+    def sample(self, vertices: np.ndarray, faces: np.ndarray | None = None) -> np.ndarray:
+        """(K, n, 3) float32: K independent samples of n points, each centred and scaled to unit
+        radius.  A mesh is sampled on its surface (area-weighted, seeded); a cloud is resampled."""
+        k, n = self.tta, self.n_points
+        rng = np.random.default_rng(self.seed)
+        v = np.asarray(vertices, np.float64)
+        pts = None
+        if faces is not None and len(faces):
+            tri = v[np.asarray(faces)]
+            area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+            total = area.sum()
+            if np.isfinite(total) and total > 0:
+                f = rng.choice(len(tri), size=k * n, p=area / total)
+                r = rng.random((k * n, 2))
+                flip = r.sum(1) > 1
+                r[flip] = 1 - r[flip]
+                t = tri[f]
+                pts = t[:, 0] + r[:, :1] * (t[:, 1] - t[:, 0]) + r[:, 1:] * (t[:, 2] - t[:, 0])
+        if pts is None:  # a point cloud, or a mesh with no area: its vertices
+            pts = G.resample_cloud(v, k * n, rng)
+        return np.stack([G.normalize(c) for c in pts.reshape(k, n, 3)])
+
+    def _finish(self, pred_up, conf, steps, kind, normal, extra=None) -> OrientResult:
+        up = G.unit(pred_up)
+        planar = kind == "plane"
+        if planar:  # the plane's normal, on the side the model chose; two candidates: low confidence
+            nrm = G.unit(normal)
+            up = nrm if float(up @ nrm) >= 0 else -nrm
+            conf = PLANE_CONFIDENCE * conf
+        tilt = G.angle_deg(up, self.target)
+        upright = tilt < self.upright_deg
+        R = np.eye(3) if upright else G.rotation_to(up, self.target)
+        return OrientResult(up=up, rotation=R, tilt_deg=tilt, confidence=float(np.clip(conf, 0.0, 1.0)),
+                            steps=int(steps), already_upright=bool(upright), planar=planar, extra=extra or {})
+
+    def _batch_size_for(self, n: int) -> int:
+        b = 1
+        while b < min(n, self.batch_size):
+            b *= 2
+        return min(b, self.batch_size)
+
+    def dispatch(self, clouds: list[np.ndarray], batch: int):
+        """Start the predictor on up to ``batch`` (K, n, 3) clouds, padded to ``batch``."""
+        x = np.stack(clouds + [clouds[-1]] * (batch - len(clouds))).astype(np.float32)
+        return self.predictor(x), len(clouds)
+
+    @staticmethod
+    def collect(pending):
+        out, n = pending
+        return {k: np.asarray(v)[:n] for k, v in out.items()}
+
+    def predict(self, clouds: list[np.ndarray]) -> list[dict]:
+        """Run the predictor on sampled clouds (each (K, n, 3)), in fixed-size batches."""
+        res = []
+        b = self._batch_size_for(len(clouds))
+        for s in range(0, len(clouds), b):
+            out = self.collect(self.dispatch(clouds[s: s + b], b))
+            res += [{k: v[i] for k, v in out.items()} for i in range(len(out["up"]))]
+        return res
+
+    def orient_clouds(self, clouds: list[np.ndarray]) -> list[OrientResult]:
+        """Orient many point clouds (each (N, 3)) in batches.  Raises ``InputError`` for a bad one."""
+        checks = [check_points(c) for c in clouds]
+        preds = self.predict([self.sample(c) for c in clouds])
+        return [self._finish(p["up"], p["confidence"], p["steps"], k, nrm, _extra(p))
+                for p, (k, nrm) in zip(preds, checks)]
+
+    def orient_points(self, points: np.ndarray) -> OrientResult:
+        """Orient one point cloud (N, 3).  ``result.apply(points)`` gives the upright cloud."""
+        return self.orient_clouds([points])[0]
+
+    def orient_mesh(self, mesh, rest_on_ground: bool = False):
+        """Orient a ``trimesh.Trimesh`` (or ``Scene``): returns ``(rotated copy, OrientResult)``.
+        Vertex normals are rotated with it; visuals are kept."""
+        import trimesh
+
+        if isinstance(mesh, trimesh.Scene):
+            flat = mesh.dump(concatenate=True)
+            v, f = np.asarray(flat.vertices), np.asarray(flat.faces)
+        else:
+            v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+        kind, nrm = check_points(v, "vertices")
+        p = self.predict([self.sample(v, f if len(f) else None)])[0]
+        r = self._finish(p["up"], p["confidence"], p["steps"], kind, nrm, _extra(p))
+        if rest_on_ground:
+            r.translation = -((v @ r.rotation.T) @ self.target).min() * self.target
+        out = mesh.copy()
+        out.apply_transform(r.transform)
+        return out, r
+
+
+def _extra(p: dict) -> dict:
+    return {k: (np.asarray(v).tolist()) for k, v in p.items() if k not in ("up", "confidence", "steps")}
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def discover(inputs) -> tuple[list[tuple[str, str]], list[str]]:
+    """``([(file, root)], errors)``: the files of the inputs (folders searched recursively for
+    supported extensions), each with the folder its output path is relative to."""
+    found, errors = [], []
+    for inp in inputs:
+        inp = os.fspath(inp)
+        if os.path.isdir(inp):
+            files = sorted(str(p) for p in Path(inp).rglob("*")
+                           if p.is_file() and p.suffix.lower() in SUPPORTED and not p.name.startswith("."))
+            if not files:
+                errors.append(f"{inp}: no supported file in this directory (looked for {', '.join(SUPPORTED)})")
+            found += [(f, inp) for f in files]
+        elif os.path.exists(inp) or os.path.islink(inp):
+            found.append((inp, os.path.dirname(inp)))
+        else:
+            errors.append(f"{inp}: no such file or directory")
+    # one entry per file, in a stable order
+    seen, out = set(), []
+    for f, root in sorted(found, key=lambda x: os.path.abspath(x[0])):
+        a = os.path.abspath(f)
+        if a not in seen:
+            seen.add(a)
+            out.append((f, root))
+    return out, errors
+
+
+def parse_shard(s: str | None):
+    if not s:
+        return None
+    try:
+        k, n = (int(x) for x in s.split("/"))
+    except ValueError:
+        raise OrientError(f"--shard must be K/N (integers, 0 <= K < N), got {s!r}") from None
+    if not (n >= 1 and 0 <= k < n):
+        raise OrientError(f"--shard K/N needs 0 <= K < N, got {s!r}")
+    return k, n
+
+
+def output_path(path: str, root: str, out: str, suffix: str | None) -> str:
+    rel = os.path.relpath(os.path.abspath(path), os.path.abspath(root or "."))
+    if suffix:
+        stem, ext = os.path.splitext(rel)
+        rel = stem + suffix + ext
+    return os.path.join(out, rel)
+
+
+def _same(a: str, b: str) -> bool:
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def _entry(inp, **kw) -> dict:
+    e = dict.fromkeys(REPORT_KEYS)
+    e.update(input=inp, **kw)
+    return e
+
+
+def _round(x, d=6):
+    return None if x is None else [round(float(v), d) + 0.0 for v in np.asarray(x).ravel()]
+
+
+def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoint: str | None = None,
+                 up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
+                 rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
+                 progress: bool = True, batch_size: int = 16) -> dict:
+    """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
+    (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
+
+    Raises ``OrientError`` when nothing can be done (no files, a refused ``out``, no model)."""
+    t0 = time.time()
+    shard = parse_shard(shard) if isinstance(shard, str) or shard is None else tuple(shard)
+    files, errors = discover(inputs)
+    if not files:
+        raise OrientError("; ".join(errors) or "no input files")
+    # a second run must not take the first one's outputs for inputs: skip files under --out when
+    # --out lies inside an input folder (not when it is the folder itself, as with --suffix)
+    out_real = os.path.realpath(out)
+    files = [(f, r) for f, r in files
+             if not (os.path.realpath(f).startswith(out_real + os.sep) and out_real != os.path.realpath(r or ".")
+                     and out_real.startswith(os.path.realpath(r or ".") + os.sep))]
+    if not files:
+        raise OrientError(f"no input files outside --out {out}")
+    inputs_real = {os.path.realpath(f) for f, _ in files}  # every shard's inputs: never written
+    if shard:
+        files = files[shard[0]:: shard[1]]
+    plan = [(f, output_path(f, root, out, suffix)) for f, root in files]
+    onto = [(f, o) for f, o in plan if os.path.realpath(o) in inputs_real]
+    if onto and not suffix:
+        f, o = onto[0]
+        raise OrientError(f"--out {out} would write onto the input {f} ({len(onto)} file(s) in all); "
+                          f"choose another --out, or give --suffix S to name the outputs STEM+S+EXT")
+    if orienter is None:
+        orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size)
+
+    def protect(p):
+        return os.path.realpath(p) in inputs_real
+
+    entries: list[dict] = []
+    seen_out: dict[str, str] = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(plan), desc="orient", unit="file", file=sys.stderr, dynamic_ncols=True)
+
+    def load(f, o):
+        """(entry-or-None, job): read, check and sample one file."""
+        ts = time.time()
+        try:
+            if protect(o):
+                raise InputError(f"its output {o} would overwrite an input; choose another --suffix")
+            if os.path.realpath(o) in seen_out:
+                raise InputError(f"its output {o} is also the output of {seen_out[os.path.realpath(o)]}")
+            seen_out[os.path.realpath(o)] = f
+            doc = read_document(f)
+            what = "points" if doc.is_points else "vertices"
+            if split and not doc.is_points:
+                parts = doc.parts()
+            else:
+                parts = [("", None, None)]
+            jobs = []
+            for name, vi, fi in parts:
+                if fi is not None:  # a part of a mesh: the vertices its faces use
+                    faces = doc.faces[fi]
+                    v = doc.vertices[np.unique(faces)]
+                    verts = doc.vertices
+                else:
+                    v = verts = doc.vertices if vi is None else doc.vertices[vi]
+                    faces = doc.faces if vi is None else None
+                try:
+                    kind, nrm = check_points(v, what)
+                except InputError as e:
+                    raise InputError(f"{name}: {e}" if name else str(e)) from None
+                jobs.append(dict(name=name, v=v, kind=kind, normal=nrm, cloud=orienter.sample(verts, faces)))
+            return dict(file=f, out=o, doc=doc, jobs=jobs, t=time.time() - ts)
+        except InputError as e:
+            return dict(file=f, out=o, error=f"{f}: {e}", t=time.time() - ts)
+        except Exception as e:  # noqa: BLE001 - one bad file must not stop the others
+            return dict(file=f, out=o, error=f"{f}: {type(e).__name__}: {e}", t=time.time() - ts)
+
+    def finish(items, pending, t_pred):
+        preds = Orienter.collect(pending) if pending else None
+        n_jobs = sum(len(it.get("jobs", ())) for it in items)
+        share = (time.time() - t_pred) / max(n_jobs, 1)
+        j = 0
+        for it in items:
+            ts = time.time()
+            if "error" in it:
+                entries.append(_entry(it["file"], error=it["error"], seconds=round(it["t"], 4)))
+                if bar is not None:
+                    bar.update(1)
+                continue
+            results = []
+            for job in it["jobs"]:
+                p = {k: v[j] for k, v in preds.items()}
+                j += 1
+                r = orienter._finish(p["up"], p["confidence"], p["steps"], job["kind"], job["normal"], _extra(p))
+                if split and len(it["jobs"]) > 1:  # a part turns about its own centre
+                    c = job["v"].min(0) / 2 + job["v"].max(0) / 2
+                    r.translation = c - r.rotation @ c
+                if rest_on_ground:
+                    r.translation = r.translation - (r.apply(job["v"]) @ orienter.target).min() * orienter.target
+                results.append(r)
+            err = None
+            if not dry_run:
+                try:
+                    it["doc"].write(it["out"], [r.transform for r in results], protect)
+                except Exception as e:  # noqa: BLE001
+                    err = f"{it['file']}: cannot write {it['out']} ({type(e).__name__}: {e})"
+            secs = round(it["t"] + share * len(results) + time.time() - ts, 4)
+            for job, r in zip(it["jobs"], results):
+                name = f"{it['file']}::{job['name']}" if split and len(it["jobs"]) > 1 else it["file"]
+                entries.append(_entry(
+                    name, output=None if err else it["out"], up=_round(r.up),
+                    rotation=[_round(row, 9) for row in r.rotation],
+                    tilt_deg=round(r.tilt_deg, 3), confidence=round(r.confidence, 4), steps=r.steps,
+                    seconds=secs, already_upright=r.already_upright, error=err))
+            if bar is not None:
+                bar.update(1)
+
+    b = orienter._batch_size_for(len(plan))
+    prev = None  # (items, pending, t) of the batch the predictor is working on
+    i = 0
+    while i < len(plan) or prev is not None:
+        items, clouds = [], []
+        # read files until a batch of clouds is full (a split scene may give several)
+        while i < len(plan) and len(clouds) < b:
+            it = load(*plan[i])
+            i += 1
+            items.append(it)
+            clouds += [job["cloud"] for job in it.get("jobs", ())]
+        cur = None
+        if items:
+            t_pred = time.time()
+            pend = None
+            if clouds:
+                pend = []
+                for s in range(0, len(clouds), b):
+                    pend.append(orienter.dispatch(clouds[s: s + b], b))
+            cur = (items, pend, t_pred)
+        if prev is not None:
+            items_p, pend_p, t_p = prev
+            finish(items_p, _merge(pend_p), t_p)
+        prev = cur
+    if bar is not None:
+        bar.close()
+
+    seconds = time.time() - t0
+    failed = sum(1 for e in entries if e["error"])
+    files_failed = len({e["input"].split("::")[0] for e in entries if e["error"]})
+    summary = {
+        "files": len(plan), "done": len(plan) - files_failed, "failed": files_failed,
+        "entries_failed": failed,
+        "already_upright": sum(1 for e in entries if e["already_upright"]),
+        "seconds": round(seconds, 3), "files_per_s": round(len(plan) / seconds, 3) if seconds > 0 else None,
+        "checkpoint": orienter.checkpoint, "tta": orienter.tta, "up_axis": orienter.up_axis, "out": out,
+        "dry_run": bool(dry_run), "split": bool(split), "rest_on_ground": bool(rest_on_ground),
+        "suffix": suffix, "shard": f"{shard[0]}/{shard[1]}" if shard else None, "errors": errors,
+    }
+    rep = {"files": entries, "summary": summary}
+    if report:
+        write_report(rep, report)
+    return rep
+
+
+def write_report(rep: dict, path: str) -> None:
+    """The report as JSON (keys in the documented order), written atomically."""
+    from ..data.dataset import atomic_write
+
+    text = json.dumps(rep, indent=1)
+
+    def w(tmp):
+        with open(tmp, "w") as f:
+            f.write(text + "\n")
+
+    atomic_write(os.fspath(path), w)
+
+
+def _merge(pends):
+    """Join the outputs of several dispatched batches into one pending result."""
+    if not pends:
+        return None
+    if len(pends) == 1:
+        return pends[0]
+    outs = [Orienter.collect(p) for p in pends]
+    merged = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
+    return merged, len(merged["up"])
+
+
+def summary_line(rep: dict) -> str:
+    s = rep["summary"]
+    rate = f"{s['files_per_s']:.1f} files/s" if s["files_per_s"] else "-"
+    extra = f", {len(s['errors'])} input error(s)" if s["errors"] else ""
+    dry = " (dry run: nothing written)" if s["dry_run"] else ""
+    return (f"oriented {s['done']} of {s['files']} file(s): {s['failed']} failed, {s['already_upright']} already "
+            f"upright{extra}, in {s['seconds']:.1f} s ({rate}){dry}")
