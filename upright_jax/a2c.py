@@ -296,11 +296,9 @@ def make_trainer(config: dict, axis_name: str | None = None):
         # predicted frame part of the way toward the truth (a partial rotation about u×ẑ).
         frac = jnp.where(jax.random.uniform(k_near, (pts.shape[0],)) < near,
                          jax.random.uniform(k_scale, (pts.shape[0],), maxval=near_max), 1.0)
-        if env_params.start == "identity":
-            state = state._replace(rot=jax.vmap(partial_turn)(state.up_true, 1.0 - frac))
-        else:  # from the start frame, the same fraction of the way toward upright
-            turn = jax.vmap(turn_toward)(state.up_pred, state.up_true, 1.0 - frac)
-            state = state._replace(rot=jnp.einsum("bij,bjk->bik", turn, state.rot))
+        # from the start frame (ẑ and the identity for env.start = identity) toward upright
+        turn = jax.vmap(turn_toward)(state.up_pred, state.up_true, 1.0 - frac)
+        state = state._replace(rot=jnp.einsum("bij,bjk->bik", turn, state.rot))
         state = state._replace(up_pred=state.rot[:, :, 2])
         obs = jax.vmap(E.observe)(state)
         carry0 = network.initial_carry(pts.shape[0])
@@ -336,11 +334,7 @@ def make_trainer(config: dict, axis_name: str | None = None):
 
 def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:
     """The rotation that turns ẑ a fraction ``frac`` of the way toward ``u`` (about ẑ×u)."""
-    axis = jnp.cross(E.Z, u)
-    s = jnp.linalg.norm(axis)
-    angle = jnp.arctan2(s, u[2]) * frac
-    safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), jnp.array([1.0, 0.0, 0.0]))
-    return E.axis_angle(safe, angle)
+    return turn_toward(E.Z, u, frac)
 
 
 #: the six signed axes, in the axis head's class order: +x, -x, +y, -y, +z, -z
@@ -357,8 +351,10 @@ def turn_toward(a: jax.Array, b: jax.Array, frac: jax.Array) -> jax.Array:
     axis = jnp.cross(a, b)
     s = jnp.linalg.norm(axis)
     angle = jnp.arctan2(s, jnp.dot(a, b)) * frac
-    # antiparallel (or equal): any axis perpendicular to a
-    perp = jnp.cross(a, jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0])))
+    # antiparallel (or equal): an axis perpendicular to a, x̂ (or ŷ when a is near x̂) with its part
+    # along a removed (for a = ẑ that is x̂ itself)
+    e = jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0]))
+    perp = e - jnp.dot(e, a) * a
     safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), perp / jnp.linalg.norm(perp))
     return E.axis_angle(safe, angle)
 
