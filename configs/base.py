@@ -29,6 +29,9 @@ def get_config():
         },
         "env": {
             "step_degrees": [4.0],  # ω; several values give a multi-scale action set
+            # ω as a function of the step t (env.schedule_scales): [] = fixed; "decreased" (the paper's
+            # Table 3: 8°/4°/2° for steps 1–6/7–12/13–20 with step_degrees [4]) or [[n_steps, scale], ...]
+            "step_schedule": [],
             "t_max": 20,
             "mu": 0.001,
             "reward_better": 5.0,
@@ -40,7 +43,7 @@ def get_config():
             "n_points": 2048,  # points the agent sees, resampled from the cache every draw
         },
         "model": {
-            "kind": "actor_critic",  # actor_critic | basenet
+            "kind": "actor_critic",  # actor_critic | basenet | scorer (the value-greedy agent, scorer.py)
             "encoder": [64, 128, 1024],
             "fc": [512, 256, 128],
             "lstm": 128,
@@ -52,6 +55,8 @@ def get_config():
             # a 6-way head on the first pass: which signed axis of the observed (principal) frame
             # is up; trained with train.axis_coef, used by eval.coarse = "axis"
             "axis_head": False,
+            # the scorer's pooling over points: max (PointNet) | max_mean (max and mean concatenated)
+            "pool": "max",
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update
@@ -75,6 +80,11 @@ def get_config():
             # stop after this update (0 = run to num_updates); the schedule still spans num_updates,
             # so a short run is the first part of the full one (ablations)
             "stop_at_update": 0,
+            # devices to train on, data parallel (upright_jax/parallel.py; --devices): num_envs and
+            # oracle.pretrain_batch are the global batch, split evenly among them; 1 = one device,
+            # as before; 0 = every device of every process (a multi-host run uses all of them).
+            # Not part of a run's fingerprint: --resume may change it.
+            "devices": 1,
         },
         "oracle": {
             # Imitation of the greedy oracle at the states the agent visits (DAgger).
@@ -95,6 +105,23 @@ def get_config():
             # softmax over the actions' resulting errors with this temperature in degrees
             # (E.oracle_targets)
             "soft_tau_deg": 0.0,
+        },
+        # model.kind = "scorer" (upright_jax/scorer.py): the tilt critic and its search
+        "scorer": {
+            "views": 4,  # tilted views of each drawn shape per update
+            "near_frac": 0.5,  # share of views tilted uniformly in [0, near_max_deg] ...
+            "near_max_deg": 45.0,  # ... the others at a uniform direction on the sphere
+            "candidates": 2,  # icosphere subdivisions of the look-around (162 directions for 2)
+            "top_k": 3,  # candidates refined by greedy moves of the action set
+            # a listwise term beside the regression: among one shape's views, the softmax over
+            # -V/τ should pick the most upright (target softmax(-θ/τ)); 0 = off
+            "rank_coef": 0.0,
+            "rank_tau_deg": 10.0,
+            # the views of a shape: independent tilts (False), or a near-upright view, its five
+            # rivals along the axes (upside down, four sides) and views - 6 uniform ones (True)
+            "rivals": False,
+            # the tilt regression covers views tilted by at most this (180 = all views)
+            "regress_max_deg": 180.0,
         },
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import time
@@ -84,7 +83,8 @@ def main():
                 ck = ("none" if ds.prerotated else rot, tta, coarse)
                 if ck not in runs:  # one compiled function per setting (and per cloud size)
                     runs[ck] = make_batch_eval(network, env_params.replace(rotations=ck[0]), config["model"]["kind"],
-                                               config["env"]["n_points"], tta, coarse, args.baselines)
+                                               config["env"]["n_points"], tta, coarse, args.baselines,
+                                               scorer=config["scorer"])
                 run = runs[ck]
                 errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
                 rep = report(errors, ds.category, ds.category_names)

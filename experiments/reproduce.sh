@@ -64,3 +64,23 @@ python experiments/orient_files.py --checkpoint assets/models/orient --signals
 python experiments/render_orient.py --checkpoint assets/models/orient
 # grasp-and-place (issue 10)
 python experiments/grasp_place.py --checkpoint assets/models/orient
+
+# the paper's remaining experiments (issue 11). Evaluation only, on the shipped model (a few minutes):
+python experiments/error_curves.py --checkpoint assets/models/orient --on sh3d:test procedural:test sh3d_partial:test \
+  --rotations hemisphere sphere
+python experiments/qualitative.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test sh3d_single:test procedural:test
+# Training, --quick (2 CPU cores; runs are reused when finished, so a re-run only tabulates):
+python experiments/table3.py --quick                       # 3 agents x ~10 min, procedural single scans
+python experiments/table1.py --quick --source procedural   # 3 agents x ~10 min + 3 BaseNets x ~3 min
+python experiments/table1.py --quick --source sh3d         # the same on Sweet Home 3D
+python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~2.5 min
+python experiments/paper_recipe.py --quick --compare runs/quick/metrics.jsonl   # 10 min of configs/paper.py
+# error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type
+for scan in complete partial single; do
+  src=$([ $scan = complete ] && echo procedural || echo procedural_$scan)
+  python experiments/error_curves.py --checkpoint runs/table1_procedural_quick/agent_$scan \
+    --basenet runs/table1_procedural_quick/basenet_$scan --on $src:test --rotations hemisphere --tag table1_$scan
+  python experiments/qualitative.py --checkpoint runs/table1_procedural_quick/agent_$scan \
+    --basenet runs/table1_procedural_quick/basenet_$scan --on $src:test --rotations hemisphere --tag table1_$scan
+done
+# full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes

@@ -165,3 +165,76 @@ def test_bad_params():
         E.make_params(rotations="cube")
     with pytest.raises(ValueError, match="t_max"):
         E.make_params(t_max=0)
+
+
+# ----------------------------------------------------------------------------- step schedules (Table 3)
+
+DECREASED_DEG = [8.0] * 6 + [4.0] * 6 + [2.0] * 8  # the paper: steps 1–6, 7–12, 13–20
+
+
+def _turned_about_x(deg):
+    """A state whose truth is ẑ turned by ``deg`` about x (the observed frame is the input's)."""
+    a = np.radians(deg)
+    up = jnp.array([0.0, -np.sin(a), np.cos(a)], jnp.float32)
+    return E.init_state(jnp.zeros((8, 3), jnp.float32), up)
+
+
+def test_decreased_schedule_applies_the_right_step_at_each_t():
+    p = E.make_params((4.0,), t_max=20, step_schedule="decreased")
+    assert p.num_actions == 5 and p.step_moves.shape == (20, 4, 3, 3)
+    np.testing.assert_allclose(E.schedule_degrees((4.0,), "decreased", 20)[:, 0], DECREASED_DEG)
+    # the same as the explicit segments, and as the config key through params_from_env_config
+    explicit = E.make_params((4.0,), t_max=20, step_schedule=[[6, 2.0], [6, 1.0], [8, 0.5]])
+    np.testing.assert_array_equal(np.asarray(explicit.step_moves), np.asarray(p.step_moves))
+    from upright_jax.config import load_config
+
+    env_cfg = load_config("quick", ["env.step_schedule=decreased"])["env"]
+    np.testing.assert_array_equal(np.asarray(E.params_from_env_config(env_cfg).step_moves), np.asarray(p.step_moves))
+    # each step turns the observed frame by ω(t) about its x (actions 0, 1) or y (2, 3) axis
+    _, state = jax.jit(lambda k: E.reset(k, _cloud(jax.random.PRNGKey(1)), E.Z, p))(jax.random.PRNGKey(0))
+    step = jax.jit(lambda s, a: E.step(s, a, p))
+    for t in range(20):
+        a = t % 4
+        _, s2, _, done, _ = step(state, jnp.asarray(a, jnp.int32))
+        delta = np.asarray(state.rot).T @ np.asarray(s2.rot)
+        angle = np.degrees(np.arccos(np.clip((np.trace(delta) - 1) / 2, -1, 1)))
+        assert abs(angle - DECREASED_DEG[t]) < 1e-2, (t, angle)
+        axis = 0 if a < 2 else 1
+        np.testing.assert_allclose(delta[:, axis], np.eye(3)[axis], atol=1e-5)  # turned about that axis
+        assert bool(done) == (t == 19)
+        state = s2
+    # a schedule of scale 1 everywhere is the fixed action set, bit for bit
+    fixed, ones = E.make_params((4.0,), t_max=20), E.make_params((4.0,), t_max=20, step_schedule=[[20, 1.0]])
+    assert fixed.step_moves is None and E.make_params((4.0,), step_schedule="fixed").step_moves is None
+    keys = jax.random.split(jax.random.PRNGKey(2), 64)
+    _, states = jax.jit(jax.vmap(lambda k: E.reset(k, jnp.zeros((8, 3), jnp.float32), E.Z, fixed)))(keys)
+    roll = jax.jit(jax.vmap(E.rollout_oracle, in_axes=(0, None)))
+    np.testing.assert_array_equal(np.asarray(roll(states, fixed).rot), np.asarray(roll(states, ones).rot))
+    with pytest.raises(ValueError, match="step schedule"):
+        E.make_params(step_schedule="faster")
+    with pytest.raises(ValueError, match="n_steps"):
+        E.make_params(step_schedule=[[0, 1.0]])
+
+
+def test_the_oracle_uses_the_schedule():
+    p = E.make_params((4.0,), t_max=20, step_schedule="decreased")
+    # the candidate moves at step t turn the prediction by ω(t): with the truth at the prediction,
+    # every move's error is the chord 2 sin(ω/2)
+    s = E.init_state(jnp.zeros((8, 3), jnp.float32), E.Z)
+    for t in (0, 5, 6, 11, 12, 19):
+        errs = np.asarray(E.candidate_errors(s._replace(t=jnp.asarray(t, jnp.int32)), p))
+        np.testing.assert_allclose(errs[:4], 2 * np.sin(np.radians(DECREASED_DEG[t]) / 2), atol=1e-5)
+        assert errs[4] == 0.0
+    # 3° off: an 8° move overshoots to 5° (stop), a 2° move reaches 1° (move, the right way)
+    s3 = _turned_about_x(3.0)
+    assert int(E.oracle_action(s3, p)) == p.stop_action
+    a = int(E.oracle_action(s3._replace(t=jnp.asarray(15, jnp.int32)), p))
+    assert a in (0, 1) and int(E.oracle_action(s3, E.make_params((4.0,)))) == a
+    # a 51° tilt: six 8° moves (3° left), one 4° move (1° left), then stop; fixed 4° needs 13 moves
+    final = E.rollout_oracle(_turned_about_x(51.0), p)
+    assert int(final.t) == 8 and abs(float(E.angle_deg(final.up_pred, final.up_true)) - 1.0) < 1e-2
+    final = E.rollout_oracle(_turned_about_x(51.0), E.make_params((4.0,), t_max=20))
+    assert int(final.t) == 14 and abs(float(E.angle_deg(final.up_pred, final.up_true)) - 1.0) < 1e-2
+    # the soft targets see the same moves
+    tgt = np.asarray(E.oracle_targets(s3, p, 1.0))
+    assert tgt.argmax() == p.stop_action

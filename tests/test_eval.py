@@ -51,3 +51,31 @@ def test_stable_pose_baseline_recovers_the_up_of_a_resting_shape():
     pts = np.c_[r * np.cos(t), r * np.sin(t), 0.5 * z]
     up = stable_pose_up(pts)
     assert float(np.degrees(np.arccos(np.clip(up @ [0.0, 0.0, 1.0], -1, 1)))) < 5.0
+
+
+class _ReadsTheUp:
+    """A perfect "BaseNet": every point of the test clouds below is the up vector itself, so the
+    normalised mean of the observed cloud is the true up in the observed frame."""
+
+    def apply(self, params, obs):
+        m = obs.mean(axis=1)
+        return m / jnp.linalg.norm(m, axis=-1, keepdims=True)
+
+
+def test_tta_through_make_batch_eval_on_a_perfect_predictor_changes_nothing():
+    from upright_jax.eval import evaluate_errors, make_batch_eval
+
+    rng = np.random.default_rng(0)
+    up = rng.normal(size=(6, 3)).astype(np.float32)
+    up /= np.linalg.norm(up, axis=-1, keepdims=True)
+    pts = np.repeat(up[:, None], 16, axis=1)
+    params = E.make_params((4.0,), t_max=3, rotations="sphere")
+    out = {}
+    for k in (1, 3):  # K spins about z, turned back and combined robustly
+        run = make_batch_eval(_ReadsTheUp(), params, "basenet", n_points=8, tta=k)
+        out[k] = evaluate_errors(run, None, pts, up, seed=0, batch=6)
+        assert np.all(out[k]["agent"] < 0.05), (k, out[k]["agent"])
+        np.testing.assert_array_equal(out[k]["agreement"], 1.0)
+        for b in ("identity", "oracle"):  # the same samples whatever K is
+            np.testing.assert_array_equal(out[k][b], out[1][b])
+    assert out[1]["identity"].max() > 20.0  # the samples were rotated

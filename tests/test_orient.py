@@ -503,7 +503,8 @@ def test_model_path_batches_compile_once_and_match_the_rollout(tiny_checkpoints,
 
     from upright_jax import env as E
     from upright_jax.a2c import rollout
-    from upright_jax.orient.predict import ModelPredictor, greedy_rollout
+    from upright_jax.eval import greedy_rollout
+    from upright_jax.orient.predict import ModelPredictor
 
     pred = ModelPredictor(tiny_checkpoints[start], tta=2)
     assert pred.n_points == 64 and pred.env_params.num_actions == 9 and pred.env_params.start == start

@@ -51,5 +51,5 @@ def test_shipped_model_stands_a_known_shape_upright(orienter, category, k):
         r = orienter.orient_points(np.asarray(pts) @ R.T)
         truth = R @ [0.0, 0.0, 1.0]
         err = float(E.angle_deg(np.asarray(r.up, np.float32), np.asarray(truth, np.float32)))
-        assert err < 15.0, (category, seed, axis, deg, err)
+        assert err < 15.0, (category, k, axis, deg, err)
         assert 0.0 <= r.confidence <= 1.0

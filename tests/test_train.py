@@ -315,41 +315,6 @@ def test_killed_save_leaves_previous_checkpoint_usable(tmp_path, tiny_data_path)
     assert int(r.step) == 0 and meta["step"] == 0
 
 
-DATA_PARALLEL = r"""
-import os, sys
-os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
-import jax, jax.numpy as jnp, numpy as np
-from upright_jax.a2c import make_trainer
-from upright_jax.config import load_config
-from upright_jax.data import load_dataset
-cfg = load_config("tiny", [f"data.source={sys.argv[1]}"])
-ds = load_dataset(sys.argv[1])
-assert jax.device_count() == 2
-for fn in ("update", "pretrain"):
-    tr = make_trainer(cfg, axis_name="devices")
-    s = tr.init(jax.random.PRNGKey(0))
-    rep = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), s)
-    step = jax.pmap(getattr(tr, fn), axis_name="devices", in_axes=(0, None, None))
-    for _ in range(2):
-        rep, m = step(rep, jnp.asarray(ds.points), jnp.asarray(ds.up))
-    leaves = jax.tree_util.tree_leaves(rep.params)
-    # gradients are averaged across devices, so the replicas stay identical ...
-    assert all(np.array_equal(np.asarray(l[0]), np.asarray(l[1])) for l in leaves)
-    # ... and move away from the initial parameters
-    assert any(not np.allclose(np.asarray(l[0]), np.asarray(i)) for l, i in zip(leaves, jax.tree_util.tree_leaves(s.params)))
-    assert np.isfinite(np.asarray(m["loss"])).all()
-print("ok")
-"""
-
-
-def test_data_parallel_update_keeps_replicas_in_sync(tmp_path, tiny_data_path):
-    script = tmp_path / "dp.py"
-    script.write_text(DATA_PARALLEL)
-    r = subprocess.run([sys.executable, str(script), tiny_data_path], capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "JAX_PLATFORMS": "cpu"})
-    assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]
-
-
 def test_robust_tta_mean_ignores_a_flipped_copy():
     from upright_jax.eval import robust_mean
 

@@ -6,11 +6,13 @@ batch of shapes and rotations, the rollout of ``t_max`` steps (``lax.scan`` over
 ``vmap``-ped environments), the n-step returns, the losses, the gradient and the optimiser step —
 as one compiled function.  Metrics leave it as arrays.
 
-The supervised BaseNet has the same interface (``make_supervised_trainer``).
+The supervised BaseNet (``make_supervised_trainer``) and the critic of the value-greedy agent
+(``make_scorer_trainer``, scorer.py) have the same interface.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
 import chex
@@ -56,9 +58,7 @@ class Transition(NamedTuple):
 
 
 def env_params_from(config: dict) -> E.EnvParams:
-    e = config["env"]
-    return E.make_params(e["step_degrees"], e["t_max"], e["mu"], e["reward_better"], e["reward_worse"],
-                         e["rotations"], e.get("start", "identity"))
+    return E.params_from_env_config(config["env"])
 
 
 def make_optimizer(tc: dict) -> optax.GradientTransformation:
@@ -249,6 +249,8 @@ def make_trainer(config: dict, axis_name: str | None = None):
     """
     if config["model"]["kind"] == "basenet":
         return make_supervised_trainer(config, axis_name)
+    if config["model"]["kind"] == "scorer":
+        return make_scorer_trainer(config, axis_name)
     env_params = env_params_from(config)
     network = make_network(config["model"], env_params.num_actions)
     tc, oc = config["train"], config["oracle"]
@@ -332,6 +334,9 @@ def make_trainer(config: dict, axis_name: str | None = None):
     return Trainer(network, env_params, optimizer, init, update, pretrain, int(oc["pretrain_updates"]))
 
 
+turn_toward = E.turn_toward  # the rotation helper lives with the other rotations (env.py)
+
+
 def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:
     """The rotation that turns ẑ a fraction ``frac`` of the way toward ``u`` (about ẑ×u)."""
     return turn_toward(E.Z, u, frac)
@@ -344,19 +349,6 @@ SIGNED_AXES = jnp.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]
 def axis_targets(up_obs: jax.Array) -> jax.Array:
     """(B, 3) up vectors in the observed frame → (B,) the class of the nearest signed axis."""
     return jnp.argmax(up_obs @ SIGNED_AXES.T, axis=-1).astype(jnp.int32)
-
-
-def turn_toward(a: jax.Array, b: jax.Array, frac: jax.Array) -> jax.Array:
-    """The rotation that turns unit ``a`` a fraction ``frac`` of the way toward unit ``b`` (about a×b)."""
-    axis = jnp.cross(a, b)
-    s = jnp.linalg.norm(axis)
-    angle = jnp.arctan2(s, jnp.dot(a, b)) * frac
-    # antiparallel (or equal): an axis perpendicular to a, x̂ (or ŷ when a is near x̂) with its part
-    # along a removed (for a = ẑ that is x̂ itself)
-    e = jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0]))
-    perp = e - jnp.dot(e, a) * a
-    safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), perp / jnp.linalg.norm(perp))
-    return E.axis_angle(safe, angle)
 
 
 def make_supervised_trainer(config: dict, axis_name: str | None = None):
@@ -378,6 +370,62 @@ def make_supervised_trainer(config: dict, axis_name: str | None = None):
         loss = jnp.linalg.norm(pred - state.up_true, axis=-1).mean()
         err = E.angle_deg(pred, state.up_true)
         return loss, dict(loss=loss, acc15=(err <= 15.0).mean(), err_deg=err.mean())
+
+    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
+    return Trainer(network, env_params, optimizer, init, update)
+
+
+def make_scorer_trainer(config: dict, axis_name: str | None = None):
+    """The ``Trainer`` of ``model.kind = "scorer"``: L1 regression of each view's tilt / 180°, and
+    with ``scorer.rank_coef`` > 0 a listwise term: among the ``scorer.views`` views of one shape, a
+    softmax over ``-V / τ`` should pick the most upright (soft target ``softmax(-θ / τ)``).
+    The views are independent tilts (``tilted_view``), or with ``scorer.rivals`` a near-upright
+    view and its five rivals along the axes (``rival_views``).  The regression covers the views
+    tilted by at most ``scorer.regress_max_deg``."""
+    from .scorer import rival_views, tilted_view
+
+    env_params = env_params_from(config)
+    network = make_network(config["model"], env_params.num_actions)
+    tc, sc = config["train"], config["scorer"]
+    optimizer = make_optimizer(tc)
+    batch, n_points, views = int(tc["num_envs"]), int(config["env"]["n_points"]), int(sc["views"])
+    near_frac, near_max = float(sc["near_frac"]), float(sc["near_max_deg"])
+    rank_coef, rank_tau = float(sc.get("rank_coef", 0.0)), float(sc.get("rank_tau_deg", 10.0))
+    rivals = bool(sc.get("rivals", False))
+    regress_max = float(sc.get("regress_max_deg", 180.0))
+    if rivals and views < 6:
+        raise ValueError(f"scorer.rivals needs scorer.views >= 6 (the view and its five rivals), got {views}")
+    view = functools.partial(tilted_view, near_frac=near_frac, near_max_deg=near_max)
+
+    def init(key):
+        k_init, k_state = jax.random.split(key)
+        params = network.init(k_init, jnp.zeros((1, n_points, 3), jnp.float32))
+        return TrainState(params, optimizer.init(params), jnp.zeros((), jnp.int32), k_state)
+
+    def loss_fn(params, key, pts, up, step):
+        if rivals:
+            keys = jax.random.split(key, pts.shape[0])
+            m, theta = jax.vmap(rival_views, in_axes=(0, 0, None, None))(keys, up, views, near_max)
+        else:
+            keys = jax.random.split(key, pts.shape[0] * views).reshape(pts.shape[0], views, 2)
+            m, theta = jax.vmap(jax.vmap(view, in_axes=(0, None)))(keys, up)  # (B, V, 3, 3), (B, V)
+        obs = jnp.einsum("bni,bvji->bvnj", pts, m).reshape(-1, pts.shape[1], 3)  # rows: M p
+        pred = network.apply(params, obs).reshape(theta.shape)
+        err = jnp.abs(pred - theta)
+        # the regression only where the tilt is not beyond regress_max: the views that a cloud's
+        # axes make hard to tell apart (upside down, on a side) would otherwise all be pulled to
+        # their median tilt; those are ordered by the ranking term alone
+        w = (theta <= regress_max).astype(jnp.float32)
+        loss = (w * err / 180.0).sum() / jnp.maximum(w.sum(), 1.0)
+        near = theta < 15.0  # the error where the refinement must be finest
+        metrics = dict(tilt_err_deg=err.mean(), near_err_deg=(err * near).sum() / jnp.maximum(near.sum(), 1))
+        if rank_coef > 0:  # which of a shape's views is the most upright: a softmax over -V / τ
+            logp = jax.nn.log_softmax(-pred / rank_tau, axis=-1)
+            target = jax.nn.softmax(-theta / rank_tau, axis=-1)
+            rank = -(target * logp).sum(-1).mean()
+            loss = loss + rank_coef * rank
+            metrics["rank_ce"] = rank
+        return loss, dict(loss=loss, **metrics)
 
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
     return Trainer(network, env_params, optimizer, init, update)

@@ -138,8 +138,10 @@ def to_json(cfg: dict) -> str:
     return json.dumps(cfg, sort_keys=True, indent=1)
 
 
-def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minutes", "train.stop_at_update")) -> str:
-    """Hash of the settings that define a run (its length may change on resume)."""
+def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minutes", "train.stop_at_update",
+                                   "train.devices")) -> str:
+    """Hash of the settings that define a run (its length, and the devices it trains on, may change
+    on resume)."""
     flat = {k: v for k, v in flatten(cfg).items() if k not in ignore}
     return hashlib.sha1(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]
 

@@ -7,7 +7,10 @@ upright) and its prediction of the up vector, in the input frame, is ``u_t = R_t
 An action rotates the *observed* cloud by ±ω about its x or y axis, or stops.  In terms of
 ``R`` that is ``R_{t+1} = R_t ΔR`` (the observation becomes ``ΔRᵀ R_tᵀ P``), so what to do next
 depends only on what the agent sees.  The action set is data (``EnvParams.move_rotations``): any
-number of step sizes, the stop action is always the last index.
+number of step sizes, the stop action is always the last index.  A *step schedule*
+(``EnvParams.step_moves``, ``make_params(step_schedule=...)``) makes ω a function of the step t: the
+same actions, their angles scaled per step (the paper's *decreased* strategy, Table 3: 8° for steps
+1–6, 4° for 7–12, 2° for 13–20); the greedy oracle uses the same per-step moves.
 
 Reward (the paper's equation 2): ``+5 − μ(t+1)`` when ``‖u_true − u_t‖`` shrank, ``−1 − μ(t+1)``
 otherwise (a stop never shrinks the error), and 0 for every step after the episode ended.
@@ -41,6 +44,19 @@ def axis_angle(axis: jax.Array, angle: jax.Array) -> jax.Array:
     k = jnp.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]], jnp.float32)
     s, c = jnp.sin(angle), jnp.cos(angle)
     return jnp.eye(3, dtype=jnp.float32) + s * k + (1.0 - c) * (k @ k)
+
+
+def turn_toward(a: jax.Array, b: jax.Array, frac: jax.Array) -> jax.Array:
+    """The rotation that turns unit ``a`` a fraction ``frac`` of the way toward unit ``b`` (about a×b)."""
+    axis = jnp.cross(a, b)
+    s = jnp.linalg.norm(axis)
+    angle = jnp.arctan2(s, jnp.dot(a, b)) * frac
+    # antiparallel (or equal): an axis perpendicular to a, x̂ (or ŷ when a is near x̂) with its part
+    # along a removed (for a = ẑ that is x̂ itself)
+    e = jnp.where(jnp.abs(a[0]) < 0.9, jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 1.0, 0.0]))
+    perp = e - jnp.dot(e, a) * a
+    safe = jnp.where(s > 1e-6, axis / jnp.maximum(s, 1e-12), perp / jnp.linalg.norm(perp))
+    return axis_angle(safe, angle)
 
 
 def sample_hemisphere_rotation(key: chex.PRNGKey) -> jax.Array:
@@ -104,6 +120,41 @@ def move_rotations(step_degrees: Sequence[float]) -> np.ndarray:
     return np.asarray(mats, np.float32)
 
 
+#: the paper's *decreased* strategy (Table 3) for ``step_degrees = [4]``: ω × 2 for steps 1–6, × 1 for
+#: 7–12, × 0.5 for 13–20, i.e. 8°, 4°, 2°.  Entries are ``(number of steps, scale of every ω)``.
+DECREASED_SCHEDULE = ((6, 2.0), (6, 1.0), (8, 0.5))
+STEP_SCHEDULES = {"fixed": (), "decreased": DECREASED_SCHEDULE}
+
+
+def schedule_scales(step_schedule, t_max: int) -> np.ndarray | None:
+    """(t_max,) the scale of every ω at each step t = 0 … t_max − 1 (the paper's steps 1 … t_max),
+    or None for the fixed schedule (``[]``, ``"fixed"``).  ``step_schedule``: a name of
+    ``STEP_SCHEDULES`` or a list of ``[n_steps, scale]`` segments, in order; the last segment's scale
+    holds to ``t_max`` and segments past ``t_max`` are cut off."""
+    if isinstance(step_schedule, str):
+        if step_schedule not in STEP_SCHEDULES:
+            raise ValueError(f"unknown step schedule {step_schedule!r}; expected one of {sorted(STEP_SCHEDULES)} "
+                             "or a list of [n_steps, scale] segments")
+        step_schedule = STEP_SCHEDULES[step_schedule]
+    segments = [tuple(seg) for seg in (step_schedule or ())]
+    if not segments:
+        return None
+    scales = []
+    for seg in segments:
+        if len(seg) != 2 or int(seg[0]) != seg[0] or int(seg[0]) < 1 or not float(seg[1]) > 0:
+            raise ValueError(f"step schedule segment {list(seg)!r} must be [n_steps >= 1, scale > 0]")
+        scales += [float(seg[1])] * int(seg[0])
+    scales += [scales[-1]] * max(0, t_max - len(scales))
+    return np.asarray(scales[:t_max], np.float64)
+
+
+def schedule_degrees(step_degrees: Sequence[float], step_schedule, t_max: int) -> np.ndarray:
+    """(t_max, len(step_degrees)) the step sizes in degrees that each step t uses."""
+    scales = schedule_scales(step_schedule, t_max)
+    base = np.asarray([float(w) for w in step_degrees], np.float64)
+    return base[None] * (np.ones(t_max) if scales is None else scales)[:, None]
+
+
 def action_names(step_degrees: Sequence[float]) -> list[str]:
     names = []
     for w in step_degrees:
@@ -120,6 +171,8 @@ class EnvParams:
     reward_worse: float = struct.field(pytree_node=False, default=-1.0)
     rotations: str = struct.field(pytree_node=False, default="hemisphere")
     start: str = struct.field(pytree_node=False, default="identity")
+    # (t_max, A-1, 3, 3) the moves of each step t (a step schedule), or None: move_rotations at every step
+    step_moves: jax.Array | None = None
 
     @property
     def num_actions(self) -> int:
@@ -132,15 +185,45 @@ class EnvParams:
 
 def make_params(step_degrees: Sequence[float] = (4.0,), t_max: int = 20, mu: float = 0.001,
                 reward_better: float = 5.0, reward_worse: float = -1.0,
-                rotations: str = "hemisphere", start: str = "identity") -> EnvParams:
+                rotations: str = "hemisphere", start: str = "identity", step_schedule=()) -> EnvParams:
+    """The environment's parameters.  ``step_schedule`` (``schedule_scales``): ``()`` keeps ω fixed
+    (``step_moves`` None, the computation unchanged); otherwise each step t turns by its own ω."""
     if rotations not in ROTATION_SAMPLERS:
         raise ValueError(f"unknown rotation sampler {rotations!r}; expected one of {ROTATION_SAMPLERS}")
     if start not in STARTS:
         raise ValueError(f"unknown start frame {start!r}; expected one of {STARTS}")
     if t_max < 1:
         raise ValueError("t_max must be at least 1")
-    return EnvParams(jnp.asarray(move_rotations(step_degrees)), int(t_max), float(mu),
-                     float(reward_better), float(reward_worse), rotations, start)
+    params = EnvParams(jnp.asarray(move_rotations(step_degrees)), int(t_max), float(mu),
+                       float(reward_better), float(reward_worse), rotations, start)
+    return with_step_schedule(params, step_degrees, step_schedule)
+
+
+def with_step_schedule(params: EnvParams, step_degrees: Sequence[float], step_schedule) -> EnvParams:
+    """``params`` with the per-step moves of ``step_schedule`` (``schedule_scales``) for the action
+    set ``step_degrees`` (the one ``params.move_rotations`` was built from); a fixed schedule leaves
+    ``params`` as it is."""
+    if schedule_scales(step_schedule, params.t_max) is None:
+        return params
+    base = move_rotations(step_degrees)
+    if base.shape != tuple(params.move_rotations.shape):
+        raise ValueError(f"step_degrees {list(step_degrees)} do not match the params' {params.num_actions - 1} moves")
+    per_t = np.stack([move_rotations(w) for w in schedule_degrees(step_degrees, step_schedule, params.t_max)])
+    return params.replace(step_moves=jnp.asarray(per_t))
+
+
+def params_from_env_config(env_cfg: dict) -> EnvParams:
+    """``make_params`` from a config's ``env`` section (``configs/base.py``)."""
+    e = env_cfg
+    return make_params(e["step_degrees"], e["t_max"], e["mu"], e["reward_better"], e["reward_worse"],
+                       e["rotations"], e.get("start", "identity"), e.get("step_schedule", ()))
+
+
+def moves_at(params: EnvParams, t: jax.Array) -> jax.Array:
+    """(A-1, 3, 3) the moves available at step ``t`` (``move_rotations`` without a schedule)."""
+    if params.step_moves is None:
+        return params.move_rotations
+    return params.step_moves[jnp.clip(t, 0, params.step_moves.shape[0] - 1)]
 
 
 class EnvState(NamedTuple):
@@ -216,7 +299,7 @@ def step(state: EnvState, action: jax.Array, params: EnvParams):
     """Apply one action.  Returns ``(obs, state, reward, done, info)``."""
     chex.assert_shape(action, ())
     stop = action == params.stop_action
-    moves = params.move_rotations
+    moves = moves_at(params, state.t)
     delta = jnp.where(stop, jnp.eye(3, dtype=jnp.float32), moves[jnp.minimum(action, moves.shape[0] - 1)])
     live = ~state.done
     rot = jnp.where(live, state.rot @ delta, state.rot)
@@ -233,8 +316,9 @@ def step(state: EnvState, action: jax.Array, params: EnvParams):
 
 
 def candidate_errors(state: EnvState, params: EnvParams) -> jax.Array:
-    """(A,) error ‖u_true − u‖ after each action; the last entry (stop) is the current error."""
-    ups = jnp.einsum("ij,ajk->aik", state.rot, params.move_rotations)[:, :, 2]
+    """(A,) error ‖u_true − u‖ after each action (the moves of step ``state.t``); the last entry
+    (stop) is the current error."""
+    ups = jnp.einsum("ij,ajk->aik", state.rot, moves_at(params, state.t))[:, :, 2]
     moved = jnp.linalg.norm(state.up_true[None] - ups, axis=-1)
     return jnp.concatenate([moved, error_of(state)[None]])
 

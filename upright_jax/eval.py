@@ -14,12 +14,12 @@ import argparse
 import functools
 import sys
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from . import env as E
-from .a2c import rollout
 
 THRESHOLDS = (15.0, 10.0, 5.0)
 
@@ -78,53 +78,125 @@ def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.En
     return state._replace(rot=rot, up_pred=rot[:, :, 2])
 
 
+def greedy_rollout(network, params, env_params: E.EnvParams, points: jax.Array, rot0=None):
+    """The agent's greedy episode on a batch of clouds (M, n, 3), stopping as soon as every
+    episode has ended (``lax.while_loop``; the states are those of ``a2c.rollout(greedy=True)``).
+    ``rot0`` (M, 3, 3): the frame each episode starts from (default: the identity, the cloud as
+    given).
+
+    Returns ``(up_pred (M, 3), aux (M, 3), moves (M,))``: the predicted up in the input frame, the
+    auxiliary head's up estimate in the observed frame at the final state (≈ +Z when the agent
+    believes it is done), and the number of turns taken.
+    """
+    m = points.shape[0]
+    state = jax.vmap(E.init_state)(points, jnp.broadcast_to(E.Z, (m, 3)))
+    if rot0 is not None:
+        state = state._replace(rot=rot0, up_pred=rot0[:, :, 2])
+    vstep = jax.vmap(E.step, in_axes=(0, 0, None))
+    vobs = jax.vmap(E.observe)
+    stop = env_params.stop_action
+
+    def cond(c):
+        return (c[0] < env_params.t_max) & ~jnp.all(c[2].done)
+
+    def body(c):
+        t, lstm, s, moves, aux, stopped = c
+        lstm2, logits, _, up = network.apply(params, lstm, vobs(s))
+        action = jnp.argmax(logits, axis=-1).astype(jnp.int32)
+        live = ~s.done
+        _, s2, _, _, _ = vstep(s, action, env_params)
+        is_stop = live & (action == stop)
+        moves = moves + (live & ~is_stop).astype(jnp.int32)
+        aux = jnp.where(is_stop[:, None], up, aux)
+        lstm = jax.tree_util.tree_map(lambda a, b: jnp.where(live[:, None], a, b), lstm2, lstm)
+        return t + 1, lstm, s2, moves, aux, stopped | is_stop
+
+    init = (jnp.zeros((), jnp.int32), network.initial_carry(m), state, jnp.zeros(m, jnp.int32),
+            jnp.broadcast_to(E.Z, (m, 3)), jnp.zeros(m, bool))
+    _, lstm, final, moves, aux, stopped = jax.lax.while_loop(cond, body, init)
+    # episodes that ran out of turns: read the auxiliary head once more, at the final state
+    _, _, _, up_last = network.apply(params, lstm, vobs(final))
+    aux = jnp.where(stopped[:, None], aux, up_last)
+    return final.up_pred, aux, moves
+
+
+def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scorer: dict | None,
+                  params, clouds: jax.Array) -> dict:
+    """What every user of a model runs (``make_batch_eval``, the orient tool's ``ModelPredictor``):
+    ``clouds`` (B, K, n, 3), K copies of each cloud (the same points or K samples), to
+    ``{"up" (B, 3), "ups" (B, K, 3), "check_deg" (B, K), "moves" (B, K)}``.
+
+    Test-time augmentation: copy ``i`` starts from the ``i mod 4``-th sign variant of its principal
+    frame (``E.SIGN_FLIPS``) for a model whose episodes start from it (``env.start = "pca"``), or is
+    spun about z by ``360°·i/K`` (other models); each copy is oriented, turned back to the input
+    frame, and the K ups are combined by ``robust_mean``.  ``coarse``: the first guess an episode
+    starts from (``coarse_start``).  ``check_deg``: the model's own check of its final view, the
+    angle between the auxiliary head's up estimate and +Z (actor-critic) or the critic's tilt
+    (``kind = "scorer"``); 0 for BaseNet.
+    """
+    b, k, n, _ = clouds.shape
+    chex.assert_shape(clouds, (b, k, n, 3))
+    pca = kind == "actor_critic" and env_params.start == "pca"
+    if pca:
+        spins = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (k, 3, 3))
+        flips = jnp.asarray(E.SIGN_FLIPS)[jnp.arange(k) % 4]  # (K, 3, 3)
+    else:
+        spins = jnp.stack([spin_z(i, k) for i in range(k)])  # (K, 3, 3)
+    pts = jnp.einsum("bknj,kij->bkni", clouds, spins).reshape(b * k, n, 3)  # copy i: P A_iᵀ
+    zeros = jnp.zeros(b * k)
+    moves = jnp.zeros(b * k, jnp.int32)
+    if kind == "basenet":
+        ups, check = network.apply(params, pts), zeros
+    elif kind == "scorer":
+        from .scorer import icosphere_directions, search
+
+        sc = scorer or {}
+        directions = jnp.asarray(icosphere_directions(sc.get("candidates", 2)))
+        ups, check, moves = search(network, params, pts, env_params, directions, sc.get("top_k", 3))
+    else:
+        rot0 = None
+        if pca:
+            frames = jax.vmap(E.pca_frame)(pts).reshape(b, k, 3, 3)
+            rot0 = jnp.einsum("bkij,kjl->bkil", frames, flips).reshape(b * k, 3, 3)
+        if coarse and coarse != "none":
+            st = jax.vmap(E.init_state)(pts, jnp.broadcast_to(E.Z, (b * k, 3)))
+            if rot0 is not None:
+                st = st._replace(rot=rot0, up_pred=rot0[:, :, 2])
+            rot0 = coarse_start(network, params, st, "head" if coarse is True else coarse).rot
+        ups, aux, moves = greedy_rollout(network, params, env_params, pts, rot0)
+        check = E.angle_deg(aux, jnp.broadcast_to(E.Z, aux.shape))
+    ups = jnp.einsum("bki,kij->bkj", ups.reshape(b, k, 3), spins)  # back to the input frame: A_iᵀ u
+    return {"up": robust_mean(ups), "ups": ups, "check_deg": check.reshape(b, k), "moves": moves.reshape(b, k)}
+
+
 def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1,
-                    coarse: bool | str = False, with_points: bool = False):
+                    coarse: bool | str = False, with_points: bool = False, scorer: dict | None = None):
     """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
 
-    Test-time augmentation: the input is spun about its z axis by K evenly spaced angles, each
-    copy is oriented, the K predicted up vectors are turned back and combined by ``robust_mean``.
-    With the ``pca`` start frame the K copies start instead from the sign variants of the
-    principal frame (``E.SIGN_FLIPS``; spins would give the same frame), so K ≤ 4 differ.
-    ``coarse``: start each episode from the auxiliary head's one-shot guess (``coarse_start``;
-    True or ``"head"``, or ``"snap"`` to snap it to a principal axis first).
+    Each sample's rotation and points come from its key (``draw_sample``); the model orients it
+    exactly as the orient tool does (``orient_copies``, with ``tta`` copies of the same points).
+    ``coarse``: the first guess an episode starts from (``coarse_start``; True or ``"head"``,
+    ``"snap"``, ``"axis"``).  ``scorer``: the config's ``scorer`` section (``kind = "scorer"``).
     ``with_points``: also return the PCA baselines' errors (``pca_baselines``), the rotated clouds
     and the true up vectors (for host-side baselines such as ``stable_pose_up``).
     """
     tta = max(1, int(tta))
     draw = functools.partial(draw_sample, env_params=env_params, n_points=n_points)
-
-    def predict(params, obs, state):
-        if kind == "basenet":
-            return network.apply(params, obs)
-        if coarse and coarse != "none":
-            state = coarse_start(network, params, state, "head" if coarse is True else coarse)
-            obs = jax.vmap(E.observe)(state)
-        final, _, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
-        return final.up_pred
+    orient = functools.partial(orient_copies, network, env_params, kind, coarse or "none", scorer)
 
     @jax.jit
     def run(params, pts, up, keys):
         _, state = jax.vmap(draw)(keys, pts, up)
-        preds = []
-        for k in range(tta):
-            if env_params.start == "pca":  # the k-th sign variant of the principal frame (K ≤ 4 differ)
-                rot = jnp.einsum("bij,jk->bik", state.rot, jnp.asarray(E.SIGN_FLIPS)[k % 4])
-                s_k = state._replace(rot=rot, up_pred=rot[:, :, 2])
-                preds.append(predict(params, jax.vmap(E.observe)(s_k), s_k))
-                continue
-            A = spin_z(k, tta)
-            s_k = jax.vmap(E.init_state)(state.points @ A.T, state.up_true @ A.T)
-            o_k = jax.vmap(E.observe)(s_k)
-            preds.append(predict(params, o_k, s_k) @ A)  # back to the input frame: Aᵀ u
-        stack = jnp.stack(preds, axis=1)
-        pred = robust_mean(stack)
+        copies = jnp.broadcast_to(state.points[:, None], (pts.shape[0], tta) + state.points.shape[1:])
+        o = orient(params, copies)
+        pred, stack = o["up"], o["ups"]
         oracle = jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, env_params).up_pred
         identity = jnp.broadcast_to(E.Z, state.up_true.shape)
         out = dict(agent=E.angle_deg(pred, state.up_true), identity=E.angle_deg(identity, state.up_true),
                    oracle=E.angle_deg(oracle, state.up_true),
                    # the share of the K predictions within 15° of the combined one (1 when K = 1)
-                   agreement=(E.angle_deg(stack, pred[:, None]) <= 15.0).mean(-1))
+                   agreement=(E.angle_deg(stack, pred[:, None]) <= 15.0).mean(-1),
+                   check_deg=o["check_deg"].mean(-1))
         if with_points:  # the classical baselines on the same samples, and the samples themselves
             for name, u in pca_baselines(state.points).items():
                 out[name] = E.angle_deg(u, state.up_true)
@@ -309,7 +381,7 @@ def main(argv=None) -> int:
         coarse = args.coarse or config["eval"].get("coarse", "none")
         env_params = env_params.replace(rotations=rotations)
         run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta,
-                              coarse)
+                              coarse, scorer=config["scorer"])
         errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
     except (CheckpointError, DatasetError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -331,3 +403,39 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+# ----------------------------------------------------------------------------- trajectories (figures)
+
+
+def agent_trajectory(network, params, env_params: E.EnvParams, state: E.EnvState, coarse: bool | str = "none"):
+    """The greedy agent's episode on a batch of drawn samples (``draw_sample``), frame by frame, for
+    figures.
+
+    The episode starts as the evaluation starts it with TTA 1: from the input frame, or from the
+    cloud's principal frame for ``env.start = "pca"`` (sign variant 0), then from the first guess
+    ``coarse_start`` when ``coarse``; the greedy rollout (``a2c.rollout``) runs and its actions are
+    replayed through ``env.step`` to recover every step's frame.  Returns ``(rots (T+1, B, 3, 3),
+    errors (T+1, B) in degrees, turns (B,))``: index 0 is the start frame, ``turns`` the moves made
+    before the stop."""
+    from .a2c import rollout
+
+    state = jax.vmap(E.init_state)(state.points, state.up_true)
+    if env_params.start == "pca":
+        rot0 = jnp.einsum("bij,jk->bik", jax.vmap(E.pca_frame)(state.points), jnp.asarray(E.SIGN_FLIPS)[0])
+        state = state._replace(rot=rot0, up_pred=rot0[:, :, 2])
+    if coarse and coarse != "none":
+        state = coarse_start(network, params, state, "head" if coarse is True else coarse)
+    obs = jax.vmap(E.observe)(state)
+    _, traj, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
+    vstep = jax.vmap(E.step, in_axes=(0, 0, None))
+
+    def body(s, action):
+        s2 = vstep(s, action, env_params)[1]
+        return s2, s2.rot
+
+    _, rots = jax.lax.scan(body, state, traj.action)
+    rots = jnp.concatenate([state.rot[None], rots])
+    errors = E.angle_deg(rots[..., 2], state.up_true[None])
+    turns = (traj.valid & (traj.action != env_params.stop_action)).sum(0)
+    return rots, errors, turns

@@ -158,6 +158,36 @@ class BaseNet(nn.Module):
         return up / (jnp.linalg.norm(up, axis=-1, keepdims=True) + 1e-8)
 
 
+class TiltScorer(nn.Module):
+    """The uprightness critic of ``scorer.py``: PointNet + FC regression of the cloud's tilt from
+    upright, in degrees (0 = upright, 180 = upside down).
+
+    ``pool = "max_mean"`` concatenates the mean over points of the last per-point layer to its
+    max: a max-pool sees the shape's envelope, which is the same upright and upside down for a
+    box-like cabinet, while a mean sees where the points (the mass) are."""
+
+    encoder: Sequence[int] = (64, 128, 1024)
+    fc: Sequence[int] = (512, 256, 128)
+    norm: str = "layer"
+    sparse_grad: bool = True
+    pool: str = "max"
+
+    @nn.compact
+    def __call__(self, points: jax.Array) -> jax.Array:
+        chex.assert_rank(points, 3)
+        if self.pool == "max":
+            feat = PointNetEncoder(self.encoder, self.sparse_grad, name="encoder")(points)
+        elif self.pool == "max_mean":
+            x = points
+            for i, f in enumerate(self.encoder):
+                x = nn.relu(nn.Dense(f, name=f"encoder_{i}")(x))
+            feat = jnp.concatenate([x.max(axis=1), x.mean(axis=1)], axis=-1)
+        else:
+            raise ValueError(f"unknown model.pool {self.pool!r}; expected 'max' or 'max_mean'")
+        feat = FCStack(self.fc, self.norm, name="fc")(feat)
+        return 180.0 * nn.Dense(1, name="head")(feat)[:, 0]
+
+
 def make_network(model_cfg: dict, num_actions: int):
     kind = model_cfg["kind"]
     common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"],
@@ -168,4 +198,6 @@ def make_network(model_cfg: dict, num_actions: int):
                            axis_head=bool(model_cfg.get("axis_head", False)), **common)
     if kind == "basenet":
         return BaseNet(**common)
-    raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic' or 'basenet'")
+    if kind == "scorer":
+        return TiltScorer(pool=model_cfg.get("pool", "max"), **common)
+    raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic', 'basenet' or 'scorer'")

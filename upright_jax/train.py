@@ -1,9 +1,12 @@
 """Train an UprightRL agent (or the BaseNet baseline).
 
     python -m upright_jax.train --config configs/quick.py --workdir runs/quick [--resume] [-o key=value ...]
+        [--devices N] [--coordinator HOST:PORT --num-processes N --process-id I | --distributed]
 
-The workdir receives ``config.json``, ``metrics.jsonl``, ``learning_curve.png``,
-``checkpoints/`` (every ``checkpoint.every`` updates) and ``best/`` (best validation accuracy).
+``--devices N`` (``train.devices``) trains data-parallel on N devices, and the multi-host flags
+run one process of a ``jax.distributed`` run (``upright_jax/parallel.py``).  The workdir receives
+``config.json``, ``metrics.jsonl``, ``learning_curve.png``, ``checkpoints/`` (every
+``checkpoint.every`` updates) and ``best/`` (best validation accuracy).
 """
 
 from __future__ import annotations
@@ -15,15 +18,15 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from .a2c import make_trainer
-from .checkpoint import Checkpointer, CheckpointError, restore
+from . import parallel
 from .config import ConfigError, fingerprint, load_config, save_json_atomic, to_json, with_defaults
 from .data.dataset import DatasetError, atomic_write
 from .data.sources import check_disjoint, load_mixture, make_pool
-from .eval import make_batch_eval, evaluate_errors, summarize
+
+# .checkpoint and .eval are imported where they are used: importing them creates JAX arrays (env.Z),
+# and a multi-host run must start jax.distributed before that (main).
 
 
 class RunError(RuntimeError):
@@ -118,7 +121,16 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
 
 
 def train(config: dict, workdir: str, resume: bool = False, progress: bool = True) -> dict:
-    """Run (or continue) training.  Returns the last validation summary."""
+    """Run (or continue) training.  Returns the last validation summary.
+
+    ``train.devices`` > 1 (0: all) trains data-parallel (``parallel.make_steps``); in a multi-host
+    run every process calls this, and process 0 alone validates and writes metrics and plots."""
+    from .checkpoint import Checkpointer, restore
+    from .eval import evaluate_errors, make_batch_eval, summarize
+
+    primary = parallel.is_primary()
+    progress = progress and primary
+    n_dev = parallel.resolve_devices(config["train"].get("devices", 1))
     entries, parts = load_mixture(config["data"], progress=progress)
     check_disjoint(parts)
     train_pool = make_pool(entries, parts, "train")
@@ -136,40 +148,47 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
             print(f"source {e['label']}: weight {train_pool.source_weights[k]:.3f}, "
                   f"{int((train_pool.source_index == k).sum())} train / {int((val_pool.source_index == k).sum())} val clouds")
     if ds.prerotated and config["env"]["rotations"] != "none":
-        print(f"note: {ds.source} holds prerotated clouds; training on them as they are (rotations=none)")
+        if primary:
+            print(f"note: {ds.source} holds prerotated clouds; training on them as they are (rotations=none)")
         config = {**config, "env": {**config["env"], "rotations": "none"}}
     check_workdir(workdir, config, resume)
-    os.makedirs(workdir, exist_ok=True)
-    save_json_atomic(config, os.path.join(workdir, "config.json"))
+    parallel.sync("train: workdir checked")  # before process 0 writes into it
+    if primary:
+        os.makedirs(workdir, exist_ok=True)
+        save_json_atomic(config, os.path.join(workdir, "config.json"))
 
     tc = config["train"]
-    trainer = make_trainer(config)
+    steps = parallel.make_steps(config, n_dev)
+    trainer, update, pretrain = steps.trainer, steps.update, steps.pretrain
     network, env_params = trainer.network, trainer.env_params
-    update = jax.jit(trainer.update, donate_argnums=0)
-    pretrain = jax.jit(trainer.pretrain, donate_argnums=0) if trainer.pretrain_updates else None
-    state = trainer.init(jax.random.PRNGKey(config["seed"]))
+    state = steps.init(jax.random.PRNGKey(config["seed"]))
     ckpt = Checkpointer(workdir, keep=config["checkpoint"]["keep"])
     metrics_path = os.path.join(workdir, "metrics.jsonl")
     rows: list[dict] = []
     best = -1.0
     if resume and ckpt.latest_step() is not None:
-        state, _ = restore(os.path.join(workdir, "checkpoints"), state)
+        # a save of any device count: replicated state is saved once, restored onto these devices
+        state = steps.place(restore(os.path.join(workdir, "checkpoints"), state)[0])
         rows = [r for r in read_metrics(metrics_path) if r["update"] <= int(state.step)]
         best = max([r["val_acc15"] + r["val_acc5"] for r in rows if "val_acc15" in r], default=-1.0)
-        print(f"resumed {workdir} at update {int(state.step)}")
-    write_metrics(metrics_path, rows)
+        if primary:
+            print(f"resumed {workdir} at update {int(state.step)}" + (f" on {n_dev} devices" if n_dev > 1 else ""))
+    parallel.sync("train: metrics read")
+    if primary:
+        write_metrics(metrics_path, rows)
 
-    points = jnp.asarray(train_ds.points)
-    up = jnp.asarray(train_ds.up)
-    weights = jnp.asarray(train_pool.weights) if len(entries) > 1 else None
+    points, up = steps.place((train_ds.points, train_ds.up))
+    weights = steps.place(train_pool.weights) if len(entries) > 1 else None
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
     val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"],
-                              coarse=config["eval"].get("coarse", "none"))
+                              coarse=config["eval"].get("coarse", "none"), scorer=config["scorer"])
 
     def steps_per_update(step):  # environment steps (network passes on a cloud) per update
         if config["model"]["kind"] == "basenet":
             return tc["num_envs"]
+        if config["model"]["kind"] == "scorer":
+            return tc["num_envs"] * config["scorer"]["views"]
         if step < trainer.pretrain_updates:
             return config["oracle"]["pretrain_batch"]
         return tc["num_envs"] * env_params.t_max
@@ -178,12 +197,21 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
         pre = min(step, trainer.pretrain_updates)
         return pre * steps_per_update(0) + (step - pre) * steps_per_update(step)
 
-    def validate():
-        err = evaluate_errors(val_run, state.params, val_ds.points[vsel], val_ds.up[vsel], seed=12345,
-                              batch=min(config["eval"]["batch"], n_val))
-        s, i, o = summarize(err["agent"]), summarize(err["identity"]), summarize(err["oracle"])
-        return {"val_acc15": s["acc15"], "val_acc10": s["acc10"], "val_acc5": s["acc5"],
-                "val_err_deg": s["mean_err_deg"], "val_identity_acc15": i["acc15"], "val_oracle_acc15": o["acc15"]}
+    def validate():  # on process 0's first device; every process gets its figures
+        if primary:
+            err = evaluate_errors(val_run, steps.local(state.params), val_ds.points[vsel], val_ds.up[vsel],
+                                  seed=12345, batch=min(config["eval"]["batch"], n_val))
+            s, i, o = summarize(err["agent"]), summarize(err["identity"]), summarize(err["oracle"])
+            out = {"val_acc15": s["acc15"], "val_acc10": s["acc10"], "val_acc5": s["acc5"],
+                   "val_err_deg": s["mean_err_deg"], "val_identity_acc15": i["acc15"],
+                   "val_oracle_acc15": o["acc15"]}
+        else:
+            out = dict.fromkeys(("val_acc15", "val_acc10", "val_acc5", "val_err_deg", "val_identity_acc15",
+                                 "val_oracle_acc15"), 0.0)
+        return parallel.broadcast(out)
+
+    def out_of_time():  # process 0's clock decides, so that all processes stop at the same update
+        return bool(parallel.broadcast(limit_s > 0 and time.time() - t0 > limit_s))
 
     from tqdm import tqdm
 
@@ -213,6 +241,8 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
             t_log = now
             phase = "pretrain" if step <= trainer.pretrain_updates else "rollout"
             row = {"update": step, "env_steps": env_steps(step), "wall_s": wall0 + elapsed, "phase": phase}
+            if n_dev > 1:
+                row["devices"] = n_dev
             if "acc15" in mean:
                 row["train_acc15"] = mean.pop("acc15")
             row.update(mean)
@@ -224,8 +254,9 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
                     best = score
                     ckpt.save(state, config, best=True, metrics=last_val)
             rows.append(row)
-            with open(metrics_path, "a") as f:
-                f.write(json.dumps(row) + "\n")
+            if primary:
+                with open(metrics_path, "a") as f:
+                    f.write(json.dumps(row) + "\n")
             post = {"phase": phase, "env_steps/s": f"{rate * steps_per_update(step - 1):.0f}"}
             if "reward" in mean:
                 post["reward"] = f"{mean['reward']:.2f}"
@@ -233,17 +264,22 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
                 post["acc15"] = f"{row['train_acc15']:.2f}"
             if "oracle_agree" in mean:
                 post["agree"] = f"{mean['oracle_agree']:.2f}"
+            if n_dev > 1:
+                post["devices"] = n_dev
             if last_val:
                 post["val15/5"] = f"{last_val['val_acc15']:.2f}/{last_val['val_acc5']:.2f}"
             bar.set_postfix(post)
         if step % ckpt_every == 0 or step == total:
-            ckpt.save(state, config)
-            plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
+            ckpt.save(state, config)  # every process: orbax writes multi-host saves together
+            if primary:
+                plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
         if tc.get("stop_at_update") and step >= int(tc["stop_at_update"]):
-            print(f"\nstopped at update {step} (train.stop_at_update)")
+            if primary:
+                print(f"\nstopped at update {step} (train.stop_at_update)")
             break
-        if limit_s and time.time() - t0 > limit_s:
-            print(f"\ntime limit of {tc['time_limit_minutes']} min reached at update {step}")
+        if limit_s and out_of_time():
+            if primary:
+                print(f"\ntime limit of {tc['time_limit_minutes']} min reached at update {step}")
             break
     bar.close()
     if not last_val or rows[-1].get("update") != int(state.step):
@@ -252,8 +288,10 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     if best < 0:
         ckpt.save(state, config, best=True, metrics=last_val)
     ckpt.close()
-    plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
-    print(f"done: {int(state.step)} updates in {time.time() - t0:.0f} s; last validation {json.dumps(last_val)}")
+    if primary:
+        plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
+        print(f"done: {int(state.step)} updates in {time.time() - t0:.0f} s"
+              + (f" on {n_dev} devices" if n_dev > 1 else "") + f"; last validation {json.dumps(last_val)}")
     return last_val
 
 
@@ -266,14 +304,40 @@ def main(argv=None) -> int:
                    help="override one config key, e.g. -o train.num_updates=100 (repeatable)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
+    g = p.add_argument_group("data-parallel and multi-host training (upright_jax/parallel.py)")
+    g.add_argument("--devices", type=int, default=None, metavar="N",
+                   help="devices to train on, all processes together (train.devices; 0 = all; default: the "
+                        "config's, or all in a multi-host run); the batch train.num_envs is split among them")
+    g.add_argument("--coordinator", default=os.environ.get(parallel.ENV_COORDINATOR), metavar="HOST:PORT",
+                   help=f"address of process 0 of a multi-host run (env {parallel.ENV_COORDINATOR})")
+    g.add_argument("--num-processes", type=int, default=None, metavar="N",
+                   help=f"processes in the run (env {parallel.ENV_NUM_PROCESSES})")
+    g.add_argument("--process-id", type=int, default=None, metavar="I",
+                   help=f"this process's index, 0 to N-1 (env {parallel.ENV_PROCESS_ID})")
+    g.add_argument("--distributed", action="store_true",
+                   help="start jax.distributed and let JAX detect what the flags above do not give (SLURM, "
+                        "Open MPI, Kubernetes, Cloud TPU)")
     args = p.parse_args(argv)
     try:
         config = load_config(args.config, args.override)
+        if args.devices is not None:
+            config["train"]["devices"] = args.devices
         if args.print_config:
             print(to_json(config))
             return 0
+        nproc = args.num_processes if args.num_processes is not None else parallel.env_int(parallel.ENV_NUM_PROCESSES)
+        pid = args.process_id if args.process_id is not None else parallel.env_int(parallel.ENV_PROCESS_ID)
+        multihost = parallel.initialize(args.coordinator, nproc, pid, auto=args.distributed)
+    except (ConfigError, parallel.ParallelError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    from .checkpoint import CheckpointError  # after jax.distributed (see the imports)
+
+    if multihost and args.devices is None:
+        config["train"]["devices"] = 0  # every device of every process
+    try:
         train(config, args.workdir, args.resume, progress=not args.no_progress)
-    except (ConfigError, RunError, DatasetError, CheckpointError) as e:
+    except (ConfigError, RunError, DatasetError, CheckpointError, parallel.ParallelError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,0 +1,182 @@
+"""Time to accuracy: validation accuracy within 15° and within 5° against wall-clock seconds.
+
+    python experiments/time_to_accuracy.py [--configs quick quick_a2c] [--minutes M] [--quick]
+           [--workdir runs/time_to_accuracy] [--out results/time_to_accuracy] [--plot-only] [-o KEY=VALUE ...]
+
+Trains each config in turn on this machine (``python -m upright_jax.train``, one run at a time, in
+``WORKDIR/<config>``), then reads each run's ``metrics.jsonl``: its ``wall_s`` is the training wall
+time from the first update (data loading and start-up are not counted; the first update's compile
+and the validation runs are), and ``val_acc15``/``val_acc5`` are on the config's validation split
+(the procedural one for ``quick`` and ``quick_a2c``).  Prints, and writes to ``OUT.md`` and
+``OUT.json``, the time each run first reaches 0.80 and 0.90 within 15°, with its best and last
+validation accuracy; plots both curves to ``OUT.png``.
+
+``--minutes M`` gives every run the same time limit (``train.time_limit_minutes``; default: each
+config's own, 29 min for ``quick`` and 12 min for ``quick_a2c``, about 45 min in all).  ``--quick``
+is a short check: 3 minutes a run and a validation every 50 updates, written to
+``OUT_quick.*``.  ``-o`` overrides apply to every config.  ``--plot-only`` reads existing workdirs
+without training.  The load average is recorded: numbers taken while other jobs share the CPU
+are slower.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import subprocess
+import sys
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+
+from upright_jax.config import ConfigError, load_config, save_json_atomic  # noqa: E402
+from upright_jax.train import check_workdir, read_metrics  # noqa: E402
+
+THRESHOLDS = (0.80, 0.90)  # within 15°
+QUICK = {"minutes": 3.0, "overrides": ["eval.every=50"]}
+
+
+def first_time(curve: list[dict], key: str, level: float):
+    """The wall seconds of the first validation at or above ``level``, or None."""
+    return next((r["wall_s"] for r in curve if r[key] >= level), None)
+
+
+def summarize_run(name: str, workdir: str, overrides: list[str], process_s: float | None) -> dict:
+    rows = read_metrics(os.path.join(workdir, "metrics.jsonl"))
+    curve = [{k: r[k] for k in ("update", "env_steps", "wall_s", "val_acc15", "val_acc5")}
+             for r in rows if "val_acc15" in r]
+    if not curve:
+        raise SystemExit(f"error: {workdir}/metrics.jsonl holds no validation row; was the run cut short?")
+    best = max(curve, key=lambda r: (r["val_acc15"] + r["val_acc5"], -r["wall_s"]))
+    return {"config": name, "workdir": workdir, "overrides": overrides, "curve": curve,
+            "reach15": {f"{t:.2f}": first_time(curve, "val_acc15", t) for t in THRESHOLDS},
+            "best": best, "last": curve[-1], "updates": rows[-1]["update"], "wall_s": rows[-1]["wall_s"],
+            "devices": rows[-1].get("devices", 1), "process_s": process_s}
+
+
+def train_one(name: str, workdir: str, overrides: list[str]) -> float:
+    """Train ``name`` in ``workdir`` in a fresh process; returns the process's wall seconds."""
+    config = load_config(name, overrides)
+    if os.path.exists(os.path.join(workdir, "config.json")):
+        check_workdir(workdir, config, resume=True)  # a RunError if it holds another run
+        raise SystemExit(f"error: {workdir} already holds this run; pass --plot-only to use it, or choose "
+                         f"another --workdir")
+    cmd = [sys.executable, "-m", "upright_jax.train", "--config", name, "--workdir", workdir, "--no-progress"]
+    cmd += [a for o in overrides for a in ("-o", o)]
+    print("$", " ".join(cmd), flush=True)
+    t0 = time.time()
+    subprocess.run(cmd, cwd=REPO, check=True)
+    return time.time() - t0
+
+
+def fmt_s(s) -> str:
+    return "not reached" if s is None else f"{s:.0f} s ({s / 60:.1f} min)"
+
+
+def write_markdown(path: str, report: dict) -> str:
+    lines = [f"# Time to accuracy ({report['date']})", "",
+             f"{report['machine']}; load average {report['load_before']} before, {report['load_after']} after "
+             f"(1/5/15 min). Training wall time from the first update (data loading and start-up not counted; the "
+             f"first compile and the validation runs are); validation accuracy on each config's validation split, "
+             f"hemisphere rotations, as `train` logs it."
+             + (" **Short runs (`--quick`)**: not the full configs." if report["quick"] else ""), "",
+             "| config | devices | updates (last logged) | wall | ≥ 0.80 within 15° | ≥ 0.90 within 15° | best 15° / 5° (at) "
+             "| last 15° / 5° |", "|---|---|---|---|---|---|---|---|"]
+    for r in report["runs"]:
+        b, last = r["best"], r["last"]
+        lines.append(f"| `{r['config']}` | {r['devices']} | {r['updates']} | {r['wall_s']:.0f} s | "
+                     f"{fmt_s(r['reach15']['0.80'])} | {fmt_s(r['reach15']['0.90'])} | "
+                     f"{b['val_acc15']:.3f} / {b['val_acc5']:.3f} ({b['wall_s']:.0f} s) | "
+                     f"{last['val_acc15']:.3f} / {last['val_acc5']:.3f} |")
+    lines += ["", f"![time to accuracy]({os.path.basename(report['plot'])})", ""]
+    text = "\n".join(lines)
+    with open(path, "w") as f:
+        f.write(text)
+    return text
+
+
+def plot(runs: list[dict], path: str, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
+    for k, (ax, key, deg) in enumerate(zip(axes, ("val_acc15", "val_acc5"), (15, 5))):
+        for i, r in enumerate(runs):
+            x = [p["wall_s"] / 60 for p in r["curve"]]
+            ax.plot(x, [p[key] for p in r["curve"]], "o-", ms=3, color=f"C{i}", label=r["config"])
+        if deg == 15:
+            for t in THRESHOLDS:
+                ax.axhline(t, color="k", ls=":", lw=0.8)
+        ax.set_xlabel("training wall time (min)")
+        ax.set_ylabel(f"validation accuracy within {deg}°")
+        ax.set_ylim(0, 1.02)
+        ax.set_xlim(left=0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--configs", nargs="+", default=["quick", "quick_a2c"])
+    ap.add_argument("--minutes", type=float, default=None, help="time limit of every run (default: each config's own)")
+    ap.add_argument("--quick", action="store_true",
+                    help=f"short runs ({QUICK['minutes']:.0f} min each, {' '.join(QUICK['overrides'])})")
+    ap.add_argument("--workdir", default=os.path.join("runs", "time_to_accuracy"),
+                    help="runs go to WORKDIR/<config> (default %(default)s)")
+    ap.add_argument("--out", default=os.path.join("results", "time_to_accuracy"),
+                    help="writes OUT.md, OUT.json, OUT.png (with --quick: OUT_quick.*)")
+    ap.add_argument("--plot-only", action="store_true", help="read the runs already in --workdir, train nothing")
+    ap.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config override for every run (repeatable)")
+    args = ap.parse_args(argv)
+
+    overrides = list(args.override)
+    minutes = args.minutes
+    out = args.out
+    if args.quick:
+        overrides = QUICK["overrides"] + overrides
+        minutes = QUICK["minutes"] if minutes is None else minutes
+        out += "_quick"
+    if minutes is not None:
+        overrides.append(f"train.time_limit_minutes={minutes}")
+    try:
+        for name in args.configs:
+            load_config(name, overrides)  # every config and override checked before the first run
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    load_before = [round(x, 2) for x in os.getloadavg()]
+    runs = []
+    for name in args.configs:
+        wd = os.path.join(args.workdir, name)
+        process_s = None if args.plot_only else train_one(name, wd, overrides)
+        runs.append(summarize_run(name, wd, overrides, process_s))
+    import jax
+
+    machine = (f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, jax {jax.__version__} "
+               f"on {jax.devices()[0].platform}")
+    report = {"date": str(datetime.date.today()), "machine": machine, "quick": args.quick, "minutes": minutes,
+              "load_before": load_before, "load_after": [round(x, 2) for x in os.getloadavg()],
+              "thresholds15": list(THRESHOLDS), "plot": out + ".png", "runs": runs}
+    plot(runs, out + ".png", f"time to accuracy, {report['date']}, {machine}")
+    save_json_atomic(report, out + ".json")
+    print(write_markdown(out + ".md", report))
+    for r in runs:
+        print(f"{r['config']}: 0.80 within 15°: {fmt_s(r['reach15']['0.80'])}; "
+              f"0.90: {fmt_s(r['reach15']['0.90'])}")
+    print(f"wrote {out}.md, {out}.json, {out}.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""The paper-experiment scripts (issue 11): the step schedule reaches the trainer, and the two
+evaluation-only scripts (error curves, qualitative figures) run end to end on a tiny checkpoint and
+agree with the evaluation.  The training scripts (table1, table3, fig3_omega, paper_recipe) take
+20–40 s each even at their hidden ``--smoke`` size (one compile per trained model) and are not run
+here."""
+
+import json
+import os
+import sys
+
+import numpy as np
+import pytest
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(REPO, "experiments"))
+
+
+def test_step_schedule_reaches_the_trainer_and_the_fixed_default_is_untouched():
+    from upright_jax import a2c
+    from upright_jax.config import load_config
+
+    cfg = load_config("tiny", ["env.t_max=20", "env.step_schedule=decreased"])
+    tr = a2c.make_trainer(cfg)
+    assert tr.env_params.step_moves is not None and tr.env_params.step_moves.shape == (20, 4, 3, 3)
+    assert tr.env_params.num_actions == 5
+    assert a2c.make_trainer(load_config("tiny")).env_params.step_moves is None
+    multiple = a2c.make_trainer(load_config("tiny", ["env.step_degrees=[2.0, 4.0, 8.0]"]))
+    assert multiple.env_params.num_actions == 13 and multiple.network.num_actions == 13
+
+
+def test_cumulative_error_curve():
+    import error_curves
+
+    c = error_curves.cumulative(np.array([0.0, 4.9, 5.0, 90.0, 180.0]))
+    assert c[0] == 0.2 and c[4] == 0.2 and c[5] == 0.6 and c[89] == 0.6 and c[90] == 0.8 and c[180] == 1.0
+    assert np.all(np.diff(c) >= 0)
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    """An untrained tiny agent, saved as the trainer saves its best checkpoint."""
+    import jax
+
+    from upright_jax.a2c import make_trainer
+    from upright_jax.checkpoint import Checkpointer
+    from upright_jax.config import load_config
+
+    wd = str(tmp_path_factory.mktemp("run") / "tiny")
+    config = load_config("tiny")
+    ck = Checkpointer(wd)
+    ck.save(jax.jit(make_trainer(config).init)(jax.random.PRNGKey(0)), config, best=True)
+    ck.close()
+    return wd
+
+
+def test_error_curves_and_qualitative_run_end_to_end(tmp_path, tiny_checkpoint, tiny_data_path):
+    import error_curves
+    import qualitative
+
+    out = str(tmp_path / "results")
+    common = ["--checkpoint", tiny_checkpoint, "--on", f"{tiny_data_path}:all", "--rotations", "sphere",
+              "--max-samples", "6", "--results", out, "--tag", "t"]
+    (p,) = error_curves.main(common)
+    assert {f"error_curves_t.{e}" for e in ("md", "json", "png")} <= set(os.listdir(out))
+    assert {"agent", "identity", "oracle", "stable_pose", "pca_least_more"} <= set(p["curves"])
+    for k, c in p["curves"].items():
+        assert len(c) == 181 and c[-1] == 1.0 and np.all(np.diff(c) >= 0), k
+        assert abs(c[15] - p["summary"][k]["acc15"]) < 1e-4 and abs(c[5] - p["summary"][k]["acc5"]) < 1e-4, k
+        np.testing.assert_allclose(c, error_curves.cumulative(p["errors_deg"][k]), atol=1e-3)
+    saved = json.load(open(os.path.join(out, "error_curves_t.json")))
+    assert saved["panels"][0]["curves"]["agent"] == p["curves"]["agent"]
+
+    (r,) = qualitative.main(common + ["--n", "3", "--frames", "3"])
+    assert {"qualitative_t.png", "qualitative_t_trajectory.png", "qualitative_t.md"} <= set(os.listdir(out))
+    # the errors shown are the evaluation's on the same samples (same seed, same draw)
+    assert r["index"] == [0, 2, 5]
+    for key, method in (("agent_err_deg", "agent"), ("input_err_deg", "identity")):
+        np.testing.assert_allclose(r[key], np.asarray(p["errors_deg"][method])[r["index"]], atol=0.05)
