@@ -19,15 +19,15 @@ import argparse
 import datetime
 import os
 import platform
+import sys
 import time
 
-import numpy as np
-
-from upright_jax.config import save_json_atomic
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from upright_jax.config import save_json_atomic  # noqa: E402
 from upright_jax.data.dataset import atomic_write
 from upright_jax.data.sources import get_dataset, named_source
-from upright_jax.eval import (PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report, stable_pose_up,
-                              summarize)
+from upright_jax.eval import (PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report,  # noqa: E402
+                              stable_pose_errors, summarize)
 
 
 def dataset_for(item: str, config: dict):
@@ -92,9 +92,7 @@ def main():
                 if args.baselines:
                     rep["baselines"].update({k: summarize(errors[k]) for k in PCA_BASELINES})
                     if (item, rot) not in stable:  # the same samples for every TTA setting
-                        stable[(item, rot)] = np.array([
-                            float(np.degrees(np.arccos(np.clip(stable_pose_up(p) @ u, -1.0, 1.0))))
-                            for p, u in zip(errors["points"], errors["up_true"])])
+                        stable[(item, rot)] = stable_pose_errors(errors["points"], errors["up_true"])
                     rep["baselines"]["stable_pose"] = summarize(stable[(item, rot)])
                 results.append(rep)
                 b = rep["baselines"]

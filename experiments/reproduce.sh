@@ -59,6 +59,19 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --baselines -
 # first-guess designs and TTA on the validation splits
 python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere --tta 1 4 --coarse none head snap axis \
   --on sh3d:val sh3d_partial:val --json results/orient_val_designs.json --md results/orient_val_designs.md
+# the same validation splits, through the one prediction path that the orient tool uses (first guesses none/snap/axis)
+python experiments/eval_suite.py --on sh3d:val sh3d_partial:val flightgear:val --rotations sphere --tta 1 \
+  --coarse none snap axis --md results/orient_val_unified.md --json results/orient_val_unified.json
+# the value-greedy agent (issue 8, not shipped): its last recipe, stopped by hand after update 2,000
+# (about 21 min with other jobs on the machine); the three earlier recipes are this config with
+#   -o scorer.views=4 -o scorer.rivals=False -o scorer.rank_coef=0 -o scorer.regress_max_deg=180 -o model.pool=max -o train.num_envs=64
+#   -o scorer.rank_coef=1 -o scorer.regress_max_deg=180 -o model.pool=max
+#   -o scorer.rank_coef=1 -o scorer.regress_max_deg=180
+python -m upright_jax.train --config configs/orient_scorer.py --workdir runs/orient_scorer -o train.stop_at_update=2000
+python experiments/eval_suite.py --checkpoint runs/orient_scorer --on sh3d:val sh3d_partial:val flightgear:val \
+  --rotations sphere --tta 1 --md results/scorer_val.md --json results/scorer_val.json
+python experiments/ablate_scorer.py regress=runs/orient_scorer_regress rivals_max=runs/orient_scorer_rivals_max \
+  rivals_maxmean=runs/orient_scorer_rivals_maxmean rivals_maxmean_regress60=runs/orient_scorer
 # the orient tool on real files, its calibration and speed; renders
 python experiments/orient_files.py --checkpoint assets/models/orient --signals
 python experiments/render_orient.py --checkpoint assets/models/orient

@@ -42,7 +42,8 @@ def test_tilted_view_has_the_tilt_it_reports(near_frac):
     keys = jax.random.split(jax.random.PRNGKey(0), 256)
     up = jnp.asarray(np.random.default_rng(2).normal(size=(256, 3)), jnp.float32)
     up = up / jnp.linalg.norm(up, axis=1, keepdims=True)
-    m, theta = jax.vmap(S.tilted_view, in_axes=(0, 0, None, None))(keys, up, near_frac, 30.0)
+    m, theta = jax.jit(jax.vmap(S.tilted_view, in_axes=(0, 0, None, None)), static_argnums=(2, 3))(
+        keys, up, near_frac, 30.0)
     m, theta = np.asarray(m), np.asarray(theta)
     np.testing.assert_allclose(np.einsum("bji,bjk->bik", m, m), np.broadcast_to(np.eye(3), m.shape), atol=1e-5)
     np.testing.assert_allclose(np.linalg.det(m), 1.0, atol=1e-5)
@@ -92,7 +93,8 @@ def test_search_stops_when_no_move_helps():
     pts[:, 0] = [0, 0, 1.0]
     env_params = E.make_params([2.0, 8.0], t_max=20, rotations="sphere")
     dirs = jnp.asarray(S.icosphere_directions(1))  # contains +z
-    found, tilt, moves = S.search(_MarkerCritic(), None, jnp.asarray(pts, jnp.float32), env_params, dirs, 1)
+    found, tilt, moves = jax.jit(lambda p: S.search(_MarkerCritic(), None, p, env_params, dirs, 1))(
+        jnp.asarray(pts, jnp.float32))
     np.testing.assert_allclose(np.asarray(found), np.broadcast_to([0, 0, 1.0], (4, 3)), atol=1e-5)
     np.testing.assert_array_equal(np.asarray(moves), 0)
 
@@ -111,6 +113,7 @@ def test_scorer_trains_evaluates_and_round_trips(tmp_path, tiny_data_path):
     assert all(0.0 <= last[k] <= 1.0 for k in ("val_acc15", "val_acc5", "val_oracle_acc15"))
     rows = [json.loads(x) for x in open(tmp_path / "a" / "metrics.jsonl")]
     assert [r["update"] for r in rows] == [1, 2, 3, 4] and all(np.isfinite(r["loss"]) for r in rows)
+    assert all(r["phase"] == "supervised" for r in rows)
     # evaluation and the orient tool run the same search on the same points
     config, network, env_params, params, _ = load_model(str(tmp_path / "a"), "latest")
     run = make_batch_eval(network, env_params, "scorer", 64, scorer=config["scorer"], with_points=True)
@@ -158,7 +161,7 @@ def test_rival_views_show_the_shape_near_upright_upside_down_and_on_its_sides():
     keys = jax.random.split(jax.random.PRNGKey(5), 64)
     up = jnp.asarray(np.random.default_rng(6).normal(size=(64, 3)), jnp.float32)
     up = up / jnp.linalg.norm(up, axis=1, keepdims=True)
-    m, theta = jax.vmap(S.rival_views, in_axes=(0, 0, None, None))(keys, up, 8, 30.0)
+    m, theta = jax.jit(jax.vmap(S.rival_views, in_axes=(0, 0, None, None)), static_argnums=(2, 3))(keys, up, 8, 30.0)
     m, theta = np.asarray(m), np.asarray(theta)
     assert m.shape == (64, 8, 3, 3) and theta.shape == (64, 8)
     np.testing.assert_allclose(np.linalg.det(m), 1.0, atol=1e-5)

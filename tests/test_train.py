@@ -242,8 +242,13 @@ def test_commands_end_to_end(tmp_path, tiny_data_path):
     assert rep["baselines"]["oracle"]["acc15"] >= rep["baselines"]["identity"]["acc15"]
     # deterministic for a seed
     out2 = str(tmp_path / "eval2.json")
-    _cli("upright_jax.eval", "--checkpoint", wd, "--split", "all", "--json", out2, "--tta", "2")
-    assert json.load(open(out2))["per_category"] == rep["per_category"]
+    _cli("upright_jax.eval", "--checkpoint", wd, "--split", "all", "--json", out2, "--tta", "2", "--baselines")
+    rep2 = json.load(open(out2))
+    assert rep2["per_category"] == rep["per_category"]  # the baselines do not change the agent's samples
+    assert set(rep2["baselines"]) == {"identity", "oracle", "stable_pose", "pca_least_more", "pca_least_fewer",
+                                      "pca_greatest_more", "pca_greatest_fewer"}
+    assert rep2["baselines"]["identity"] == rep["baselines"]["identity"]
+    assert all(rep2["baselines"][k]["n"] == 40 for k in rep2["baselines"])
 
 
 def test_commands_reject_bad_input(tmp_path, tiny_data_path):

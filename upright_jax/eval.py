@@ -255,6 +255,13 @@ def stable_pose_up(points: np.ndarray) -> np.ndarray:
     return best / np.linalg.norm(best)
 
 
+def stable_pose_errors(points: np.ndarray, up_true: np.ndarray) -> np.ndarray:
+    """(B,) degrees: the resting-pose baseline (``stable_pose_up``) on each of the samples ``points``
+    (B, N, 3) that ``make_batch_eval(..., with_points=True)`` returns, against their true ups."""
+    return np.array([float(np.degrees(np.arccos(np.clip(stable_pose_up(p) @ u, -1.0, 1.0))))
+                     for p, u in zip(np.asarray(points), np.asarray(up_true))])
+
+
 def evaluate_errors(run, params, points: np.ndarray, up: np.ndarray, seed: int = 0, batch: int = 64,
                     progress: bool = False) -> dict:
     """Every sample's outputs of ``run`` (from ``make_batch_eval``: the errors in degrees of the
@@ -301,11 +308,11 @@ def report(errors: dict, category: np.ndarray, category_names) -> dict:
 
 
 def format_table(rep: dict, title: str = "") -> str:
-    hdr = f"{'':<16}{'method':<12}{'<=15':>7}{'<=10':>7}{'<=5':>7}{'mean':>8}{'median':>8}{'n':>7}"
+    hdr = f"{'':<16}{'method':<20}{'<=15':>7}{'<=10':>7}{'<=5':>7}{'mean':>8}{'median':>8}{'n':>7}"
     lines = [title, hdr, "-" * len(hdr)] if title else [hdr, "-" * len(hdr)]
 
     def row(label, method, s):
-        lines.append(f"{label:<16}{method:<12}{s['acc15']:>7.3f}{s['acc10']:>7.3f}{s['acc5']:>7.3f}"
+        lines.append(f"{label:<16}{method:<20}{s['acc15']:>7.3f}{s['acc10']:>7.3f}{s['acc5']:>7.3f}"
                      f"{s['mean_err_deg']:>8.2f}{s['median_err_deg']:>8.2f}{s['n']:>7d}")
 
     for cat, d in rep["per_category"].items():
@@ -314,7 +321,46 @@ def format_table(rep: dict, title: str = "") -> str:
     row("overall", "do nothing", rep["baselines"]["identity"])
     row("overall", "agent", {k: rep[k] for k in ("acc15", "acc10", "acc5", "mean_err_deg", "median_err_deg", "n")})
     row("overall", "oracle", rep["baselines"]["oracle"])
+    for name, b in rep["baselines"].items():  # the classical ones, when evaluated (--baselines)
+        if name not in ("identity", "oracle"):
+            row("overall", name.replace("_", " "), b)
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- trajectories (figures)
+
+
+def agent_trajectory(network, params, env_params: E.EnvParams, state: E.EnvState, coarse: bool | str = "none"):
+    """The greedy agent's episode on a batch of drawn samples (``draw_sample``), frame by frame, for
+    figures.
+
+    The episode starts as the evaluation starts it with TTA 1: from the input frame, or from the
+    cloud's principal frame for ``env.start = "pca"`` (sign variant 0), then from the first guess
+    ``coarse_start`` when ``coarse``; the greedy rollout (``a2c.rollout``) runs and its actions are
+    replayed through ``env.step`` to recover every step's frame.  Returns ``(rots (T+1, B, 3, 3),
+    errors (T+1, B) in degrees, turns (B,))``: index 0 is the start frame, ``turns`` the moves made
+    before the stop."""
+    from .a2c import rollout
+
+    state = jax.vmap(E.init_state)(state.points, state.up_true)
+    if env_params.start == "pca":
+        rot0 = jnp.einsum("bij,jk->bik", jax.vmap(E.pca_frame)(state.points), jnp.asarray(E.SIGN_FLIPS)[0])
+        state = state._replace(rot=rot0, up_pred=rot0[:, :, 2])
+    if coarse and coarse != "none":
+        state = coarse_start(network, params, state, "head" if coarse is True else coarse)
+    obs = jax.vmap(E.observe)(state)
+    _, traj, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
+    vstep = jax.vmap(E.step, in_axes=(0, 0, None))
+
+    def body(s, action):
+        s2 = vstep(s, action, env_params)[1]
+        return s2, s2.rot
+
+    _, rots = jax.lax.scan(body, state, traj.action)
+    rots = jnp.concatenate([state.rot[None], rots])
+    errors = E.angle_deg(rots[..., 2], state.up_true[None])
+    turns = (traj.valid & (traj.action != env_params.stop_action)).sum(0)
+    return rots, errors, turns
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -356,6 +402,9 @@ def main(argv=None) -> int:
     p.add_argument("--coarse", default=None, choices=list(COARSE_MODES),
                    help="start from the auxiliary up head's one-shot guess (head), or that guess snapped to "
                         "the nearest principal axis (snap), then let the agent refine it")
+    p.add_argument("--baselines", action="store_true",
+                   help="also the classical baselines on the same samples: the four PCA-axis variants and the "
+                        "convex hull's most probable resting pose")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--max-samples", type=int, default=0, help="evaluate only the first M samples (0: all)")
@@ -381,7 +430,7 @@ def main(argv=None) -> int:
         coarse = args.coarse or config["eval"].get("coarse", "none")
         env_params = env_params.replace(rotations=rotations)
         run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta,
-                              coarse, scorer=config["scorer"])
+                              coarse, with_points=args.baselines, scorer=config["scorer"])
         errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
     except (CheckpointError, DatasetError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -390,6 +439,10 @@ def main(argv=None) -> int:
 
     trained_on = "+".join(e["label"] for e in mixture_entries(config["data"]))
     rep = report(errors, ds.category, ds.category_names)
+    if args.baselines:
+        for name in PCA_BASELINES:
+            rep["baselines"][name] = summarize(errors[name])
+        rep["baselines"]["stable_pose"] = summarize(stable_pose_errors(errors["points"], errors["up_true"]))
     rep.update(checkpoint=ckpt_dir, data=ds.source, split=args.split, rotations=rotations, tta=args.tta,
                coarse=coarse, seed=args.seed, trained_on=trained_on)
     title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
@@ -403,39 +456,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-
-
-# ----------------------------------------------------------------------------- trajectories (figures)
-
-
-def agent_trajectory(network, params, env_params: E.EnvParams, state: E.EnvState, coarse: bool | str = "none"):
-    """The greedy agent's episode on a batch of drawn samples (``draw_sample``), frame by frame, for
-    figures.
-
-    The episode starts as the evaluation starts it with TTA 1: from the input frame, or from the
-    cloud's principal frame for ``env.start = "pca"`` (sign variant 0), then from the first guess
-    ``coarse_start`` when ``coarse``; the greedy rollout (``a2c.rollout``) runs and its actions are
-    replayed through ``env.step`` to recover every step's frame.  Returns ``(rots (T+1, B, 3, 3),
-    errors (T+1, B) in degrees, turns (B,))``: index 0 is the start frame, ``turns`` the moves made
-    before the stop."""
-    from .a2c import rollout
-
-    state = jax.vmap(E.init_state)(state.points, state.up_true)
-    if env_params.start == "pca":
-        rot0 = jnp.einsum("bij,jk->bik", jax.vmap(E.pca_frame)(state.points), jnp.asarray(E.SIGN_FLIPS)[0])
-        state = state._replace(rot=rot0, up_pred=rot0[:, :, 2])
-    if coarse and coarse != "none":
-        state = coarse_start(network, params, state, "head" if coarse is True else coarse)
-    obs = jax.vmap(E.observe)(state)
-    _, traj, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
-    vstep = jax.vmap(E.step, in_axes=(0, 0, None))
-
-    def body(s, action):
-        s2 = vstep(s, action, env_params)[1]
-        return s2, s2.rot
-
-    _, rots = jax.lax.scan(body, state, traj.action)
-    rots = jnp.concatenate([state.rot[None], rots])
-    errors = E.angle_deg(rots[..., 2], state.up_true[None])
-    turns = (traj.valid & (traj.action != env_params.stop_action)).sum(0)
-    return rots, errors, turns

@@ -239,7 +239,8 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
             elapsed = now - t0
             rate = len(ms) / max(now - t_log, 1e-9)  # updates/s over this logging window
             t_log = now
-            phase = "pretrain" if step <= trainer.pretrain_updates else "rollout"
+            phase = ("pretrain" if step <= trainer.pretrain_updates else "rollout") if config["model"]["kind"] == "actor_critic" \
+                else "supervised"  # BaseNet and the tilt critic: one phase, no rollouts
             row = {"update": step, "env_steps": env_steps(step), "wall_s": wall0 + elapsed, "phase": phase}
             if n_dev > 1:
                 row["devices"] = n_dev
