@@ -70,7 +70,8 @@ def main(argv=None) -> int:
         config, network, _, params, ck = load_model(run, args.which)
         val = [(r["update"], round(r["wall_s"]), r["val_acc15"], r["val_acc5"]) for r in rows if "val_acc15" in r]
         sc = config["scorer"]
-        out[name] = {"run": run, "checkpoint": ck, "step": int(ck.rstrip("/").split("/")[-1]) if ck.rstrip("/").split("/")[-1].isdigit() else None,
+        last = os.path.basename(ck.rstrip("/"))  # a save's folder is named by its step
+        out[name] = {"run": run, "checkpoint": ck, "step": int(last) if last.isdigit() else None,
                      "recipe": {k: sc[k] for k in ("views", "rivals", "rank_coef", "rank_tau_deg", "regress_max_deg")}
                      | {"pool": config["model"].get("pool", "max"), "num_envs": config["train"]["num_envs"]},
                      "val": val,

@@ -42,8 +42,6 @@ def main(argv=None):
     ap.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 2 quick, 3 full)")
     ap.add_argument("--scan", default="complete", choices=list(C.SCAN_TYPES), help="the clouds trained and tested on")
     ap.add_argument("--runs", default=None, help="workdirs (default runs/fig3_omega[_quick])")
-    ap.add_argument("--seed", type=int, default=0, help="evaluation seed")
-    ap.add_argument("--max-test", type=int, default=0, help="at most this many test clouds (0: all)")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
     size = C.size_of(args)

@@ -53,8 +53,12 @@ def size_of(args) -> str:
 
 
 def add_size_args(ap) -> None:
+    """The options every training experiment shares: the size (``--quick``, the hidden ``--smoke``),
+    the evaluation seed and test-set cap, where results go, retraining and the progress bar."""
     import argparse
 
+    ap.add_argument("--seed", type=int, default=0, help="evaluation seed (rotations and points)")
+    ap.add_argument("--max-test", type=int, default=0, help="at most this many test clouds a set (0: all)")
     ap.add_argument("--quick", action="store_true", help="the 2-CPU-core setting (about 10 minutes a run)")
     ap.add_argument("--smoke", action="store_true", help=argparse.SUPPRESS)  # seconds: the tests
     ap.add_argument("--results", default=os.path.join(REPO, "results"), help="where the tables and plots go")

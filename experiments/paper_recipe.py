@@ -55,8 +55,6 @@ def main(argv=None):
                     help="the metrics.jsonl of a quick run to plot beside (skipped when missing)")
     ap.add_argument("--runs", default=None, help="workdir (default runs/paper_recipe[_quick])")
     ap.add_argument("--no-test", action="store_true", help="skip the test-split evaluation of the best checkpoint")
-    ap.add_argument("--seed", type=int, default=0, help="evaluation seed")
-    ap.add_argument("--max-test", type=int, default=0)
     C.add_size_args(ap)
     args = ap.parse_args(argv)
     size = C.size_of(args)

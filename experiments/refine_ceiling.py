@@ -41,6 +41,7 @@ def main(argv=None) -> int:
     import numpy as np
 
     from upright_jax import env as E
+    from upright_jax.a2c import partial_turn
     from upright_jax.config import save_json_atomic
     from upright_jax.data.dataset import atomic_write
     from upright_jax.data.sources import get_dataset, named_source
@@ -66,12 +67,11 @@ def main(argv=None) -> int:
         out = {"identity": E.angle_deg(jnp.broadcast_to(E.Z, up_obs.shape), up_obs),
                "best_axis_alone": E.angle_deg(best_axis, up_obs)}
         for name, d in (("from_true_up", up_obs), ("from_best_axis", best_axis)):
-            rot0 = jax.vmap(lambda u: E.turn_toward(E.Z, u, jnp.ones(())))(d)  # shows d as +z
+            rot0 = jax.vmap(partial_turn)(d, jnp.ones(d.shape[0]))  # the frame that shows d as +z
             u, _, _ = greedy_rollout(network, params, env_params, st.points, rot0)
             out[name] = E.angle_deg(u, up_obs)
         own = orient_copies(network, env_params, "actor_critic", coarse, config["scorer"], params, st.points[:, None])
         out["own_first_guess"] = E.angle_deg(own["up"], up_obs)
-        out["agent"] = out["own_first_guess"]  # evaluate_errors' key
         return out
 
     t0 = time.time()

@@ -67,8 +67,6 @@ def main(argv=None):
                     help="more test sets (default for --source procedural: sh3d sh3d_partial sh3d_single, "
                          "where the files exist)")
     ap.add_argument("--runs", default=None, help="workdirs (default runs/table1_SOURCE[_quick])")
-    ap.add_argument("--seed", type=int, default=0, help="evaluation seed (rotations and points)")
-    ap.add_argument("--max-test", type=int, default=0, help="at most this many test clouds a set (0: all)")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
     size = C.size_of(args)

@@ -45,8 +45,6 @@ def main(argv=None):
     ap.add_argument("--source", default="procedural", choices=sorted(C.SCAN_SOURCES))
     ap.add_argument("--only", nargs="+", default=list(STRATEGIES), choices=list(STRATEGIES))
     ap.add_argument("--runs", default=None, help="workdirs (default runs/table3_SOURCE[_quick])")
-    ap.add_argument("--seed", type=int, default=0, help="evaluation seed")
-    ap.add_argument("--max-test", type=int, default=0, help="at most this many test clouds (0: all)")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
     size = C.size_of(args)

@@ -176,3 +176,28 @@ def test_rival_views_show_the_shape_near_upright_upside_down_and_on_its_sides():
         from upright_jax.a2c import make_trainer
 
         make_trainer(load_config("tiny", ["model.kind=scorer", "scorer.rivals=True", "scorer.views=4"]))
+
+
+def test_max_mean_pooling_keeps_the_encoder_layout_and_sees_where_the_points_are():
+    """``model.pool = max_mean``: the same encoder parameters as the max-pool, twice the features;
+    two clouds with the same envelope but their points massed at opposite ends score differently."""
+    from upright_jax.networks import PointNetEncoder, TiltScorer
+
+    x = jnp.asarray(np.random.default_rng(7).normal(size=(2, 32, 3)), jnp.float32)
+    enc_max, enc_mean = PointNetEncoder((8, 16), pool="max"), PointNetEncoder((8, 16), pool="max_mean")
+    p_max = enc_max.init(jax.random.PRNGKey(0), x)
+    p_mean = enc_mean.init(jax.random.PRNGKey(0), x)
+    assert jax.tree_util.tree_structure(p_max) == jax.tree_util.tree_structure(p_mean)
+    f_max, f_mean = enc_max.apply(p_max, x), enc_mean.apply(p_max, x)
+    assert f_max.shape == (2, 16) and f_mean.shape == (2, 32)
+    np.testing.assert_allclose(np.asarray(f_mean[:, :16]), np.asarray(f_max), rtol=1e-5, atol=1e-6)
+    # a box's corners, with extra points repeated at the top or at the bottom: same max, other mean
+    corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], np.float32)
+    top = np.concatenate([corners, np.repeat(corners[corners[:, 2] > 0], 6, axis=0)])
+    bottom = top * np.array([1, 1, -1], np.float32)
+    net = TiltScorer(encoder=(8, 16), fc=(16,), pool="max_mean")
+    params = net.init(jax.random.PRNGKey(1), jnp.asarray(top[None]))
+    v = np.asarray(net.apply(params, jnp.asarray(np.stack([top, bottom]))))
+    assert abs(v[0] - v[1]) > 1e-3
+    with pytest.raises(ValueError, match="pool"):
+        PointNetEncoder((8,), pool="sum").init(jax.random.PRNGKey(0), x)

@@ -78,6 +78,21 @@ def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.En
     return state._replace(rot=rot, up_pred=rot[:, :, 2])
 
 
+def episode_start(network, params, env_params: E.EnvParams, coarse, points: jax.Array, flips=None) -> jax.Array:
+    """(M, 3, 3) the frame a greedy episode on each of ``points`` (M, n, 3) starts from: the input
+    frame, or for ``env.start = "pca"`` the cloud's principal frame times ``flips`` (M, 3, 3; default
+    the first sign variant), then the first guess (``coarse_start``) when ``coarse`` is set."""
+    m = points.shape[0]
+    st = jax.vmap(E.init_state)(points, jnp.broadcast_to(E.Z, (m, 3)))
+    if env_params.start == "pca":
+        f = jnp.broadcast_to(jnp.asarray(E.SIGN_FLIPS)[0], (m, 3, 3)) if flips is None else flips
+        rot = jnp.einsum("bij,bjk->bik", jax.vmap(E.pca_frame)(points), f)
+        st = st._replace(rot=rot, up_pred=rot[:, :, 2])
+    if coarse and coarse != "none":
+        st = coarse_start(network, params, st, "head" if coarse is True else coarse)
+    return st.rot
+
+
 def greedy_rollout(network, params, env_params: E.EnvParams, points: jax.Array, rot0=None):
     """The agent's greedy episode on a batch of clouds (M, n, 3), stopping as soon as every
     episode has ended (``lax.while_loop``; the states are those of ``a2c.rollout(greedy=True)``).
@@ -154,15 +169,8 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
         directions = jnp.asarray(icosphere_directions(sc.get("candidates", 2)))
         ups, check, moves = search(network, params, pts, env_params, directions, sc.get("top_k", 3))
     else:
-        rot0 = None
-        if pca:
-            frames = jax.vmap(E.pca_frame)(pts).reshape(b, k, 3, 3)
-            rot0 = jnp.einsum("bkij,kjl->bkil", frames, flips).reshape(b * k, 3, 3)
-        if coarse and coarse != "none":
-            st = jax.vmap(E.init_state)(pts, jnp.broadcast_to(E.Z, (b * k, 3)))
-            if rot0 is not None:
-                st = st._replace(rot=rot0, up_pred=rot0[:, :, 2])
-            rot0 = coarse_start(network, params, st, "head" if coarse is True else coarse).rot
+        copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3) if pca else None
+        rot0 = episode_start(network, params, env_params, coarse, pts, copy_flips)
         ups, aux, moves = greedy_rollout(network, params, env_params, pts, rot0)
         check = E.angle_deg(aux, jnp.broadcast_to(E.Z, aux.shape))
     ups = jnp.einsum("bki,kij->bkj", ups.reshape(b, k, 3), spins)  # back to the input frame: A_iᵀ u
@@ -334,20 +342,14 @@ def agent_trajectory(network, params, env_params: E.EnvParams, state: E.EnvState
     """The greedy agent's episode on a batch of drawn samples (``draw_sample``), frame by frame, for
     figures.
 
-    The episode starts as the evaluation starts it with TTA 1: from the input frame, or from the
-    cloud's principal frame for ``env.start = "pca"`` (sign variant 0), then from the first guess
-    ``coarse_start`` when ``coarse``; the greedy rollout (``a2c.rollout``) runs and its actions are
+    The episode starts as the evaluation starts it with TTA 1 (``episode_start``); the greedy rollout (``a2c.rollout``) runs and its actions are
     replayed through ``env.step`` to recover every step's frame.  Returns ``(rots (T+1, B, 3, 3),
     errors (T+1, B) in degrees, turns (B,))``: index 0 is the start frame, ``turns`` the moves made
     before the stop."""
     from .a2c import rollout
 
-    state = jax.vmap(E.init_state)(state.points, state.up_true)
-    if env_params.start == "pca":
-        rot0 = jnp.einsum("bij,jk->bik", jax.vmap(E.pca_frame)(state.points), jnp.asarray(E.SIGN_FLIPS)[0])
-        state = state._replace(rot=rot0, up_pred=rot0[:, :, 2])
-    if coarse and coarse != "none":
-        state = coarse_start(network, params, state, "head" if coarse is True else coarse)
+    rot0 = episode_start(network, params, env_params, coarse, state.points)
+    state = jax.vmap(E.init_state)(state.points, state.up_true)._replace(rot=rot0, up_pred=rot0[:, :, 2])
     obs = jax.vmap(E.observe)(state)
     _, traj, _ = rollout(network, params, env_params, jax.random.PRNGKey(0), obs, state, greedy=True)
     vstep = jax.vmap(E.step, in_axes=(0, 0, None))

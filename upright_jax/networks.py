@@ -77,6 +77,7 @@ class PointNetEncoder(nn.Module):
 
     features: Sequence[int] = (64, 128, 1024)
     sparse_grad: bool = True
+    pool: str = "max"  # max | max_mean: the mean over points of the last layer concatenated to its max
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
@@ -85,7 +86,12 @@ class PointNetEncoder(nn.Module):
         for f in self.features[:-1]:
             x = nn.relu(nn.Dense(f)(x))
         n = len(self.features) - 1
-        return DenseReluMaxPool(self.features[-1], self.sparse_grad, name=f"Dense_{n}")(x)
+        if self.pool == "max":
+            return DenseReluMaxPool(self.features[-1], self.sparse_grad, name=f"Dense_{n}")(x)
+        if self.pool == "max_mean":
+            x = nn.relu(nn.Dense(self.features[-1], name=f"Dense_{n}")(x))
+            return jnp.concatenate([x.max(axis=1), x.mean(axis=1)], axis=-1)
+        raise ValueError(f"unknown model.pool {self.pool!r}; expected 'max' or 'max_mean'")
 
 
 class FCStack(nn.Module):
@@ -175,15 +181,7 @@ class TiltScorer(nn.Module):
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
         chex.assert_rank(points, 3)
-        if self.pool == "max":
-            feat = PointNetEncoder(self.encoder, self.sparse_grad, name="encoder")(points)
-        elif self.pool == "max_mean":
-            x = points
-            for i, f in enumerate(self.encoder):
-                x = nn.relu(nn.Dense(f, name=f"encoder_{i}")(x))
-            feat = jnp.concatenate([x.max(axis=1), x.mean(axis=1)], axis=-1)
-        else:
-            raise ValueError(f"unknown model.pool {self.pool!r}; expected 'max' or 'max_mean'")
+        feat = PointNetEncoder(self.encoder, self.sparse_grad, self.pool, name="encoder")(points)
         feat = FCStack(self.fc, self.norm, name="fc")(feat)
         return 180.0 * nn.Dense(1, name="head")(feat)[:, 0]
 

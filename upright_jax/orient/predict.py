@@ -56,12 +56,12 @@ def _predict(network, env_params, kind, coarse, scorer, params, clouds):
     exactly as in evaluation (``eval.orient_copies``)."""
     import jax.numpy as jnp
 
+    from .. import env as E
     from ..eval import orient_copies
 
     o = orient_copies(network, env_params, kind, coarse, scorer, params, clouds)
     ups, up = o["ups"], o["up"]
-    u = ups / jnp.linalg.norm(ups, axis=-1, keepdims=True)
-    spread = jnp.degrees(jnp.arccos(jnp.clip(jnp.einsum("bki,bi->bk", u, up), -1.0, 1.0)))  # (B, K)
+    spread = E.angle_deg(ups, up[:, None])  # (B, K): each copy against the consensus
     check = o["check_deg"]
     s2 = 2.0 * CONF_SIGMA_DEG**2
     return {"up": up, "ups": ups, "steps": o["moves"][:, 0],
