@@ -1,6 +1,11 @@
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# The suite's programs are tiny and compiled once or twice each, so XLA's compile time dominates:
+# without LLVM's optimisation passes a tiny training run takes 27 s instead of 35 s (2026-12-13).
+# Subprocesses inherit it.  Numbers are compared within one setting, never against stored ones.
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
 import numpy as np
 import pytest

@@ -24,8 +24,8 @@ def tiny(data_path, *extra):
 def test_network_shapes():
     net = ActorCritic(num_actions=5, encoder=(16, 32), fc=(32, 16), lstm=8)
     x = jnp.zeros((3, 50, 3), jnp.float32)
-    params = net.init(jax.random.PRNGKey(0), net.initial_carry(3), x)
-    carry, logits, value, up = net.apply(params, net.initial_carry(3), x)
+    params = jax.jit(net.init)(jax.random.PRNGKey(0), net.initial_carry(3), x)  # jitted: one compile, not one per op
+    carry, logits, value, up = jax.jit(net.apply)(params, net.initial_carry(3), x)
     assert logits.shape == (3, 5) and value.shape == (3,) and up.shape == (3, 3)
     assert carry[0].shape == (3, 8) and carry[1].shape == (3, 8)
     enc = params["params"]["encoder"]
@@ -36,8 +36,8 @@ def test_network_shapes():
     paper = load_config("paper")["model"]
     assert paper["encoder"] == [64, 128, 1024] and paper["fc"] == [512, 256, 128] and paper["lstm"] == 128
     bn = BaseNet(encoder=(16,), fc=(8,))
-    bp = bn.init(jax.random.PRNGKey(1), x)
-    up = bn.apply(bp, x + jax.random.normal(jax.random.PRNGKey(2), x.shape))
+    bp = jax.jit(bn.init)(jax.random.PRNGKey(1), x)
+    up = jax.jit(bn.apply)(bp, x + jax.random.normal(jax.random.PRNGKey(2), x.shape))
     assert up.shape == (3, 3)
     np.testing.assert_allclose(np.linalg.norm(np.asarray(up), axis=-1), 1.0, atol=1e-5)
     with pytest.raises(AssertionError):  # chex shape check at the boundary
@@ -302,6 +302,40 @@ def test_sparse_maxpool_gradient_is_exact():
     gd = jax.grad(lambda p, x: loss(enc_d, p, x), argnums=(0, 1))(p, x)
     for a, b in zip(jax.tree_util.tree_leaves(gs), jax.tree_util.tree_leaves(gd)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+
+
+def test_tree_argmax_over_points_matches_argmax():
+    from upright_jax.networks import argmax_points, max_product
+
+    tree = jax.jit(argmax_points)
+    for n in (1, 5, 64):
+        pre = jax.random.normal(jax.random.PRNGKey(n), (3, n, 7))
+        idx, top = tree(pre)
+        np.testing.assert_array_equal(np.asarray(idx), np.asarray(jnp.argmax(pre, axis=1)))
+        np.testing.assert_array_equal(np.asarray(top), np.asarray(pre.max(axis=1)))
+    # ties: the chosen point holds the maximum
+    pre = jnp.round(jax.random.normal(jax.random.PRNGKey(9), (2, 33, 5)))
+    idx, top = tree(pre)
+    np.testing.assert_array_equal(np.asarray(jnp.take_along_axis(pre, idx[:, None], 1)[:, 0]), np.asarray(top))
+    assert idx.dtype == jnp.int32 and int(idx.max()) < 33
+    # the chunked product (a running max over chunks of points) gives the same as one product
+    x, w = jax.random.normal(jax.random.PRNGKey(3), (2, 96, 4)), jax.random.normal(jax.random.PRNGKey(4), (4, 9))
+    for chunk in (8, 96, 7):  # 7 does not divide 96: one product
+        idx, top = jax.jit(max_product, static_argnums=2)(x, w, chunk)
+        np.testing.assert_array_equal(np.asarray(idx), np.asarray(jnp.argmax(x @ w, axis=1)))
+        np.testing.assert_allclose(np.asarray(top), np.asarray((x @ w).max(axis=1)), rtol=1e-6)
+
+
+def test_trainer_is_cached_by_config_and_isolated_from_later_edits(tiny_data_path):
+    cfg = tiny(tiny_data_path)
+    a = make_trainer(cfg)
+    assert make_trainer(json.loads(json.dumps(cfg))) is a  # equal as JSON: the same Trainer
+    assert make_trainer(cfg, cache=False) is not a
+    other = tiny(tiny_data_path, "train.lr=0.5")
+    assert make_trainer(other) is not a
+    cfg["train"]["gamma"] = 0.99  # the caller edits its dict afterwards: a new config, a new Trainer
+    b = make_trainer(cfg)
+    assert b is not a and make_trainer(tiny(tiny_data_path)) is a
 
 
 def test_killed_save_leaves_previous_checkpoint_usable(tmp_path, tiny_data_path):

@@ -12,7 +12,9 @@ The supervised BaseNet (``make_supervised_trainer``) and the critic of the value
 
 from __future__ import annotations
 
+import copy
 import functools
+import json
 from typing import Any, NamedTuple
 
 import chex
@@ -38,6 +40,8 @@ class Trainer(NamedTuple):
     network: Any
     env_params: E.EnvParams
     optimizer: optax.GradientTransformation
+    # jitted: run eagerly, the network's initialisation would compile every primitive on its own
+    # (17.7 s of a 47 s tiny training run in the test suite, 2026-12-13)
     init: Any
     update: Any
     pretrain: Any = None
@@ -241,12 +245,33 @@ def make_sgd_update(loss_fn, optimizer, batch: int, n_points: int, axis_name: st
     return update
 
 
-def make_trainer(config: dict, axis_name: str | None = None):
+_TRAINERS: dict = {}  # (config as JSON, axis_name) → Trainer; see make_trainer(cache=True)
+_TRAINERS_KEPT = 16
+
+
+def make_trainer(config: dict, axis_name: str | None = None, cache: bool = True):
     """Build the ``Trainer`` (network, env params, optimizer, init, update, pretrain) of a config.
 
     ``axis_name``: when the update runs under ``pmap``/``shard_map`` with that axis, gradients and
     metrics are averaged across it (data parallel).
+
+    ``cache``: the Trainer is a pure function of its arguments, so the same config (equal as JSON)
+    gets the same Trainer object within a process (the last 16 kept).  Its functions are then
+    traced and compiled once however many runs use them (``jax.jit`` of the same function reuses
+    its compilation): a resumed run, an evaluation after training, the test suite.  ``cache=False``
+    builds afresh (a benchmark that patches a module between builds).
     """
+    if not cache:
+        return _build_trainer(config, axis_name)
+    key = (json.dumps(config, sort_keys=True, default=str), axis_name)
+    if key not in _TRAINERS:
+        if len(_TRAINERS) >= _TRAINERS_KEPT:
+            _TRAINERS.pop(next(iter(_TRAINERS)))
+        _TRAINERS[key] = _build_trainer(copy.deepcopy(config), axis_name)  # a caller's later edits stay out
+    return _TRAINERS[key]
+
+
+def _build_trainer(config: dict, axis_name: str | None = None):
     if config["model"]["kind"] == "basenet":
         return make_supervised_trainer(config, axis_name)
     if config["model"]["kind"] == "scorer":
@@ -331,7 +356,7 @@ def make_trainer(config: dict, axis_name: str | None = None):
     aug = config.get("augment")
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, aug)
     pretrain = make_sgd_update(pretrain_loss, optimizer, pre_batch, n_points, axis_name, aug)
-    return Trainer(network, env_params, optimizer, init, update, pretrain, int(oc["pretrain_updates"]))
+    return Trainer(network, env_params, optimizer, jax.jit(init), update, pretrain, int(oc["pretrain_updates"]))
 
 
 turn_toward = E.turn_toward  # the rotation helper lives with the other rotations (env.py)
@@ -372,7 +397,7 @@ def make_supervised_trainer(config: dict, axis_name: str | None = None):
         return loss, dict(loss=loss, acc15=(err <= 15.0).mean(), err_deg=err.mean())
 
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
-    return Trainer(network, env_params, optimizer, init, update)
+    return Trainer(network, env_params, optimizer, jax.jit(init), update)
 
 
 def make_scorer_trainer(config: dict, axis_name: str | None = None):
@@ -428,4 +453,4 @@ def make_scorer_trainer(config: dict, axis_name: str | None = None):
         return loss, dict(loss=loss, **metrics)
 
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
-    return Trainer(network, env_params, optimizer, init, update)
+    return Trainer(network, env_params, optimizer, jax.jit(init), update)

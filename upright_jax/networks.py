@@ -18,6 +18,33 @@ def _norm(kind: str):
     raise ValueError(f"unknown norm {kind!r}; expected 'layer' or 'none'")
 
 
+#: points per chunk of ``max_product`` (0: one product); read when a function is traced
+POOL_CHUNK = 128
+
+
+def max_product(x: jax.Array, kernel: jax.Array, chunk: int | None = None) -> tuple[jax.Array, jax.Array]:
+    """``(argmax, max)`` over the points of ``x @ kernel``, (B, N, I) × (I, C) → two (B, C), the
+    product computed ``chunk`` points at a time (``lax.scan``) with a running max, so that its
+    output never leaves the cache: for the paper's (4, 2048, 128) × (128, 1024) that took 26 ms
+    against 55 ms in one product (2026-12-13, 2 CPU cores).  Exact; a tie keeps the earlier point."""
+    b, n, i = x.shape
+    chunk = POOL_CHUNK if chunk is None else chunk
+    if chunk <= 0 or n <= chunk or n % chunk:
+        return argmax_points(x @ kernel)
+    xs = jnp.swapaxes(x.reshape(b, n // chunk, chunk, i), 0, 1)  # (chunks, B, chunk, I)
+
+    def body(c, xc):
+        j, top, idx = c
+        ci, ct = argmax_points(xc @ kernel)
+        better = ct > top
+        return (j + 1, jnp.where(better, ct, top), jnp.where(better, ci + j * chunk, idx)), None
+
+    init = (jnp.zeros((), jnp.int32), jnp.full((b, kernel.shape[1]), -jnp.inf, x.dtype),
+            jnp.zeros((b, kernel.shape[1]), jnp.int32))
+    (_, top, idx), _ = jax.lax.scan(body, init, xs)
+    return idx, top
+
+
 @jax.custom_vjp
 def dense_relu_maxpool(x: jax.Array, kernel: jax.Array, bias: jax.Array) -> jax.Array:
     """``max_n relu(x[b, n] @ kernel + bias)``: (B, N, I) → (B, C).
@@ -27,14 +54,41 @@ def dense_relu_maxpool(x: jax.Array, kernel: jax.Array, bias: jax.Array) -> jax.
     B·C rows instead of multiplying two dense (B·N, C) products.  For PointNet's widest layer
     (128→1024 over 2048 points) that removes about two thirds of the training FLOPs.  Ties in the
     max send the whole gradient to one of the tied points (autodiff of ``jnp.max`` splits it).
+    relu is monotone and the bias is the same for every point, so the max of relu(x W + b) is
+    relu(max(x W) + b): the pool runs on the bare product (``max_product``).
     """
-    return jnp.max(nn.relu(x @ kernel + bias), axis=1)
+    return nn.relu(max_product(x, kernel)[1] + bias)
+
+
+def argmax_points(pre: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(argmax, max)`` of (B, N, C) over the points axis, each (B, C): a pairwise tree of
+    log2(N) elementwise passes (the halves compared, the larger kept with its index).  Exact; a
+    tie goes to one of the tied points.  XLA:CPU's two-operand argmax reduction over a non-minor
+    axis is not vectorised: for the paper's (4, 2048, 1024) it took 93 ms against 10 ms for the
+    tree, which XLA also fuses into the matrix product (2026-12-13, 2 CPU cores)."""
+    n = pre.shape[1]
+    size = 1 << max(n - 1, 0).bit_length()
+    if size != n:  # pad the points to a power of two with -inf, which never wins
+        pre = jnp.pad(pre, ((0, 0), (0, size - n), (0, 0)), constant_values=-jnp.inf)
+    idx = None
+    while pre.shape[1] > 1:
+        h = pre.shape[1] // 2
+        a, b = pre[:, :h], pre[:, h:]
+        keep = a >= b
+        if idx is None:
+            first = jnp.arange(h, dtype=jnp.int32)[None, :, None]
+            idx = jnp.where(keep, first, first + h)
+        else:
+            idx = jnp.where(keep, idx[:, :h], idx[:, h:])
+        pre = jnp.maximum(a, b)
+    if idx is None:  # one point
+        idx = jnp.zeros(pre.shape[:1] + pre.shape[2:], jnp.int32)[:, None]
+    return idx[:, 0], pre[:, 0]
 
 
 def _drm_fwd(x, kernel, bias):
-    pre = x @ kernel + bias  # (B, N, C)
-    idx = jnp.argmax(pre, axis=1)  # (B, C): relu is monotone, so the max of relu is relu of the max
-    top = jnp.take_along_axis(pre, idx[:, None, :], axis=1)[:, 0]
+    idx, top = max_product(x, kernel)  # (B, C)
+    top = top + bias
     return nn.relu(top), (x, kernel, idx, top)
 
 

@@ -168,20 +168,28 @@ def local_copy(tree: Any) -> Any:
     return jax.tree_util.tree_map(lambda a: a.addressable_shards[0].data if isinstance(a, jax.Array) else a, tree)
 
 
+_JITTED: dict = {}  # id of a cached Trainer → (that Trainer, its jitted update, its jitted pretrain)
+
+
 def make_steps(config: dict, devices: int) -> Steps:
     """The training steps of ``config`` on ``devices`` devices (``resolve_devices``).  One device in
     one process is the plain path (``make_trainer(config)`` under ``jax.jit``), bit for bit."""
     from .a2c import make_trainer
 
     if devices == 1 and jax.process_count() == 1:
-        trainer = make_trainer(config)
-        pretrain = jax.jit(trainer.pretrain, donate_argnums=0) if trainer.pretrain_updates else None
+        trainer = make_trainer(config)  # cached by config, and so are its jitted steps (below)
+        if id(trainer) not in _JITTED:
+            if len(_JITTED) >= 16:
+                _JITTED.pop(next(iter(_JITTED)))
+            _JITTED[id(trainer)] = (trainer, jax.jit(trainer.update, donate_argnums=0),
+                                    jax.jit(trainer.pretrain, donate_argnums=0) if trainer.pretrain_updates else None)
+        _, update, pretrain = _JITTED[id(trainer)]
 
-        def place(tree):
-            return jax.tree_util.tree_map(jnp.asarray, tree)
+        def place(tree):  # uncommitted arrays, as init gives them: a restored state (committed
+            # to the device by orbax) would otherwise compile the steps again for the new layout
+            return jax.tree_util.tree_map(lambda x: jnp.asarray(np.asarray(x)), tree)
 
-        return Steps(trainer, trainer.init, jax.jit(trainer.update, donate_argnums=0), pretrain, place,
-                     lambda t: t, 1, None)
+        return Steps(trainer, trainer.init, update, pretrain, place, lambda t: t, 1, None)
     mesh = make_mesh(devices)
     trainer = make_trainer(per_device_config(config, devices), axis_name=AXIS)
     pretrain = data_parallel(trainer.pretrain, mesh) if trainer.pretrain_updates else None

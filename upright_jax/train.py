@@ -120,6 +120,9 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
     plt.close(fig)
 
 
+_VAL_RUNS: dict = {}  # (id of a cached Trainer, coarse, scorer) → (that Trainer, its validation function)
+
+
 def train(config: dict, workdir: str, resume: bool = False, progress: bool = True) -> dict:
     """Run (or continue) training.  Returns the last validation summary.
 
@@ -181,8 +184,14 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     weights = steps.place(train_pool.weights) if len(entries) > 1 else None
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
-    val_run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"],
-                              coarse=config["eval"].get("coarse", "none"), scorer=config["scorer"])
+    val_key = (id(trainer), config["eval"].get("coarse", "none"), json.dumps(config["scorer"], sort_keys=True))
+    if val_key not in _VAL_RUNS:  # the same (cached) trainer validates with the same compiled function
+        if len(_VAL_RUNS) >= 16:
+            _VAL_RUNS.pop(next(iter(_VAL_RUNS)))
+        _VAL_RUNS[val_key] = (trainer, make_batch_eval(network, env_params, config["model"]["kind"],
+                                                       config["env"]["n_points"], coarse=val_key[1],
+                                                       scorer=config["scorer"]))
+    val_run = _VAL_RUNS[val_key][1]
 
     def steps_per_update(step):  # environment steps (network passes on a cloud) per update
         if config["model"]["kind"] == "basenet":
