@@ -64,6 +64,7 @@ python experiments/eval_suite.py --on sh3d:val sh3d_partial:val flightgear:val -
   --coarse none snap axis --md results/orient_val_unified.md --json results/orient_val_unified.json
 # where the shipped agent loses its points: episodes started from the true up, the best principal axis, its own guess
 python experiments/refine_ceiling.py
+python experiments/axis_ranker.py
 # the value-greedy agent (issue 8, not shipped): its last recipe, stopped by hand after update 2,000
 # (about 21 min with other jobs on the machine); the three earlier recipes are this config with
 #   -o scorer.views=4 -o scorer.rivals=False -o scorer.rank_coef=0 -o scorer.regress_max_deg=180 -o model.pool=max -o train.num_envs=64

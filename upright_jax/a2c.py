@@ -246,7 +246,6 @@ def make_sgd_update(loss_fn, optimizer, batch: int, n_points: int, axis_name: st
 
 
 _TRAINERS: dict = {}  # (config as JSON, axis_name) → Trainer; see make_trainer(cache=True)
-_TRAINERS_KEPT = 16
 
 
 def make_trainer(config: dict, axis_name: str | None = None, cache: bool = True):
@@ -263,12 +262,11 @@ def make_trainer(config: dict, axis_name: str | None = None, cache: bool = True)
     """
     if not cache:
         return _build_trainer(config, axis_name)
+    from .config import memo
+
     key = (json.dumps(config, sort_keys=True, default=str), axis_name)
-    if key not in _TRAINERS:
-        if len(_TRAINERS) >= _TRAINERS_KEPT:
-            _TRAINERS.pop(next(iter(_TRAINERS)))
-        _TRAINERS[key] = _build_trainer(copy.deepcopy(config), axis_name)  # a caller's later edits stay out
-    return _TRAINERS[key]
+    # a deep copy: a caller's later edits to its dict stay out of the cached Trainer
+    return memo(_TRAINERS, key, lambda: _build_trainer(copy.deepcopy(config), axis_name))
 
 
 def _build_trainer(config: dict, axis_name: str | None = None):

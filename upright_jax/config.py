@@ -154,3 +154,13 @@ def save_json_atomic(obj, path: str) -> None:
             f.write(json.dumps(obj, sort_keys=True, indent=1) if not isinstance(obj, str) else obj)
 
     atomic_write(os.fspath(path), _w)
+
+
+def memo(cache: dict, key, make, keep: int = 16):
+    """``cache[key]``, built by ``make()`` the first time; the oldest entry goes past ``keep``.
+    The per-process caches of built trainers and their jitted functions (a2c, parallel, train)."""
+    if key not in cache:
+        if len(cache) >= keep:
+            cache.pop(next(iter(cache)))
+        cache[key] = make()
+    return cache[key]

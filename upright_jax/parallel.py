@@ -177,13 +177,12 @@ def make_steps(config: dict, devices: int) -> Steps:
     from .a2c import make_trainer
 
     if devices == 1 and jax.process_count() == 1:
+        from .config import memo
+
         trainer = make_trainer(config)  # cached by config, and so are its jitted steps (below)
-        if id(trainer) not in _JITTED:
-            if len(_JITTED) >= 16:
-                _JITTED.pop(next(iter(_JITTED)))
-            _JITTED[id(trainer)] = (trainer, jax.jit(trainer.update, donate_argnums=0),
-                                    jax.jit(trainer.pretrain, donate_argnums=0) if trainer.pretrain_updates else None)
-        _, update, pretrain = _JITTED[id(trainer)]
+        _, update, pretrain = memo(_JITTED, id(trainer), lambda: (
+            trainer, jax.jit(trainer.update, donate_argnums=0),
+            jax.jit(trainer.pretrain, donate_argnums=0) if trainer.pretrain_updates else None))
 
         def place(tree):  # uncommitted arrays, as init gives them: a restored state (committed
             # to the device by orbax) would otherwise compile the steps again for the new layout

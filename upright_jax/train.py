@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 from . import parallel
-from .config import ConfigError, fingerprint, load_config, save_json_atomic, to_json, with_defaults
+from .config import ConfigError, fingerprint, load_config, memo, save_json_atomic, to_json, with_defaults
 from .data.dataset import DatasetError, atomic_write
 from .data.sources import check_disjoint, load_mixture, make_pool
 
@@ -185,13 +185,10 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
     val_key = (id(trainer), config["eval"].get("coarse", "none"), json.dumps(config["scorer"], sort_keys=True))
-    if val_key not in _VAL_RUNS:  # the same (cached) trainer validates with the same compiled function
-        if len(_VAL_RUNS) >= 16:
-            _VAL_RUNS.pop(next(iter(_VAL_RUNS)))
-        _VAL_RUNS[val_key] = (trainer, make_batch_eval(network, env_params, config["model"]["kind"],
-                                                       config["env"]["n_points"], coarse=val_key[1],
-                                                       scorer=config["scorer"]))
-    val_run = _VAL_RUNS[val_key][1]
+    # the same (cached) trainer validates with the same compiled function
+    val_run = memo(_VAL_RUNS, val_key, lambda: (trainer, make_batch_eval(
+        network, env_params, config["model"]["kind"], config["env"]["n_points"], coarse=val_key[1],
+        scorer=config["scorer"])))[1]
 
     def steps_per_update(step):  # environment steps (network passes on a cloud) per update
         if config["model"]["kind"] == "basenet":
