@@ -76,3 +76,30 @@ def test_error_curves_and_qualitative_run_end_to_end(tmp_path, tiny_checkpoint, 
     assert r["index"] == [0, 2, 5]
     for key, method in (("agent_err_deg", "agent"), ("input_err_deg", "identity")):
         np.testing.assert_allclose(r[key], np.asarray(p["errors_deg"][method])[r["index"]], atol=0.05)
+
+
+def test_axis_ranker_features_are_rotation_invariant_and_see_the_base():
+    """experiments/axis_ranker.py: a rotated cloud gives the same features, its axes rotated with
+    it; and the features of a cloud's bottom and top differ (a slab under a post is not a post
+    under a slab)."""
+    import jax
+    import jax.numpy as jnp
+
+    from axis_ranker import batch_features
+    from conftest import synthetic_dataset
+    from upright_jax.data.scans import random_rotation
+
+    ds = synthetic_dataset(n_shapes=2, n_points=128)
+    pts = jnp.asarray(ds.points)
+    R = jnp.asarray(random_rotation(np.random.default_rng(0), "sphere"), jnp.float32)
+    f, a = batch_features(pts)
+    fr, ar = batch_features(pts @ R.T)
+    # the eigen solver may flip an axis's sign, which swaps its + and - rows: match the rows by
+    # direction, then every signed axis turned with the cloud and kept its features
+    match = np.argmax(np.einsum("bki,bji->bkj", np.asarray(ar), np.asarray(a @ R.T)), axis=-1)  # (B, 6)
+    turned = np.take_along_axis(np.asarray(a @ R.T), match[..., None], 1)
+    np.testing.assert_allclose(np.einsum("bki,bki->bk", np.asarray(ar), turned), 1.0, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(fr), np.take_along_axis(np.asarray(f), match[..., None], 1), atol=1e-3)
+    # the + and - directions of the least-spread (vertical, for this flat shape) axis differ
+    assert not np.allclose(np.asarray(f[:, 0]), np.asarray(f[:, 1]), atol=1e-3)
+    assert jax.numpy.all(jnp.isfinite(f))
