@@ -44,11 +44,9 @@ def main(argv=None):
     ap.add_argument("--runs", default=None, help="workdirs (default runs/fig3_omega[_quick])")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
-    size = C.size_of(args)
-    sfx = C.stem_suffix(size)
+    size, stem, runs = C.sized(args, "fig3_omega")
     cfg, over, seeds = SIZES[size]
     seeds = args.seeds if args.seeds is not None else seeds
-    runs = args.runs or os.path.join(C.REPO, "runs", f"fig3_omega{sfx}")
     test_name = C.SCAN_SOURCES["procedural"][args.scan]
     t0 = time.time()
     rows = []
@@ -105,7 +103,7 @@ def main(argv=None):
     axes[0].set_ylabel(f"fraction of procedural {C.SCAN_LABELS[args.scan]} test clouds")
     axes[0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    paths = C.write_outputs(args.results, f"fig3_omega{sfx}", md,
+    paths = C.write_outputs(args.results, stem, md,
                             {"size": size, "trained_on": f"procedural_{args.scan} train split",
                              "tested_on": f"{test_name} test split", "seeds": seeds, "seconds": took, "rows": rows},
                             fig, cmd)

@@ -70,6 +70,15 @@ def stem_suffix(size: str) -> str:
     return {"full": "", "quick": "_quick", "smoke": "_smoke"}[size]
 
 
+def sized(args, stem: str) -> tuple[str, str, str]:
+    """``(size, name, runs)`` of a training experiment: its size (``size_of``), the stem of its
+    results named for the size (``table1_procedural_quick``), and where its runs go (``--runs``, or
+    ``runs/<name>``)."""
+    size = size_of(args)
+    name = stem + stem_suffix(size)
+    return size, name, args.runs or os.path.join(REPO, "runs", name)
+
+
 def machine() -> str:
     return f"{platform.machine()} {os.cpu_count()} CPUs"
 

@@ -57,11 +57,9 @@ def main(argv=None):
     ap.add_argument("--no-test", action="store_true", help="skip the test-split evaluation of the best checkpoint")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
-    size = C.size_of(args)
-    sfx = C.stem_suffix(size)
+    size, stem, workdir = C.sized(args, "paper_recipe")
     over, minutes = SIZES[size]
     minutes = args.minutes if args.minutes is not None else minutes
-    workdir = args.runs or os.path.join(C.REPO, "runs", f"paper_recipe{sfx}")
     t0 = time.time()
     rec = C.run_training("paper", ["data.source=procedural", "data.scan=complete", "data.mixture=[]", *over,
                                    f"train.time_limit_minutes={minutes}"], workdir, args.retrain,
@@ -129,7 +127,7 @@ def main(argv=None):
     axes[0].set_ylabel("fraction of validation clouds")
     axes[0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    paths = C.write_outputs(args.results, f"paper_recipe{sfx}", md,
+    paths = C.write_outputs(args.results, stem, md,
                             {"size": size, "minutes": minutes, "trained_on": "procedural complete, train split",
                              "train_seconds": rec["seconds"], "paper_val": paper, "quick_val": quick,
                              "compare": args.compare if quick else None, "test": test, "seconds": took}, fig, cmd)

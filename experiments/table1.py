@@ -69,9 +69,7 @@ def main(argv=None):
     ap.add_argument("--runs", default=None, help="workdirs (default runs/table1_SOURCE[_quick])")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
-    size = C.size_of(args)
-    sfx = C.stem_suffix(size)
-    runs = args.runs or os.path.join(C.REPO, "runs", f"table1_{args.source}{sfx}")
+    size, stem, runs = C.sized(args, f"table1_{args.source}")
     also = args.also_test if args.also_test is not None else (
         ["sh3d", "sh3d_partial", "sh3d_single"] if args.source == "procedural" else [])
     sets = [t for t in test_sets(args.source, args.scans, also) if available(t[1])]
@@ -176,7 +174,7 @@ def main(argv=None):
     axes[0][0].set_ylabel("fraction of test clouds")
     axes[0][-1].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    paths = C.write_outputs(args.results, f"table1_{args.source}{sfx}", md,
+    paths = C.write_outputs(args.results, stem, md,
                             {"size": size, "source": args.source, "seconds": took, "results": results,
                              "train": {f"{m}_{s}": {k: v for k, v in rec.items() if k != "last_val"}
                                        for (m, s), rec in trained.items()}, "paper": PAPER}, fig, cmd)

@@ -47,9 +47,7 @@ def main(argv=None):
     ap.add_argument("--runs", default=None, help="workdirs (default runs/table3_SOURCE[_quick])")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
-    size = C.size_of(args)
-    sfx = C.stem_suffix(size)
-    runs = args.runs or os.path.join(C.REPO, "runs", f"table3_{args.source}{sfx}")
+    size, stem, runs = C.sized(args, f"table3_{args.source}")
     cfg, over = C.AGENT[size]
     if size == "smoke":
         over = over + ["env.t_max=20"]  # the schedule spans 20 steps
@@ -109,7 +107,7 @@ def main(argv=None):
     ax.set_title(f"angle-step strategies, trained and tested on {args.source} single scans", fontsize=9)
     ax.legend(fontsize=7, ncol=2, loc="lower left")
     fig.tight_layout()
-    paths = C.write_outputs(args.results, f"table3_{args.source}{sfx}", md,
+    paths = C.write_outputs(args.results, stem, md,
                             {"size": size, "source": args.source, "tested_on": test_name, "seconds": took,
                              "results": results, "paper": PAPER}, fig, cmd)
     print("wrote " + ", ".join(paths))
