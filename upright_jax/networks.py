@@ -18,17 +18,13 @@ def _norm(kind: str):
     raise ValueError(f"unknown norm {kind!r}; expected 'layer' or 'none'")
 
 
-#: points per chunk of ``max_product`` (0: one product); read when a function is traced
-POOL_CHUNK = 128
-
-
-def max_product(x: jax.Array, kernel: jax.Array, chunk: int | None = None) -> tuple[jax.Array, jax.Array]:
+def max_product(x: jax.Array, kernel: jax.Array, chunk: int = 128) -> tuple[jax.Array, jax.Array]:
     """``(argmax, max)`` over the points of ``x @ kernel``, (B, N, I) × (I, C) → two (B, C), the
     product computed ``chunk`` points at a time (``lax.scan``) with a running max, so that its
     output never leaves the cache: for the paper's (4, 2048, 128) × (128, 1024) that took 26 ms
-    against 55 ms in one product (2026-12-13, 2 CPU cores).  Exact; a tie keeps the earlier point."""
+    against 55 ms in one product (2026-12-13, 2 CPU cores).  Exact; a tie keeps the earlier point.
+    One product when ``chunk`` is 0 or does not divide N."""
     b, n, i = x.shape
-    chunk = POOL_CHUNK if chunk is None else chunk
     if chunk <= 0 or n <= chunk or n % chunk:
         return argmax_points(x @ kernel)
     xs = jnp.swapaxes(x.reshape(b, n // chunk, chunk, i), 0, 1)  # (chunks, B, chunk, I)
