@@ -103,3 +103,42 @@ def test_axis_ranker_features_are_rotation_invariant_and_see_the_base():
     # the + and - directions of the least-spread (vertical, for this flat shape) axis differ
     assert not np.allclose(np.asarray(f[:, 0]), np.asarray(f[:, 1]), atol=1e-3)
     assert jax.numpy.all(jnp.isfinite(f))
+
+
+def test_time_to_accuracy_scores_each_kept_checkpoint_at_its_logged_wall_time(tmp_path, tiny_data_path):
+    """``time_to_accuracy --also-val``: each checkpoint kept at a logged update is evaluated with its
+    own parameters and placed at that update's wall time; a save at an update never logged is skipped."""
+    import jax
+    import jax.numpy as jnp
+    import time_to_accuracy
+
+    from upright_jax.a2c import make_trainer
+    from upright_jax.checkpoint import Checkpointer
+    from upright_jax.config import load_config
+    from upright_jax.data.sources import get_dataset, named_source
+    from upright_jax.eval import evaluate_errors, load_model, make_batch_eval
+
+    wd = str(tmp_path / "run")
+    config = load_config("tiny")
+    init = jax.jit(make_trainer(config).init)
+    ck = Checkpointer(wd, keep=time_to_accuracy.KEEP_ALL)
+    for seed, step in ((0, 2), (1, 4), (2, 5)):  # other weights at each save
+        ck.save(init(jax.random.PRNGKey(seed))._replace(step=jnp.asarray(step)), config)
+    ck.close()
+    rows = [{"update": 2, "wall_s": 10.0}, {"update": 3, "wall_s": 14.0}, {"update": 4, "wall_s": 21.5}]
+    item = f"{tiny_data_path}:all"
+    out = time_to_accuracy.also_val_curves(wd, rows, [item], repeats=2)[item]
+    n = len(get_dataset(named_source(config["data"], tiny_data_path), progress=False).select_split("all"))
+    assert out["n"] == 2 * n and out["trained_on_source"] is False
+    assert [(p["update"], p["wall_s"]) for p in out["curve"]] == [(2, 10.0), (4, 21.5)]
+    ds = get_dataset(named_source(config["data"], tiny_data_path), progress=False).select_split("all")
+    pts, up = np.tile(ds.points, (2, 1, 1)), np.tile(ds.up, (2, 1))
+    for p in out["curve"]:
+        _, network, env_params, params, _ = load_model(os.path.join(wd, "checkpoints"), step=p["update"])
+        run = make_batch_eval(network, env_params, "actor_critic", config["env"]["n_points"])
+        err = evaluate_errors(run, params, pts, up, seed=12345, batch=min(64, len(pts)))
+        assert p["val_acc15"] == pytest.approx(float((err["agent"] <= 15).mean()))
+        assert p["val_acc5"] == pytest.approx(float((err["agent"] <= 5).mean()))
+    assert out["identity"]["acc15"] == pytest.approx(float((err["identity"] <= 15).mean()))
+    best = max(out["curve"], key=lambda p: (p["val_acc15"] + p["val_acc5"], -p["wall_s"]))
+    assert out["best"] == best

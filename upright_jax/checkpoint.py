@@ -127,6 +127,13 @@ def find_checkpoint_dir(path: str, which: str = "best") -> str:
     raise CheckpointError(f"{path}: holds no checkpoint (expected best/ or checkpoints/ with a saved step)")
 
 
+def saved_steps(ckpt_dir: str) -> list[int]:
+    """The steps saved in a checkpoint folder (``checkpoints/`` or ``best/`` of a run), in order."""
+    if not os.path.isdir(ckpt_dir):
+        raise CheckpointError(f"{ckpt_dir}: no such checkpoint directory")
+    return sorted(int(s) for s in _manager(ckpt_dir, None, create=False).all_steps())
+
+
 def read_meta(ckpt_dir: str, step: int | None = None) -> dict:
     mngr = _manager(ckpt_dir, None, create=False)
     step = mngr.latest_step() if step is None else step

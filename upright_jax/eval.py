@@ -368,20 +368,21 @@ def agent_trajectory(network, params, env_params: E.EnvParams, state: E.EnvState
 # ----------------------------------------------------------------------------- CLI
 
 
-def load_model(checkpoint: str, which: str = "best"):
-    """``(config, network, env_params, params)`` from a run directory or a checkpoint folder."""
+def load_model(checkpoint: str, which: str = "best", step: int | None = None):
+    """``(config, network, env_params, params, folder)`` from a run directory or a checkpoint
+    folder: its latest save, or the save of update ``step``."""
     from .a2c import make_trainer
     from .checkpoint import find_checkpoint_dir, read_meta, restore_params
     from .config import with_defaults
 
     d = find_checkpoint_dir(checkpoint or default_checkpoint(), which)
-    meta = read_meta(d)
+    meta = read_meta(d, step)
     config = with_defaults(meta["config"])
     tr = make_trainer(config)
     network, env_params, init = tr.network, tr.env_params, tr.init
     template = jax.eval_shape(init, jax.random.PRNGKey(0))
     template = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), template)
-    return config, network, env_params, restore_params(d, template), d
+    return config, network, env_params, restore_params(d, template, step), d
 
 
 def default_checkpoint() -> str:
