@@ -46,6 +46,9 @@ python experiments/eval_suite.py --checkpoint runs/quick_sh3d --json results/qui
 
 # throughput
 python experiments/bench_train.py --json results/bench_train.json | tee results/bench_train.txt
+# time to accuracy: quick and quick_a2c one after another (about 45 minutes), with the Sweet Home 3D
+# validation split scored at every kept checkpoint after training
+python experiments/time_to_accuracy.py
 python experiments/eval_suite.py --checkpoint runs/basenet --json results/basenet.json \
   --on procedural:test sh3d:all flightgear:all | tee results/basenet.txt
 
@@ -89,8 +92,8 @@ python experiments/qualitative.py --checkpoint assets/models/orient --on sh3d:te
 python experiments/table3.py --quick                       # 3 agents x ~10 min, procedural single scans
 python experiments/table1.py --quick --source procedural   # 3 agents x ~10 min + 3 BaseNets x ~3 min
 python experiments/table1.py --quick --source sh3d         # the same on Sweet Home 3D
-python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~2.5 min
-python experiments/paper_recipe.py --quick --compare runs/quick/metrics.jsonl   # 10 min of configs/paper.py
+python experiments/fig3_omega.py --quick --seeds 0         # 10 omegas x ~3 min (without --seeds: 2 seeds and error bars, twice as long)
+python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type
 for scan in complete partial single; do
   src=$([ $scan = complete ] && echo procedural || echo procedural_$scan)
