@@ -26,7 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from upright_jax.config import save_json_atomic  # noqa: E402
 from upright_jax.data.dataset import atomic_write
 from upright_jax.data.sources import get_dataset, named_source
-from upright_jax.eval import (PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report,  # noqa: E402
+from upright_jax.eval import (COARSE_MODES, PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report,  # noqa: E402
                               stable_pose_errors, summarize)
 
 
@@ -45,9 +45,10 @@ def main():
     ap.add_argument("--on", nargs="+", required=True, metavar="SOURCE:SPLIT")
     ap.add_argument("--rotations", nargs="+", default=["hemisphere"], choices=["hemisphere", "sphere"])
     ap.add_argument("--tta", nargs="+", type=int, default=[1])
-    ap.add_argument("--coarse", nargs="+", default=None, choices=["none", "head", "snap", "axis"],
+    ap.add_argument("--coarse", nargs="+", default=None, choices=list(COARSE_MODES),
                     help="start from the auxiliary head's one-shot guess (head), that guess snapped to a "
-                         "principal axis (snap), or the axis head's choice (axis), then refine "
+                         "principal axis (snap), or the axis head's choice (axis; axis_upper: among the axes "
+                         "in the input's upper half, for inputs never upside down), then refine "
                          "(eval.coarse_start); several run each; default: the model's eval.coarse")
     ap.add_argument("--baselines", action="store_true",
                     help="add the PCA-axis baseline (eval.pca_baselines) on the same samples")

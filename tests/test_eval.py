@@ -79,3 +79,40 @@ def test_tta_through_make_batch_eval_on_a_perfect_predictor_changes_nothing():
         for b in ("identity", "oracle"):  # the same samples whatever K is
             np.testing.assert_array_equal(out[k][b], out[1][b])
     assert out[1]["identity"].max() > 20.0  # the samples were rotated
+
+
+def test_axis_upper_first_guess_picks_the_axis_heads_best_axis_in_the_upper_half():
+    """``eval.coarse = "axis_upper"``: the axis head's choice among the signed principal axes that
+    point into the input's upper half (z ≥ 0).  Where the unrestricted choice (``axis``) already
+    points up it is the same; elsewhere it is the best-scored axis that does; the frame stays a
+    rotation."""
+    from upright_jax.a2c import SIGNED_AXES, make_trainer
+    from upright_jax.config import load_config
+    from upright_jax.eval import episode_start
+
+    cfg = load_config("tiny", ["env.start=pca", "env.rotations=sphere", "model.axis_head=True", "train.axis_coef=1.0"])
+    tr = make_trainer(cfg)
+    params = jax.jit(tr.init)(jax.random.PRNGKey(0)).params
+    k1, k2 = jax.random.split(jax.random.PRNGKey(1))
+    pts = jax.random.normal(k1, (32, 64, 3)) * jnp.array([1.0, 0.6, 0.3])  # distinct principal axes
+    rots = jax.vmap(E.sample_sphere_rotation)(jax.random.split(k2, 32))
+    pts = jnp.einsum("bij,bnj->bni", rots, pts)
+    start = {m: np.asarray(episode_start(tr.network, params, tr.env_params, m, pts)) for m in ("none", "axis", "axis_upper")}
+    up_axis, up_upper = start["axis"][:, :, 2], start["axis_upper"][:, :, 2]
+    assert np.all(up_upper[:, 2] >= -1e-6)
+    kept = up_axis[:, 2] >= 0
+    assert 0 < kept.sum() < len(kept)  # both cases occur in this draw
+    np.testing.assert_allclose(up_upper[kept], up_axis[kept], atol=1e-5)
+    assert np.all(np.abs(np.sum(up_upper[~kept] * up_axis[~kept], -1)) < 1 - 1e-3)  # another axis
+    for r in start["axis_upper"]:
+        np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-5)
+        assert np.linalg.det(r) > 0
+    # the chosen up is one of the signed principal axes of the pca start frame, scored best among those allowed
+    obs = jax.vmap(E.observe)(jax.vmap(E.init_state)(pts, jnp.broadcast_to(E.Z, (32, 3)))._replace(
+        rot=jnp.asarray(start["none"]), up_pred=jnp.asarray(start["none"])[:, :, 2]))
+    _, inter = tr.network.apply(params, tr.network.initial_carry(32), obs, mutable=["intermediates"])
+    logits = np.asarray(inter["intermediates"]["axis_logits"][0])
+    cand = np.einsum("bij,kj->bki", start["none"], np.asarray(SIGNED_AXES))  # (B, 6, 3) in the input frame
+    allowed = np.where(cand[..., 2] >= 0, logits, -np.inf)
+    expect = cand[np.arange(32), allowed.argmax(-1)]
+    np.testing.assert_allclose(up_upper, expect, atol=1e-5)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from upright_jax.orient import (REPORT_KEYS, FixedUp, FunctionPredictor, Orienter, orient_files,
+from upright_jax.orient import (REPORT_KEYS, FixedUp, FunctionPredictor, Orienter, OrientError, orient_files,
                                 rotation_to)
 from upright_jax.orient.__main__ import main as cli_main
 from upright_jax.orient.geometry import axis_angle
@@ -112,6 +112,31 @@ def test_orient_points_and_mesh_api():
     # already upright: the rotation is exactly the identity
     r3 = fixed(axis_angle([1, 0, 0], np.radians(1.0)) @ Z).orient_points(upright_shape().vertices)
     assert r3.already_upright and np.array_equal(r3.rotation, np.eye(3)) and 0.9 < r3.tilt_deg < 1.1
+
+
+def test_roughly_upright_shows_the_model_its_prior_axis_as_z_and_turns_the_answer_back(tmp_path):
+    """``roughly_upright="y"``: the predictor sees each cloud turned so that +y is +z, and its answer
+    is turned back.  A predictor that always says +z then means +y of the input; one that points at
+    the cloud's farthest point finds the same direction with or without the prior."""
+    m = tilted_shape()
+    r = Orienter(FixedUp(Z), batch_size=4, roughly_upright="y").orient_points(m.vertices)
+    np.testing.assert_allclose(r.up, [0.0, 1.0, 0.0], atol=1e-9)
+
+    def farthest(c):
+        return c[np.argmax(np.linalg.norm(c - c.mean(0), axis=1))]
+
+    pts = np.random.default_rng(0).normal(size=(500, 3)) * 0.1
+    pts[0] = [0.2, 3.0, -0.4]  # a spike that any frame can find
+    plain = Orienter(FunctionPredictor(farthest), batch_size=4).orient_points(pts)
+    prior = Orienter(FunctionPredictor(farthest), batch_size=4, roughly_upright="y").orient_points(pts)
+    np.testing.assert_allclose(prior.up, plain.up, atol=1e-6)
+    assert plain.up[1] > 0.9
+    # the file API reports the prior; a bad axis is a clear error
+    d = _folder(tmp_path, 1)
+    rep = orient_files([str(d)], str(tmp_path / "o"), Orienter(FixedUp(Z), roughly_upright="z"), progress=False)
+    assert rep["summary"]["roughly_upright"] == "z"
+    with pytest.raises(OrientError, match="roughly-upright"):
+        Orienter(FixedUp(Z), roughly_upright="x")
 
 
 # ----------------------------------------------------------------------------- formats
@@ -539,6 +564,32 @@ def test_model_path_batches_compile_once_and_match_the_rollout(tiny_checkpoints,
         rot1 = jnp.einsum("bij,jk->bik", jax.vmap(E.pca_frame)(p1), jnp.asarray(E.SIGN_FLIPS[1]))
         up1, _, _ = greedy_rollout(pred.network, pred.params, pred.env_params, p1, rot1)
         np.testing.assert_allclose(np.asarray(out["ups"])[:, 1], np.asarray(up1), atol=1e-5)
+
+
+def test_roughly_upright_keeps_the_axis_heads_guess_to_the_upper_half(tiny_checkpoints):
+    """With a model whose first guess is its axis head, ``roughly_upright`` switches it to
+    ``axis_upper``; a full-sphere model without one is refused by name."""
+    import jax
+
+    from upright_jax.a2c import make_trainer
+    from upright_jax.checkpoint import Checkpointer
+    from upright_jax.config import load_config
+    from upright_jax.orient.predict import ModelPredictor
+
+    with pytest.raises(OrientError, match="roughly-upright needs a model"):
+        Orienter(ModelPredictor(tiny_checkpoints["pca"]), roughly_upright="z")
+    cfg = load_config("tiny", ["env.rotations=sphere", "env.start=pca", "model.axis_head=True",
+                               "train.axis_coef=1.0", "eval.coarse=axis"])
+    wd = os.path.join(os.path.dirname(tiny_checkpoints["pca"]), "tiny_axis")
+    ck = Checkpointer(wd)
+    ck.save(jax.jit(make_trainer(cfg).init)(jax.random.PRNGKey(0)), cfg, best=True)
+    ck.close()
+    pred = ModelPredictor(wd, tta=1)
+    assert pred.coarse == "axis"
+    o = Orienter(pred, batch_size=2, roughly_upright="y")
+    assert pred.coarse == "axis_upper"
+    r = o.orient_points(tilted_shape().vertices)
+    assert np.isclose(np.linalg.norm(r.up), 1.0) and 0 <= r.confidence <= 1
 
 
 def test_cli_end_to_end_with_a_model(tiny_checkpoints, tmp_path):

@@ -48,7 +48,7 @@ def draw_sample(key, pts, up, env_params: E.EnvParams, n_points: int):
     return E.reset(k_rot, pts[idx], up, env_params)
 
 
-COARSE_MODES = ("none", "head", "snap", "axis")
+COARSE_MODES = ("none", "head", "snap", "axis", "axis_upper")
 
 
 def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.EnvState:
@@ -57,13 +57,19 @@ def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.En
     frame that puts that estimate at ẑ (the agent then refines it; the LSTM starts afresh).
     ``snap``: the estimate is first snapped to the nearest of the cloud's six signed principal
     axes (most man-made objects stand on one of them).  ``axis``: the signed axis of the observed
-    frame that the axis head (``model.axis_head``) chooses."""
+    frame that the axis head (``model.axis_head``) chooses.  ``axis_upper``: the same choice among
+    the signed axes that point into the input frame's upper half (z ≥ 0): for inputs known to be
+    tilted by less than 90°, never upside down (the paper's hemisphere protocol)."""
     from .a2c import SIGNED_AXES, partial_turn
 
     obs = jax.vmap(E.observe)(state)
-    if mode == "axis":
+    if mode in ("axis", "axis_upper"):
         _, inter = network.apply(params, network.initial_carry(obs.shape[0]), obs, mutable=["intermediates"])
-        up_obs = SIGNED_AXES[jnp.argmax(inter["intermediates"]["axis_logits"][0], axis=-1)]
+        logits = inter["intermediates"]["axis_logits"][0]
+        if mode == "axis_upper":  # each observed-frame axis a is rot·a in the input frame
+            upper = jnp.einsum("bij,kj->bki", state.rot, SIGNED_AXES)[..., 2] >= 0.0
+            logits = jnp.where(upper, logits, -jnp.inf)
+        up_obs = SIGNED_AXES[jnp.argmax(logits, axis=-1)]
     else:
         _, _, _, up_obs = network.apply(params, network.initial_carry(obs.shape[0]), obs)
     if mode == "snap":
@@ -72,7 +78,7 @@ def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.En
         i = jnp.argmax(jnp.abs(proj), axis=-1)
         sign = jnp.sign(jnp.take_along_axis(proj, i[:, None], axis=1))
         up_obs = jnp.take_along_axis(V, i[:, None, None], axis=2)[:, :, 0] * sign
-    elif mode not in ("head", "axis"):
+    elif mode not in ("head", "axis", "axis_upper"):
         raise ValueError(f"unknown coarse mode {mode!r}; expected one of {COARSE_MODES}")
     rot = jnp.einsum("bij,bjk->bik", state.rot, jax.vmap(partial_turn)(up_obs, jnp.ones(obs.shape[0])))
     return state._replace(rot=rot, up_pred=rot[:, :, 2])

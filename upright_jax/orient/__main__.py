@@ -21,6 +21,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="model: a checkpoint folder or training workdir (default: assets/models/orient)")
     p.add_argument("--up", default="z", choices=["z", "y"], help="the output's up axis (default z; y for glTF "
                    "viewers and game engines)")
+    p.add_argument("--roughly-upright", default=None, choices=["z", "y"], metavar="AXIS",
+                   help="the inputs are tilted by less than 90 degrees from this axis of their own frame (z, or y "
+                        "for OBJ/glTF), never upside down: the model's first guess is kept to that half (needs "
+                        "a model whose first guess is its axis head, as the shipped one, or a hemisphere model)")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input (the sign variants of its principal "
                    "frame, or spins about z, as the model was trained; default 4)")
     p.add_argument("--report", default=None, help="report JSON (default: DIR/orient_report.json; with --shard, "
@@ -57,6 +61,7 @@ def main(argv=None, orienter=None) -> int:
             raise OrientError(f"--tta must be at least 1, got {args.tta}")
         rep_path = report_path(args)
         rep = orient_files(args.inputs, args.out, orienter, checkpoint=args.checkpoint, up=args.up, tta=args.tta,
+                           roughly_upright=args.roughly_upright,
                            suffix=args.suffix, split=args.split, rest_on_ground=args.rest_on_ground,
                            dry_run=args.dry_run, shard=args.shard, report=rep_path,
                            progress=not args.no_progress, batch_size=args.batch)

@@ -92,12 +92,22 @@ class Orienter:
     ``checkpoint`` (default: the shipped ``assets/models/orient``) as a ``ModelPredictor`` with
     ``tta`` copies.  ``up``: the target axis, ``"z"`` or ``"y"``.  ``batch_size``: clouds per call of
     the compiled function (the last batch is padded, so a folder compiles once).
+
+    ``roughly_upright``: ``"z"`` or ``"y"`` for inputs known to be tilted by less than 90° from that
+    axis of their own frame (scans and models that are tilted, never upside down).  The clouds are
+    turned so that this axis is +z before the model sees them, and the model's first guess is kept
+    to the upper half (``eval.coarse = "axis_upper"``); the answers are turned back.  It needs a
+    model whose first guess is its axis head (the shipped one), or one trained under the paper's
+    hemisphere rotations, for which +z is already the prior.
     """
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
-                 up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG):
+                 up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG,
+                 roughly_upright: str | None = None):
         if up not in ("z", "y"):
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
+        if roughly_upright not in (None, "z", "y"):
+            raise OrientError(f"--roughly-upright must be 'z' or 'y', got {roughly_upright!r}")
         if predictor is None:
             ckpt = checkpoint or default_checkpoint()
             if not os.path.isdir(ckpt):
@@ -111,6 +121,8 @@ class Orienter:
                 predictor = ModelPredictor(ckpt, which, tta)
             except CheckpointError as e:
                 raise OrientError(str(e)) from e
+        if roughly_upright and hasattr(predictor, "set_coarse"):
+            keep_to_upper_half(predictor)
         self.predictor = predictor
         self.checkpoint = getattr(predictor, "checkpoint", None)
         self.n_points = int(predictor.n_points)
@@ -120,6 +132,9 @@ class Orienter:
         self.batch_size = int(batch_size)
         self.seed = int(seed)
         self.upright_deg = float(upright_deg)
+        self.roughly_upright = roughly_upright
+        # the prior's frame: its rows turn input coordinates so that the prior axis is +z
+        self.prior = None if roughly_upright is None else G.rotation_to(G.AXES[roughly_upright], "z")
 
     # ------------------------------------------------------------------ clouds
 
@@ -143,6 +158,8 @@ class Orienter:
                 pts = t[:, 0] + r[:, :1] * (t[:, 1] - t[:, 0]) + r[:, 1:] * (t[:, 2] - t[:, 0])
         if pts is None:  # a point cloud, or a mesh with no area: its vertices
             pts = G.resample_cloud(v, k * n, rng)
+        if self.prior is not None:  # into the prior's frame (``collect`` turns the answers back)
+            pts = pts @ self.prior.T
         return np.stack([G.normalize(c) for c in pts.reshape(k, n, 3)])
 
     def _finish(self, pred_up, conf, steps, kind, normal, extra=None) -> OrientResult:
@@ -167,12 +184,16 @@ class Orienter:
     def dispatch(self, clouds: list[np.ndarray], batch: int):
         """Start the predictor on up to ``batch`` (K, n, 3) clouds, padded to ``batch``."""
         x = np.stack(clouds + [clouds[-1]] * (batch - len(clouds))).astype(np.float32)
-        return self.predictor(x), len(clouds)
+        return self.predictor(x), len(clouds), self.prior
 
     @staticmethod
     def collect(pending):
-        out, n = pending
-        return {k: np.asarray(v)[:n] for k, v in out.items()}
+        """The first ``n`` answers of a dispatched batch, with the up vectors in the input frame."""
+        out, n, *prior = pending
+        res = {k: np.asarray(v)[:n] for k, v in out.items()}
+        if prior and prior[0] is not None:  # u_input = Rᵀ u_prior
+            res["up"] = res["up"] @ prior[0]
+        return res
 
     def predict(self, clouds: list[np.ndarray]) -> list[dict]:
         """Run the predictor on sampled clouds (each (K, n, 3)), in fixed-size batches."""
@@ -212,6 +233,18 @@ class Orienter:
         out = mesh.copy()
         out.apply_transform(r.transform)
         return out, r
+
+
+def keep_to_upper_half(predictor) -> None:
+    """For ``roughly_upright``: a ``ModelPredictor`` whose first guess is its axis head starts from
+    that guess kept to the upper half; one trained under hemisphere rotations already assumes it.
+    Any other model is refused."""
+    if predictor.coarse in ("axis", "axis_upper"):
+        predictor.set_coarse("axis_upper")
+    elif predictor.rotations != "hemisphere":
+        raise OrientError(f"{predictor.checkpoint}: --roughly-upright needs a model whose first guess is its axis "
+                          f"head (eval.coarse = axis) or one trained under hemisphere rotations; this one starts "
+                          f"from {predictor.coarse!r} under {predictor.rotations!r} rotations")
 
 
 def _extra(p: dict) -> dict:
@@ -284,7 +317,7 @@ def _round(x, d=6):
 def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoint: str | None = None,
                  up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
                  rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
-                 progress: bool = True, batch_size: int = 16) -> dict:
+                 progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None) -> dict:
     """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
     (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
 
@@ -312,7 +345,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         raise OrientError(f"--out {out} would write onto the input {f} ({len(onto)} file(s) in all); "
                           f"choose another --out, or give --suffix S to name the outputs STEM+S+EXT")
     if orienter is None:
-        orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size)
+        orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size,
+                            roughly_upright=roughly_upright)
 
     def protect(p):
         return os.path.realpath(p) in inputs_real
@@ -435,7 +469,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "entries_failed": failed,
         "already_upright": sum(1 for e in entries if e["already_upright"]),
         "seconds": round(seconds, 3), "files_per_s": round(len(plan) / seconds, 3) if seconds > 0 else None,
-        "checkpoint": orienter.checkpoint, "tta": orienter.tta, "up_axis": orienter.up_axis, "out": out,
+        "checkpoint": orienter.checkpoint, "tta": orienter.tta, "up_axis": orienter.up_axis,
+        "roughly_upright": getattr(orienter, "roughly_upright", None), "out": out,
         "dry_run": bool(dry_run), "split": bool(split), "rest_on_ground": bool(rest_on_ground),
         "suffix": suffix, "shard": f"{shard[0]}/{shard[1]}" if shard else None, "errors": errors,
     }

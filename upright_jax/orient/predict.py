@@ -85,10 +85,10 @@ class ModelPredictor:
     (the agent's own check that what it ended on looks upright; for the value-greedy agent,
     ``model.kind = "scorer"``, the critic's tilt of its final view).  Both parts are also returned
     (``agreement``, ``self_check``).  A model whose config sets ``eval.coarse`` starts every copy
-    from that first guess (``eval.coarse_start``), as its validation did.
+    from that first guess (``eval.coarse_start``), as its validation did; ``coarse`` replaces it.
     """
 
-    def __init__(self, checkpoint: str, which: str = "best", tta: int = 4):
+    def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None):
         import jax
 
         from ..eval import load_model
@@ -98,7 +98,13 @@ class ModelPredictor:
         self.n_points = int(self.config["env"]["n_points"])
         self.rotations = self.config["env"]["rotations"]
         self.tta = max(1, int(tta))
-        self.coarse = self.config["eval"].get("coarse", "none")
+        self.set_coarse(coarse or self.config["eval"].get("coarse", "none"))
+
+    def set_coarse(self, coarse: str) -> None:
+        """Start every copy from this first guess (``eval.coarse_start``) from now on."""
+        import jax
+
+        self.coarse = coarse
         self._fn = jax.jit(functools.partial(_predict, self.network, self.env_params, self.kind, self.coarse,
                                              self.config["scorer"]))
 
