@@ -65,6 +65,10 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --rotations s
 # the same validation splits, through the one prediction path that the orient tool uses (first guesses none/snap/axis)
 python experiments/eval_suite.py --on sh3d:val sh3d_partial:val flightgear:val --rotations sphere --tta 1 \
   --coarse none snap axis --md results/orient_val_unified.md --json results/orient_val_unified.json
+# the same model under hemisphere rotations, its first guess kept to the upper half (orient --roughly-upright)
+python experiments/eval_suite.py --on sh3d:val sh3d_partial:val flightgear:val procedural:val sh3d:test sh3d_partial:test \
+  flightgear:test flightgear:all flightgear_partial:all procedural:test --rotations hemisphere --tta 1 4 \
+  --coarse axis axis_upper --md results/orient_roughly_upright.md --json results/orient_roughly_upright.json
 # where the shipped agent loses its points: episodes started from the true up, the best principal axis, its own guess
 python experiments/refine_ceiling.py
 python experiments/axis_ranker.py
