@@ -27,11 +27,16 @@ class OrientError(RuntimeError):
     """A problem with the command as a whole (missing checkpoint, a refused --out, no files)."""
 
 
-def default_checkpoint() -> str:
-    """The shipped full-sphere model: ``assets/models/orient`` in the repository."""
+def default_checkpoint(roughly_upright: bool = False) -> str:
+    """The shipped full-sphere model, ``assets/models/orient`` in the repository; for inputs known
+    to be roughly upright, the shipped hemisphere model ``assets/models/orient_tilted`` where it is
+    there."""
     import upright_jax
 
-    return str(Path(upright_jax.__file__).resolve().parent.parent / "assets" / "models" / "orient")
+    models = Path(upright_jax.__file__).resolve().parent.parent / "assets" / "models"
+    if roughly_upright and (models / "orient_tilted").is_dir():
+        return str(models / "orient_tilted")
+    return str(models / "orient")
 
 
 @dataclasses.dataclass
@@ -109,7 +114,7 @@ class Orienter:
         if roughly_upright not in (None, "z", "y"):
             raise OrientError(f"--roughly-upright must be 'z' or 'y', got {roughly_upright!r}")
         if predictor is None:
-            ckpt = checkpoint or default_checkpoint()
+            ckpt = checkpoint or (default_checkpoint(True) if roughly_upright else default_checkpoint())
             if not os.path.isdir(ckpt):
                 hint = (" (the shipped model is not in this checkout; pass --checkpoint RUN_DIR, a training "
                         "workdir or a checkpoint folder)" if checkpoint is None else "")
