@@ -53,3 +53,19 @@ def test_shipped_model_stands_a_known_shape_upright(orienter, category, k):
         err = float(E.angle_deg(np.asarray(r.up, np.float32), np.asarray(truth, np.float32)))
         assert err < 15.0, (category, k, axis, deg, err)
         assert 0.0 <= r.confidence <= 1.0
+
+
+def test_shipped_tilted_model_serves_roughly_upright_inputs():
+    """``assets/models/orient_tilted``: the hemisphere model that ``orient --roughly-upright`` uses
+    when no checkpoint is given; within its size budget, trained under hemisphere rotations."""
+    from upright_jax.orient import Orienter
+    from upright_jax.orient.core import default_checkpoint as tool_default
+
+    tilted = tool_default(roughly_upright=True)
+    assert tilted.endswith(os.path.join("assets", "models", "orient_tilted")) and os.path.isdir(tilted)
+    assert os.path.realpath(tool_default()) == os.path.realpath(MODEL)
+    assert _size(tilted) < 25e6
+    config, network, env_params, params, d = load_model(tilted)
+    assert config["env"]["rotations"] == "hemisphere" and config["data"]["scan"] == "partial"
+    o = Orienter(roughly_upright="y")
+    assert os.path.realpath(o.checkpoint) == os.path.realpath(d) and o.predictor.rotations == "hemisphere"
