@@ -23,8 +23,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "viewers and game engines)")
     p.add_argument("--roughly-upright", default=None, choices=["z", "y"], metavar="AXIS",
                    help="the inputs are tilted by less than 90 degrees from this axis of their own frame (z, or y "
-                        "for OBJ/glTF), never upside down: the model's first guess is kept to that half (needs "
-                        "a model whose first guess is its axis head, as the shipped one, or a hemisphere model)")
+                        "for OBJ/glTF), never upside down; the default model is then the shipped hemisphere "
+                        "model assets/models/orient_tilted (a --checkpoint must be a hemisphere model or have an "
+                        "axis head as its first guess, whose guess is then kept to that half)")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input (the sign variants of its principal "
                    "frame, or spins about z, as the model was trained; default 4)")
     p.add_argument("--report", default=None, help="report JSON (default: DIR/orient_report.json; with --shard, "

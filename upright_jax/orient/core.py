@@ -101,9 +101,10 @@ class Orienter:
     ``roughly_upright``: ``"z"`` or ``"y"`` for inputs known to be tilted by less than 90° from that
     axis of their own frame (scans and models that are tilted, never upside down).  The clouds are
     turned so that this axis is +z before the model sees them, and the model's first guess is kept
-    to the upper half (``eval.coarse = "axis_upper"``); the answers are turned back.  It needs a
-    model whose first guess is its axis head (the shipped one), or one trained under the paper's
-    hemisphere rotations, for which +z is already the prior.
+    to the upper half (``eval.coarse = "axis_upper"``); the answers are turned back.  Without a
+    ``checkpoint`` it loads the shipped hemisphere model ``assets/models/orient_tilted``.  The model
+    must have its axis head as first guess (as ``assets/models/orient``), or have been trained under
+    the paper's hemisphere rotations, for which +z is already the prior.
     """
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
