@@ -16,8 +16,9 @@ validation accuracy; plots both curves to ``OUT.png``.
 neither default config trains on; the table says whether a run's training sources hold it): every run keeps a checkpoint at each of its validations
 (``checkpoint.every`` = ``eval.every``, all kept), and after training each one is evaluated on those
 sets, hemisphere rotations, each cloud ``--val-repeats`` times under other rotations, beside doing
-nothing and the oracle on the same samples.  This costs the training nothing: its wall time is the
-same as without it.  ``--also-val`` with no set turns it off.
+nothing and the oracle on the same samples.  The scoring is after training, outside its wall time;
+``quick`` and ``quick_a2c`` already save at every validation, so for them the saves are the same too
+(a config that saves less often gets one save per validation more).  ``--also-val`` with no set turns it off.
 
 ``--minutes M`` gives every run the same time limit (``train.time_limit_minutes``; default: each
 config's own, 29 min for ``quick`` and 12 min for ``quick_a2c``, about 45 min in all).  ``--quick``
@@ -77,7 +78,7 @@ def also_val_curves(workdir: str, rows: list[dict], sets: list[str], repeats: in
     if not steps:
         raise SystemExit(f"error: {ckdir} holds no checkpoint at a logged update; train with "
                          f"checkpoint.every = eval.every and checkpoint.keep={KEEP_ALL}")
-    config, network, env_params, _, _ = load_model(ckdir, step=steps[0])
+    config, network, env_params, params, _ = load_model(ckdir, step=steps[0])
     run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"],
                           coarse=config["eval"].get("coarse", "none"), scorer=config["scorer"])
     data = {}
@@ -89,7 +90,8 @@ def also_val_curves(workdir: str, rows: list[dict], sets: list[str], repeats: in
     out = {item: {"n": len(pts), "curve": [], "trained_on_source": item.partition(":")[0] in sources}
            for item, (pts, _) in data.items()}
     for step in steps:
-        params = load_model(ckdir, step=step)[3]
+        if step != steps[0]:
+            params = load_model(ckdir, step=step)[3]
         for item, (pts, up) in data.items():
             err = evaluate_errors(run, params, pts, up, seed=seed, batch=min(64, len(pts)))
             s = summarize(err["agent"])

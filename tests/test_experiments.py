@@ -128,10 +128,9 @@ def test_time_to_accuracy_scores_each_kept_checkpoint_at_its_logged_wall_time(tm
     rows = [{"update": 2, "wall_s": 10.0}, {"update": 3, "wall_s": 14.0}, {"update": 4, "wall_s": 21.5}]
     item = f"{tiny_data_path}:all"
     out = time_to_accuracy.also_val_curves(wd, rows, [item], repeats=2)[item]
-    n = len(get_dataset(named_source(config["data"], tiny_data_path), progress=False).select_split("all"))
-    assert out["n"] == 2 * n and out["trained_on_source"] is False
-    assert [(p["update"], p["wall_s"]) for p in out["curve"]] == [(2, 10.0), (4, 21.5)]
     ds = get_dataset(named_source(config["data"], tiny_data_path), progress=False).select_split("all")
+    assert out["n"] == 2 * len(ds) and out["trained_on_source"] is False
+    assert [(p["update"], p["wall_s"]) for p in out["curve"]] == [(2, 10.0), (4, 21.5)]
     pts, up = np.tile(ds.points, (2, 1, 1)), np.tile(ds.up, (2, 1))
     for p in out["curve"]:
         _, network, env_params, params, _ = load_model(os.path.join(wd, "checkpoints"), step=p["update"])

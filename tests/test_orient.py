@@ -484,7 +484,8 @@ def test_shards_partition_the_files(tmp_path):
 def test_missing_default_model_is_a_clear_error(tmp_path, monkeypatch, capsys):
     from upright_jax.orient import core
 
-    monkeypatch.setattr(core, "default_checkpoint", lambda: str(tmp_path / "assets" / "models" / "orient"))
+    monkeypatch.setattr(core, "default_checkpoint",
+                        lambda roughly_upright=False: str(tmp_path / "assets" / "models" / "orient"))
     tilted_shape().export(str(tmp_path / "a.stl"))
     rc = cli_main([str(tmp_path / "a.stl"), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err

@@ -62,6 +62,8 @@ def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.En
     tilted by less than 90°, never upside down (the paper's hemisphere protocol)."""
     from .a2c import SIGNED_AXES, partial_turn
 
+    if mode not in COARSE_MODES or mode == "none":
+        raise ValueError(f"unknown coarse mode {mode!r}; expected one of {COARSE_MODES}")
     obs = jax.vmap(E.observe)(state)
     if mode in ("axis", "axis_upper"):
         _, inter = network.apply(params, network.initial_carry(obs.shape[0]), obs, mutable=["intermediates"])
@@ -78,8 +80,6 @@ def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.En
         i = jnp.argmax(jnp.abs(proj), axis=-1)
         sign = jnp.sign(jnp.take_along_axis(proj, i[:, None], axis=1))
         up_obs = jnp.take_along_axis(V, i[:, None, None], axis=2)[:, :, 0] * sign
-    elif mode not in ("head", "axis", "axis_upper"):
-        raise ValueError(f"unknown coarse mode {mode!r}; expected one of {COARSE_MODES}")
     rot = jnp.einsum("bij,bjk->bik", state.rot, jax.vmap(partial_turn)(up_obs, jnp.ones(obs.shape[0])))
     return state._replace(rot=rot, up_pred=rot[:, :, 2])
 
@@ -392,10 +392,11 @@ def load_model(checkpoint: str, which: str = "best", step: int | None = None):
 
 
 def default_checkpoint() -> str:
-    """The shipped full-sphere model, ``assets/models/orient`` in the repository."""
-    import os
+    """The shipped full-sphere model, ``assets/models/orient`` in the repository (the orient tool's
+    ``default_checkpoint``)."""
+    from .orient.core import default_checkpoint as shipped
 
-    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "assets", "models", "orient")
+    return shipped()
 
 
 def main(argv=None) -> int:

@@ -115,7 +115,7 @@ class Orienter:
         if roughly_upright not in (None, "z", "y"):
             raise OrientError(f"--roughly-upright must be 'z' or 'y', got {roughly_upright!r}")
         if predictor is None:
-            ckpt = checkpoint or (default_checkpoint(True) if roughly_upright else default_checkpoint())
+            ckpt = checkpoint or default_checkpoint(roughly_upright is not None)
             if not os.path.isdir(ckpt):
                 hint = (" (the shipped model is not in this checkout; pass --checkpoint RUN_DIR, a training "
                         "workdir or a checkpoint folder)" if checkpoint is None else "")
@@ -195,10 +195,10 @@ class Orienter:
     @staticmethod
     def collect(pending):
         """The first ``n`` answers of a dispatched batch, with the up vectors in the input frame."""
-        out, n, *prior = pending
+        out, n, prior = pending
         res = {k: np.asarray(v)[:n] for k, v in out.items()}
-        if prior and prior[0] is not None:  # u_input = Rᵀ u_prior
-            res["up"] = res["up"] @ prior[0]
+        if prior is not None:  # u_input = Rᵀ u_prior
+            res["up"] = res["up"] @ prior
         return res
 
     def predict(self, clouds: list[np.ndarray]) -> list[dict]:
@@ -507,7 +507,7 @@ def _merge(pends):
         return pends[0]
     outs = [Orienter.collect(p) for p in pends]
     merged = {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
-    return merged, len(merged["up"])
+    return merged, len(merged["up"]), None  # already in the input frame
 
 
 def summary_line(rep: dict) -> str:

@@ -89,8 +89,6 @@ class ModelPredictor:
     """
 
     def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None):
-        import jax
-
         from ..eval import load_model
 
         self.config, self.network, self.env_params, self.params, self.checkpoint = load_model(checkpoint, which)
