@@ -392,11 +392,10 @@ def load_model(checkpoint: str, which: str = "best", step: int | None = None):
 
 
 def default_checkpoint() -> str:
-    """The shipped full-sphere model, ``assets/models/orient`` in the repository (the orient tool's
-    ``default_checkpoint``)."""
-    from .orient.core import default_checkpoint as shipped
+    """The shipped full-sphere model, ``assets/models/orient`` in the repository."""
+    import os
 
-    return shipped()
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "assets", "models", "orient")
 
 
 def main(argv=None) -> int:
