@@ -96,11 +96,15 @@ python experiments/qualitative.py --checkpoint assets/models/orient --on sh3d:te
 python experiments/table3.py --quick                       # 3 agents x ~10 min, procedural single scans
 python experiments/table1.py --quick --source procedural   # 3 agents x ~10 min + 3 BaseNets x ~3 min
 python experiments/table1.py --quick --source sh3d         # the same on Sweet Home 3D
-# the hemisphere model that orient --roughly-upright ships: Table 1's procedural-partial agent
-python -c "from upright_jax.checkpoint import export_model; export_model('runs/table1_procedural_quick/agent_partial/best', 'assets/models/orient_tilted')"
+# the hemisphere model that orient --roughly-upright ships and that refines the full-sphere model (40 min)
+python -m upright_jax.train --config configs/orient_tilted.py --workdir runs/orient_tilted_mix
+python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_tilted_mix/best', 'assets/models/orient_tilted')"
 python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on sh3d:test sh3d_partial:test flightgear:all \
   flightgear_partial:all procedural:test --rotations hemisphere --tta 1 4 \
   --md assets/models/orient_tilted/evaluation.md --json assets/models/orient_tilted/evaluation.json
+# the cascade (the orient tool's default): the full-sphere model refined by the hemisphere model
+python experiments/cascade.py --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
+  flightgear_partial:all procedural:test --rotations sphere --tta 1 4 --md results/cascade.md --json results/cascade.json
 python experiments/fig3_omega.py --quick --seeds 0         # 10 omegas x ~3 min (without --seeds: 2 seeds and error bars, twice as long)
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type

@@ -135,7 +135,8 @@ def test_refine_from_turns_the_cloud_to_the_first_answer_and_its_answer_back():
     pts = jnp.asarray(np.repeat(up[:, None], 16, axis=1))
     params = E.make_params((4.0,), t_max=3, rotations="hemisphere")
     for tta in (1, 3):
-        o = refine_from(_ReadsTheUp(), params, "basenet", "none", None, None, pts, jnp.asarray(up0), tta)
+        copies = jnp.broadcast_to(pts[:, None], (5, tta, 16, 3))
+        o = refine_from(_ReadsTheUp(), params, "basenet", "none", None, None, copies, jnp.asarray(up0))
         assert np.asarray(o["ups"]).shape == (5, tta, 3)
         np.testing.assert_allclose(np.asarray(o["up"]), up, atol=1e-5)
 
@@ -147,11 +148,11 @@ def test_refine_from_turns_the_cloud_to_the_first_answer_and_its_answer_back():
     u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
     R = jax.vmap(partial_turn)(u, jnp.ones(4))
     moved = jnp.einsum("bij,bnj->bni", R, clouds)  # R p
-    at_z = refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params, clouds,
+    at_z = refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params, clouds[:, None],
                        jnp.broadcast_to(E.Z, (4, 3)))["up"]
     plain = orient_copies(tr.network, tr.env_params, "actor_critic", "none", None, net_params, clouds[:, None])["up"]
     np.testing.assert_allclose(np.asarray(at_z), np.asarray(plain), atol=1e-5)  # from ẑ: no turn at all
-    turned = refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params, moved, u)["up"]
+    turned = refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params, moved[:, None], u)["up"]
     np.testing.assert_allclose(np.asarray(turned), np.asarray(jnp.einsum("bij,bj->bi", R, at_z)), atol=1e-4)
 
 

@@ -593,6 +593,49 @@ def test_roughly_upright_keeps_the_axis_heads_guess_to_the_upper_half(tiny_check
     assert np.isclose(np.linalg.norm(r.up), 1.0) and 0 <= r.confidence <= 1
 
 
+def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_checkpoints, tmp_path):
+    """``ModelPredictor(refine=)``: the first model's answer, refined by a hemisphere model from the
+    frame that puts it at +z (``eval.refine_from``); a full-sphere model is refused as the second,
+    and so is ``--refine`` beside ``--roughly-upright``.  ``refine="auto"`` with a given checkpoint
+    refines nothing."""
+    import jax
+    import jax.numpy as jnp
+
+    from upright_jax.a2c import make_trainer
+    from upright_jax.checkpoint import Checkpointer, CheckpointError
+    from upright_jax.config import load_config
+    from upright_jax.eval import orient_copies, refine_from
+    from upright_jax.orient.predict import ModelPredictor
+
+    cfg = load_config("tiny", ["env.rotations=hemisphere"])
+    wd = str(tmp_path / "tiny_hemi")
+    ck = Checkpointer(wd)
+    ck.save(jax.jit(make_trainer(cfg).init)(jax.random.PRNGKey(1)), cfg, best=True)
+    ck.close()
+    first = ModelPredictor(tiny_checkpoints["pca"], tta=2)
+    second = ModelPredictor(wd, tta=2)
+    both = ModelPredictor(tiny_checkpoints["pca"], tta=2, refine=wd)
+    assert both.refine and first.refine is None
+    o = Orienter(both, batch_size=4)
+    clouds = jnp.asarray(np.stack([o.sample(tilted_shape().vertices @ R.T)
+                                   for R in (np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]))]))
+    out = both(clouds)
+    u1 = first(clouds)["up"]
+    expect = refine_from(second.network, second.env_params, "actor_critic", "none", None, second.params, clouds, u1)
+    np.testing.assert_allclose(np.asarray(out["up"]), np.asarray(expect["up"]), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(out["first_up"]), np.asarray(u1), atol=1e-6)
+    alone = orient_copies(second.network, second.env_params, "actor_critic", "none", None, second.params, clouds)
+    assert not np.allclose(np.asarray(out["up"]), np.asarray(alone["up"]), atol=1e-3)  # it did start elsewhere
+    assert np.all((0 <= np.asarray(out["confidence"])) & (np.asarray(out["confidence"]) <= 1))
+    r = o.orient_points(tilted_shape().vertices)
+    assert np.isclose(np.linalg.norm(r.up), 1.0) and "first_up" in r.extra
+    with pytest.raises(CheckpointError, match="refining model must be an agent trained under hemisphere"):
+        ModelPredictor(tiny_checkpoints["pca"], refine=tiny_checkpoints["identity"])
+    with pytest.raises(OrientError, match="--refine cannot be combined"):
+        Orienter(checkpoint=tiny_checkpoints["pca"], refine=wd, roughly_upright="z")
+    assert Orienter(checkpoint=tiny_checkpoints["pca"], tta=1).refine is None  # auto: only for the shipped model
+
+
 def test_cli_end_to_end_with_a_model(tiny_checkpoints, tmp_path):
     tiny_checkpoint = tiny_checkpoints["pca"]
     d = _folder(tmp_path, 3)

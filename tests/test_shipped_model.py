@@ -1,5 +1,6 @@
-"""The shipped full-sphere model (assets/models/orient): it loads offline, within its size budget,
-and stands known shapes upright from upside down and from on their side."""
+"""The shipped models (assets/models/orient, the full-sphere model, refined by default by
+assets/models/orient_tilted): they load offline, within their size budget, and the tool's default
+stands known shapes upright from upside down and from on their side."""
 
 import os
 
@@ -35,7 +36,10 @@ KNOWN = [("table", 38), ("chair", 3), ("bottle", 36)]
 def orienter():
     from upright_jax.orient import Orienter
 
-    return Orienter(checkpoint=MODEL, tta=4)  # loaded and compiled once for the module
+    o = Orienter(tta=4)  # what the tool runs by default; loaded and compiled once for the module
+    assert os.path.realpath(o.checkpoint) == os.path.realpath(MODEL)
+    assert o.refine and os.path.basename(os.path.realpath(o.refine)) == "orient_tilted"
+    return o
 
 
 @pytest.mark.parametrize("category,k", KNOWN)
@@ -66,6 +70,8 @@ def test_shipped_tilted_model_serves_roughly_upright_inputs():
     assert os.path.realpath(tool_default()) == os.path.realpath(MODEL)
     assert _size(tilted) < 25e6
     config, network, env_params, params, d = load_model(tilted)
-    assert config["env"]["rotations"] == "hemisphere" and config["data"]["scan"] == "partial"
+    assert config["env"]["rotations"] == "hemisphere"
+    assert {e.get("scan", "complete") for e in config["data"]["mixture"]} >= {"complete", "partial"}
+    assert "flightgear" not in {e["source"] for e in config["data"]["mixture"]}  # the held-out collection
     o = Orienter(roughly_upright="y")
     assert os.path.realpath(o.checkpoint) == os.path.realpath(d) and o.predictor.rotations == "hemisphere"

@@ -184,21 +184,20 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
 
 
 def refine_from(network, env_params: E.EnvParams, kind: str, coarse: str, scorer: dict | None, params,
-                clouds: jax.Array, up0: jax.Array, tta: int = 1) -> dict:
-    """A second model refines a first answer (the *cascade*): each cloud (B, n, 3) is turned so that
-    its first answer ``up0`` (B, 3, input frame) is at +z (``a2c.partial_turn``, the shortest
-    turn), oriented by this model from there (``orient_copies``, ``tta`` copies), and the answer is
-    turned back into the input frame.  Returns ``orient_copies``'s dict, ``up`` and ``ups`` in the
-    input frame.  Meant for a full-sphere model's answer refined by a hemisphere model, which
-    assumes that up is within 90° of +z."""
+                clouds: jax.Array, up0: jax.Array) -> dict:
+    """A second model refines a first answer (the *cascade*): the K copies of each cloud
+    (B, K, n, 3) are turned so that its first answer ``up0`` (B, 3, input frame) is at +z
+    (``a2c.partial_turn``, the shortest turn), oriented by this model from there
+    (``orient_copies``), and the answers are turned back into the input frame.  Returns
+    ``orient_copies``'s dict with ``up`` and ``ups`` in the input frame.  Meant for a full-sphere
+    model's answer refined by a hemisphere model, which assumes that up is within 90° of +z."""
     from .a2c import partial_turn
 
-    b, n, _ = clouds.shape
+    b, k, n, _ = clouds.shape
     chex.assert_shape(up0, (b, 3))
     rot0 = jax.vmap(partial_turn)(up0, jnp.ones(b))  # its third column is up0
-    seen = jnp.einsum("bni,bij->bnj", clouds, rot0)  # rot0ᵀ p: up0 at +z
     o = orient_copies(network, env_params, kind, coarse, scorer, params,
-                      jnp.broadcast_to(seen[:, None], (b, max(1, int(tta)), n, 3)))
+                      jnp.einsum("bkni,bij->bknj", clouds, rot0))  # rot0ᵀ p: up0 at +z
     return dict(o, up=jnp.einsum("bij,bj->bi", rot0, o["up"]), ups=jnp.einsum("bij,bkj->bki", rot0, o["ups"]))
 
 
@@ -224,7 +223,7 @@ def make_cascade_eval(first: tuple, second: tuple, n_points: int, tta: tuple[int
 
         u1 = orient_copies(net1, env1, kind1, coarse1, sc1, p1, copies(max(1, tta[0])))["up"]
         u2 = orient_copies(net2, env2, kind2, coarse2, sc2, p2, copies(max(1, tta[1])))["up"]
-        uc = refine_from(net2, env2, kind2, coarse2, sc2, p2, state.points, u1, tta[1])["up"]
+        uc = refine_from(net2, env2, kind2, coarse2, sc2, p2, copies(max(1, tta[1])), u1)["up"]
         oracle = jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, env1).up_pred
         t = state.up_true
         return dict(agent=E.angle_deg(uc, t), first=E.angle_deg(u1, t), second=E.angle_deg(u2, t),

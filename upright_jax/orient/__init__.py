@@ -1,12 +1,15 @@
-"""Stand a folder of meshes and scans upright with the shipped model.
+"""Stand a folder of meshes and scans upright with the shipped models: the full-sphere model
+(``assets/models/orient``), whose answer the hemisphere model (``assets/models/orient_tilted``)
+refines (``--refine``, default ``auto``).
 
-    python -m upright_jax.orient INPUT... --out DIR [--checkpoint CKPT] [--up z|y] [--tta K]
-           [--report report.json] [--suffix S] [--split] [--rest-on-ground] [--dry-run] [--shard K/N]
+    python -m upright_jax.orient INPUT... --out DIR [--checkpoint CKPT] [--refine auto|none|CKPT] [--up z|y]
+           [--roughly-upright z|y] [--tta K] [--report report.json] [--suffix S] [--split] [--rest-on-ground]
+           [--dry-run] [--shard K/N]
 
 Python API::
 
     from upright_jax.orient import Orienter, orient_points, orient_mesh, orient_files
-    o = Orienter(checkpoint="assets/models/orient", tta=4)   # load once, reuse
+    o = Orienter(tta=4)                    # the shipped models; load once, reuse
     r = o.orient_points(points)            # OrientResult: up, rotation, tilt_deg, confidence, ...
     upright = r.apply(points)
     mesh2, r = o.orient_mesh(mesh)         # a rotated copy of a trimesh.Trimesh

@@ -26,6 +26,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "for OBJ/glTF), never upside down; the default model is then the shipped hemisphere "
                         "model assets/models/orient_tilted (a --checkpoint must be a hemisphere model or have an "
                         "axis head as its first guess, whose guess is then kept to that half)")
+    p.add_argument("--refine", default="auto", metavar="DIR",
+                   help="a hemisphere model that refines the model's answer (the cascade): 'auto' (default) is the "
+                        "shipped assets/models/orient_tilted when the shipped full-sphere model is used without "
+                        "--roughly-upright, and none otherwise; 'none' turns it off")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input (the sign variants of its principal "
                    "frame, or spins about z, as the model was trained; default 4)")
     p.add_argument("--report", default=None, help="report JSON (default: DIR/orient_report.json; with --shard, "
@@ -62,7 +66,7 @@ def main(argv=None, orienter=None) -> int:
             raise OrientError(f"--tta must be at least 1, got {args.tta}")
         rep_path = report_path(args)
         rep = orient_files(args.inputs, args.out, orienter, checkpoint=args.checkpoint, up=args.up, tta=args.tta,
-                           roughly_upright=args.roughly_upright,
+                           roughly_upright=args.roughly_upright, refine=args.refine,
                            suffix=args.suffix, split=args.split, rest_on_ground=args.rest_on_ground,
                            dry_run=args.dry_run, shard=args.shard, report=rep_path,
                            progress=not args.no_progress, batch_size=args.batch)

@@ -39,6 +39,16 @@ def default_checkpoint(roughly_upright: bool = False) -> str:
     return str(models / "orient")
 
 
+def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str | None:
+    """What ``refine="auto"`` resolves to: the shipped hemisphere model ``assets/models/orient_tilted``
+    when the shipped full-sphere model is used (no ``checkpoint``) without ``roughly_upright`` and the
+    hemisphere model is in this checkout; otherwise None."""
+    if checkpoint or roughly_upright:
+        return None
+    d = default_checkpoint(roughly_upright=True)
+    return d if os.path.basename(d) == "orient_tilted" else None
+
+
 @dataclasses.dataclass
 class OrientResult:
     """What the tool decided for one cloud, mesh or file.
@@ -105,32 +115,45 @@ class Orienter:
     ``checkpoint`` it loads the shipped hemisphere model ``assets/models/orient_tilted``.  The model
     must have its axis head as first guess (as ``assets/models/orient``), or have been trained under
     the paper's hemisphere rotations, for which +z is already the prior.
+
+    ``refine``: a hemisphere model that refines the model's answer (the cascade,
+    ``ModelPredictor(refine=)``): ``"auto"`` (the default) is the shipped hemisphere model when
+    the shipped full-sphere model is used without ``roughly_upright`` (the two together are the
+    shipped system, results/cascade.md), and nothing otherwise; ``None`` or ``"none"``: no
+    refinement; a path: that checkpoint.  It cannot be combined with ``roughly_upright``.
     """
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
                  up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG,
-                 roughly_upright: str | None = None):
+                 roughly_upright: str | None = None, refine: str | None = "auto"):
         if up not in ("z", "y"):
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
         if roughly_upright not in (None, "z", "y"):
             raise OrientError(f"--roughly-upright must be 'z' or 'y', got {roughly_upright!r}")
+        refine = default_refine(checkpoint, roughly_upright) if refine == "auto" else (
+            None if refine in (None, "none") else refine)
+        if refine and roughly_upright:
+            raise OrientError("--refine cannot be combined with --roughly-upright (which already uses a hemisphere "
+                              "model; pass --refine none)")
         if predictor is None:
             ckpt = checkpoint or default_checkpoint(roughly_upright is not None)
-            if not os.path.isdir(ckpt):
-                hint = (" (the shipped model is not in this checkout; pass --checkpoint RUN_DIR, a training "
-                        "workdir or a checkpoint folder)" if checkpoint is None else "")
-                raise OrientError(f"{ckpt}: no such checkpoint directory{hint}")
+            for d in (ckpt, refine):
+                if d and not os.path.isdir(d):
+                    hint = (" (the shipped model is not in this checkout; pass --checkpoint RUN_DIR, a training "
+                            "workdir or a checkpoint folder)" if checkpoint is None and d == ckpt else "")
+                    raise OrientError(f"{d}: no such checkpoint directory{hint}")
             from ..checkpoint import CheckpointError
             from .predict import ModelPredictor
 
             try:
-                predictor = ModelPredictor(ckpt, which, tta)
+                predictor = ModelPredictor(ckpt, which, tta, refine=refine)
             except CheckpointError as e:
                 raise OrientError(str(e)) from e
         if roughly_upright and hasattr(predictor, "set_coarse"):
             keep_to_upper_half(predictor)
         self.predictor = predictor
         self.checkpoint = getattr(predictor, "checkpoint", None)
+        self.refine = getattr(predictor, "refine", None)
         self.n_points = int(predictor.n_points)
         self.tta = int(getattr(predictor, "tta", 1))
         self.up_axis = up
@@ -323,7 +346,8 @@ def _round(x, d=6):
 def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoint: str | None = None,
                  up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
                  rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
-                 progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None) -> dict:
+                 progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None,
+                 refine: str | None = "auto") -> dict:
     """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
     (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
 
@@ -352,7 +376,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                           f"choose another --out, or give --suffix S to name the outputs STEM+S+EXT")
     if orienter is None:
         orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size,
-                            roughly_upright=roughly_upright)
+                            roughly_upright=roughly_upright, refine=refine)
 
     def protect(p):
         return os.path.realpath(p) in inputs_real
@@ -475,7 +499,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "entries_failed": failed,
         "already_upright": sum(1 for e in entries if e["already_upright"]),
         "seconds": round(seconds, 3), "files_per_s": round(len(plan) / seconds, 3) if seconds > 0 else None,
-        "checkpoint": orienter.checkpoint, "tta": orienter.tta, "up_axis": orienter.up_axis,
+        "checkpoint": orienter.checkpoint, "refine": getattr(orienter, "refine", None), "tta": orienter.tta,
+        "up_axis": orienter.up_axis,
         "roughly_upright": getattr(orienter, "roughly_upright", None), "out": out,
         "dry_run": bool(dry_run), "split": bool(split), "rest_on_ground": bool(rest_on_ground),
         "suffix": suffix, "shard": f"{shard[0]}/{shard[1]}" if shard else None, "errors": errors,

@@ -51,23 +51,42 @@ class FunctionPredictor:
         return {"up": ups, "confidence": np.full(b, 0.5), "steps": np.zeros(b, np.int32)}
 
 
-def _predict(network, env_params, kind, coarse, scorer, params, clouds):
-    """The jitted body of ``ModelPredictor``: (B, K, n, 3) → dict of (B, ...) arrays; the model runs
-    exactly as in evaluation (``eval.orient_copies``)."""
+def _confidence(o: dict) -> dict:
+    """``orient_copies``'s outputs (B, K, ...) → the predictor's ``up``, ``ups``, ``confidence``,
+    ``agreement`` and ``self_check`` (see ``ModelPredictor``)."""
     import jax.numpy as jnp
 
     from .. import env as E
-    from ..eval import orient_copies
 
-    o = orient_copies(network, env_params, kind, coarse, scorer, params, clouds)
     ups, up = o["ups"], o["up"]
     spread = E.angle_deg(ups, up[:, None])  # (B, K): each copy against the consensus
     check = o["check_deg"]
     s2 = 2.0 * CONF_SIGMA_DEG**2
-    return {"up": up, "ups": ups, "steps": o["moves"][:, 0],
+    return {"up": up, "ups": ups,
             "confidence": jnp.exp(-(spread**2 + check**2) / s2).mean(axis=1),
             "agreement": jnp.exp(-spread**2 / s2).mean(axis=1),
             "self_check": jnp.exp(-check**2 / s2).mean(axis=1)}
+
+
+def _predict(network, env_params, kind, coarse, scorer, params, clouds):
+    """The jitted body of ``ModelPredictor``: (B, K, n, 3) → dict of (B, ...) arrays; the model runs
+    exactly as in evaluation (``eval.orient_copies``)."""
+    from ..eval import orient_copies
+
+    o = orient_copies(network, env_params, kind, coarse, scorer, params, clouds)
+    return {**_confidence(o), "steps": o["moves"][:, 0]}
+
+
+def _predict_cascade(first, second, params, clouds):
+    """The jitted body of ``ModelPredictor`` with ``refine``: the first model's answer refined by the
+    second (``eval.refine_from``, as ``eval.make_cascade_eval`` scores it); the confidence is the
+    second's, ``steps`` both models' turns, ``first_up`` the first model's answer."""
+    from ..eval import orient_copies, refine_from
+
+    p1, p2 = params
+    o1 = orient_copies(*first, p1, clouds)
+    o2 = refine_from(*second, p2, clouds, o1["up"])
+    return {**_confidence(o2), "steps": o1["moves"][:, 0] + o2["moves"][:, 0], "first_up": o1["up"]}
 
 
 class ModelPredictor:
@@ -86,9 +105,15 @@ class ModelPredictor:
     ``model.kind = "scorer"``, the critic's tilt of its final view).  Both parts are also returned
     (``agreement``, ``self_check``).  A model whose config sets ``eval.coarse`` starts every copy
     from that first guess (``eval.coarse_start``), as its validation did; ``coarse`` replaces it.
+
+    ``refine``: a second checkpoint, an agent trained under hemisphere rotations, that refines this
+    one's answer (the cascade, ``eval.refine_from``): the copies are turned so that the answer is
+    at +z and oriented again by it; the confidence is then the second model's.  One of another
+    kind, or one that sees another number of points, raises ``CheckpointError``.
     """
 
-    def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None):
+    def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None,
+                 refine: str | None = None):
         from ..eval import load_model
 
         self.config, self.network, self.env_params, self.params, self.checkpoint = load_model(checkpoint, which)
@@ -96,6 +121,19 @@ class ModelPredictor:
         self.n_points = int(self.config["env"]["n_points"])
         self.rotations = self.config["env"]["rotations"]
         self.tta = max(1, int(tta))
+        self.refine, self._second = None, None
+        if refine:
+            from ..checkpoint import CheckpointError
+
+            c2, net2, env2, p2, d2 = load_model(refine, which)
+            if c2["env"]["rotations"] != "hemisphere" or c2["model"]["kind"] != "actor_critic":
+                raise CheckpointError(f"{d2}: a refining model must be an agent trained under hemisphere rotations "
+                                      f"(this one: {c2['model']['kind']}, {c2['env']['rotations']!r} rotations)")
+            if int(c2["env"]["n_points"]) != self.n_points:
+                raise CheckpointError(f"{d2}: the refining model sees {c2['env']['n_points']} points, "
+                                      f"{self.checkpoint} sees {self.n_points}")
+            self.refine = d2
+            self._second = ((net2, env2, c2["model"]["kind"], c2["eval"].get("coarse", "none"), c2["scorer"]), p2)
         self.set_coarse(coarse or self.config["eval"].get("coarse", "none"))
 
     def set_coarse(self, coarse: str) -> None:
@@ -103,10 +141,14 @@ class ModelPredictor:
         import jax
 
         self.coarse = coarse
-        self._fn = jax.jit(functools.partial(_predict, self.network, self.env_params, self.kind, self.coarse,
-                                             self.config["scorer"]))
+        first = (self.network, self.env_params, self.kind, self.coarse, self.config["scorer"])
+        if self._second is None:
+            self._fn, self._params = jax.jit(functools.partial(_predict, *first)), self.params
+        else:
+            self._fn = jax.jit(functools.partial(_predict_cascade, first, self._second[0]))
+            self._params = (self.params, self._second[1])
 
     def __call__(self, clouds):
         import jax.numpy as jnp
 
-        return self._fn(self.params, jnp.asarray(clouds, jnp.float32))
+        return self._fn(self._params, jnp.asarray(clouds, jnp.float32))
