@@ -148,11 +148,13 @@ def test_refine_from_turns_the_cloud_to_the_first_answer_and_its_answer_back():
     u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
     R = jax.vmap(partial_turn)(u, jnp.ones(4))
     moved = jnp.einsum("bij,bnj->bni", R, clouds)  # R p
-    at_z = refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params, clouds[:, None],
-                       jnp.broadcast_to(E.Z, (4, 3)))["up"]
-    plain = orient_copies(tr.network, tr.env_params, "actor_critic", "none", None, net_params, clouds[:, None])["up"]
+    refine = jax.jit(lambda c, u0: refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params,
+                                               c[:, None], u0)["up"])  # one compile for both calls
+    at_z = refine(clouds, jnp.broadcast_to(E.Z, (4, 3)))
+    plain = jax.jit(lambda c: orient_copies(tr.network, tr.env_params, "actor_critic", "none", None, net_params,
+                                            c[:, None])["up"])(clouds)
     np.testing.assert_allclose(np.asarray(at_z), np.asarray(plain), atol=1e-5)  # from ẑ: no turn at all
-    turned = refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params, moved[:, None], u)["up"]
+    turned = refine(moved, u)
     np.testing.assert_allclose(np.asarray(turned), np.asarray(jnp.einsum("bij,bj->bi", R, at_z)), atol=1e-4)
 
 

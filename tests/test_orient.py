@@ -604,7 +604,7 @@ def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_che
     from upright_jax.a2c import make_trainer
     from upright_jax.checkpoint import Checkpointer, CheckpointError
     from upright_jax.config import load_config
-    from upright_jax.eval import orient_copies, refine_from
+    from upright_jax.eval import refine_from
     from upright_jax.orient.predict import ModelPredictor
 
     cfg = load_config("tiny", ["env.rotations=hemisphere"])
@@ -617,18 +617,20 @@ def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_che
     both = ModelPredictor(tiny_checkpoints["pca"], tta=2, refine=wd)
     assert both.refine and first.refine is None
     o = Orienter(both, batch_size=4)
-    clouds = jnp.asarray(np.stack([o.sample(tilted_shape().vertices @ R.T)
-                                   for R in (np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]))]))
+    flips = (np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0]))
+    meshes = [tilted_shape().vertices @ R.T for R in flips]
+    clouds = jnp.asarray(np.stack([o.sample(m) for m in meshes]))
     out = both(clouds)
     u1 = first(clouds)["up"]
-    expect = refine_from(second.network, second.env_params, "actor_critic", "none", None, second.params, clouds, u1)
-    np.testing.assert_allclose(np.asarray(out["up"]), np.asarray(expect["up"]), atol=1e-5)
+    expect = jax.jit(lambda c, u: refine_from(second.network, second.env_params, "actor_critic", "none", None,
+                                              second.params, c, u)["up"])(clouds, u1)
+    np.testing.assert_allclose(np.asarray(out["up"]), np.asarray(expect), atol=1e-5)
     np.testing.assert_allclose(np.asarray(out["first_up"]), np.asarray(u1), atol=1e-6)
-    alone = orient_copies(second.network, second.env_params, "actor_critic", "none", None, second.params, clouds)
-    assert not np.allclose(np.asarray(out["up"]), np.asarray(alone["up"]), atol=1e-3)  # it did start elsewhere
+    assert not np.allclose(np.asarray(out["up"]), np.asarray(second(clouds)["up"]), atol=1e-3)  # started elsewhere
     assert np.all((0 <= np.asarray(out["confidence"])) & (np.asarray(out["confidence"]) <= 1))
-    r = o.orient_points(tilted_shape().vertices)
-    assert np.isclose(np.linalg.norm(r.up), 1.0) and "first_up" in r.extra
+    res = o.orient_clouds(meshes)  # the same batch shape: no new compile
+    np.testing.assert_allclose(np.stack([r.up for r in res]), np.asarray(out["up"]), atol=1e-5)
+    assert "first_up" in res[0].extra
     with pytest.raises(CheckpointError, match="refining model must be an agent trained under hemisphere"):
         ModelPredictor(tiny_checkpoints["pca"], refine=tiny_checkpoints["identity"])
     with pytest.raises(OrientError, match="--refine cannot be combined"):
