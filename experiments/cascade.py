@@ -46,7 +46,7 @@ def main(argv=None) -> int:
 
     from eval_suite import dataset_for
     from upright_jax.config import save_json_atomic
-    from upright_jax.data.dataset import atomic_write
+    from upright_jax.data.dataset import atomic_write_text
     from upright_jax.eval import evaluate_errors, load_model, make_cascade_eval, summarize
 
     t0 = time.time()
@@ -96,11 +96,7 @@ def main(argv=None) -> int:
                           "first": os.path.relpath(d1, REPO), "second": os.path.relpath(d2, REPO),
                           "seconds": took, "results": rows}, args.json)
     if args.md:
-        def _w(tmp):
-            with open(tmp, "w") as f:
-                f.write("\n".join(md) + "\n")
-
-        atomic_write(args.md, _w)
+        atomic_write_text(args.md, "\n".join(md) + "\n")
     return 0
 
 

@@ -24,7 +24,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from upright_jax.config import save_json_atomic  # noqa: E402
-from upright_jax.data.dataset import atomic_write
+from upright_jax.data.dataset import atomic_write_text
 from upright_jax.data.sources import get_dataset, named_source
 from upright_jax.eval import (COARSE_MODES, PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report,  # noqa: E402
                               stable_pose_errors, summarize)
@@ -119,11 +119,7 @@ def main():
                           "checkpoint": os.path.relpath(ckpt), "trained_on": trained_on, "config": config["name"],
                           "seconds": took, "results": results}, args.json)
     if args.md:
-        def _w(tmp):
-            with open(tmp, "w") as f:
-                f.write("\n".join(md) + "\n")
-
-        atomic_write(args.md, _w)
+        atomic_write_text(args.md, "\n".join(md) + "\n")
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ import trimesh
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-from upright_jax.data.dataset import atomic_write, split_by_name  # noqa: E402
+from upright_jax.data.dataset import atomic_write_text, split_by_name  # noqa: E402
 from upright_jax.orient.geometry import angle_deg, pca_up  # noqa: E402
 
 THRESHOLDS = (15, 10, 5)
@@ -324,11 +324,7 @@ def to_markdown(res: dict) -> str:
 
 
 def write_text(path: str, text: str) -> None:
-    def w(tmp):
-        with open(tmp, "w") as f:
-            f.write(text)
-
-    atomic_write(path, w)
+    atomic_write_text(path, text)
 
 
 def main():

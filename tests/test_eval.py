@@ -62,13 +62,17 @@ class _ReadsTheUp:
         return m / jnp.linalg.norm(m, axis=-1, keepdims=True)
 
 
+def _up_clouds(n: int = 6, seed: int = 0):
+    """``n`` random unit up vectors, and clouds of 16 points that are each its up vector."""
+    up = np.random.default_rng(seed).normal(size=(n, 3)).astype(np.float32)
+    up /= np.linalg.norm(up, axis=-1, keepdims=True)
+    return up, np.repeat(up[:, None], 16, axis=1)
+
+
 def test_tta_through_make_batch_eval_on_a_perfect_predictor_changes_nothing():
     from upright_jax.eval import evaluate_errors, make_batch_eval
 
-    rng = np.random.default_rng(0)
-    up = rng.normal(size=(6, 3)).astype(np.float32)
-    up /= np.linalg.norm(up, axis=-1, keepdims=True)
-    pts = np.repeat(up[:, None], 16, axis=1)
+    up, pts = _up_clouds()
     params = E.make_params((4.0,), t_max=3, rotations="sphere")
     out = {}
     for k in (1, 3):  # K spins about z, turned back and combined robustly
@@ -161,10 +165,7 @@ def test_refine_from_turns_the_cloud_to_the_first_answer_and_its_answer_back():
 def test_cascade_eval_scores_each_stage_on_the_same_samples():
     from upright_jax.eval import evaluate_errors, make_batch_eval, make_cascade_eval
 
-    rng = np.random.default_rng(0)
-    up = rng.normal(size=(6, 3)).astype(np.float32)
-    up /= np.linalg.norm(up, axis=-1, keepdims=True)
-    pts = np.repeat(up[:, None], 16, axis=1)
+    up, pts = _up_clouds()
     sphere = E.make_params((4.0,), t_max=3, rotations="sphere")
     hemi = E.make_params((4.0,), t_max=3, rotations="hemisphere")
     model = (_ReadsTheUp(), sphere, "basenet", "none", None)

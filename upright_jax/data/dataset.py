@@ -179,6 +179,15 @@ def atomic_write(path: str, write_fn, suffix: str = "") -> None:
         raise
 
 
+def atomic_write_text(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through ``atomic_write``."""
+    def _w(tmp):
+        with open(tmp, "w") as f:
+            f.write(text)
+
+    atomic_write(path, _w)
+
+
 def save_dataset(ds: ShapeDataset, path: str) -> None:
     ds.validate(path)
 
