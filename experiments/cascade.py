@@ -10,7 +10,8 @@ i)``): the cascade, each model alone, doing nothing and the first model's greedy
     python experiments/cascade.py [--first DIR] [--second DIR] --on sh3d:val sh3d_partial:val ...
            [--rotations sphere hemisphere] [--tta 1 4] [--md results/cascade.md] [--json results/cascade.json]
 
-``--tta K`` gives each model K copies.  The second model alone starts from the input frame: under
+``--tta K`` gives each model K copies (``--tta-second M``: M for the second; the orient tool refines
+one copy, ``--tta 4 --tta-second 1``).  The second model alone starts from the input frame: under
 sphere rotations it is out of its domain, and that row shows it.
 """
 
@@ -39,6 +40,8 @@ def main(argv=None) -> int:
                     metavar="SOURCE:SPLIT")
     ap.add_argument("--rotations", nargs="+", default=["sphere"], choices=["hemisphere", "sphere"])
     ap.add_argument("--tta", nargs="+", type=int, default=[1])
+    ap.add_argument("--tta-second", type=int, default=None,
+                    help="copies for the second model (default: each --tta value; the orient tool uses 1)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--md", default=None)
     ap.add_argument("--json", default=None)
@@ -79,12 +82,14 @@ def main(argv=None) -> int:
                 run = make_cascade_eval((net1, env1.replace(rotations=rot), c1["model"]["kind"],
                                          c1["eval"].get("coarse", "none"), c1["scorer"]),
                                         (net2, env2, c2["model"]["kind"], c2["eval"].get("coarse", "none"),
-                                         c2["scorer"]), c1["env"]["n_points"], (tta, tta))
+                                         c2["scorer"]), c1["env"]["n_points"], (tta, args.tta_second or tta))
                 err = evaluate_errors(run, (p1, p2), ds.points, ds.up, args.seed, 64)
                 s = {k: summarize(v) for k, v in err.items()}
-                rows.append({"on": item, "rotations": rot, "tta": tta, "n": len(ds), **s})
+                rows.append({"on": item, "rotations": rot, "tta": tta, "tta_second": args.tta_second or tta,
+                             "n": len(ds), **s})
                 rl = "as scanned" if rot == "none" else rot
-                line = (f"| {item} | {rl} | {tta} | {len(ds)} | **{fmt(s['agent'])}** | {fmt(s['first'])} | "
+                tl = f"{tta}, {args.tta_second}" if args.tta_second else f"{tta}"
+                line = (f"| {item} | {rl} | {tl} | {len(ds)} | **{fmt(s['agent'])}** | {fmt(s['first'])} | "
                         f"{fmt(s['second'])} | {fmt(s['identity'])} | {fmt(s['oracle'])} | "
                         f"{s['agent']['mean_err_deg']:.1f}° / {s['agent']['median_err_deg']:.1f}° |")
                 print(line, flush=True)

@@ -252,7 +252,9 @@ def signal_scores(files: dict, checkpoint, tta: int) -> dict:
     preds = o.predict(clouds)
     err = np.array([angle_deg(p["up"], t) for p, t in zip(preds, truth)])
     out = {}
-    for k in ("confidence", "agreement", "self_check"):
+    for k in ("confidence", "agreement", "self_check", "first_confidence", "refine_confidence"):
+        if k not in preds[0]:  # the last two: only for the cascade (--refine)
+            continue
         sc = np.array([float(p[k]) for p in preds])
         out[k] = {"auroc15": auroc(sc, err <= 15), "calibration": calibration(sc, err)}
     return out
@@ -288,7 +290,9 @@ def fmt_acc(s):
 
 def to_markdown(res: dict) -> str:
     L = [f"# `python -m upright_jax.orient` on real files ({res['date']})", "",
-         f"Checkpoint: `{res['checkpoint']}`; TTA K = {res['tta']}; seed {res['seed']}; "
+         f"Checkpoint: `{res['checkpoint']}`"
+         + (f", refined by `{res['refine']}` (the cascade)" if res.get("refine") else "")
+         + f"; TTA K = {res['tta']}; seed {res['seed']}; "
          f"{res['machine']}.", "",
          "| files | format | n | tool ≤15 / ≤10 / ≤5 | tool mean / median | do nothing | PCA axis (best variant) |",
          "|---|---|---|---|---|---|---|"]
@@ -365,7 +369,8 @@ def main():
                               os.path.join(tmp, "report.json"))
     print(f"  {line}  [{wall:.1f} s wall]", flush=True)
 
-    res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"], "tta": args.tta,
+    res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"],
+           "refine": rep["summary"].get("refine"), "tta": args.tta,
            "seed": args.seed,
            "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
            + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,

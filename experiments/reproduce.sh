@@ -105,6 +105,9 @@ python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on s
 # the cascade (the orient tool's default): the full-sphere model refined by the hemisphere model
 python experiments/cascade.py --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
   flightgear_partial:all procedural:test --rotations sphere --tta 1 4 --md results/cascade.md --json results/cascade.json
+python experiments/cascade.py --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
+  flightgear_partial:all procedural:test --rotations sphere --tta 4 --tta-second 1 --md results/cascade_tool.md --json results/cascade_tool.json
+python experiments/orient_files.py --signals --out results/orient_files_cascade   # the tool's default, the cascade
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type

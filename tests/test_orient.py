@@ -594,8 +594,9 @@ def test_roughly_upright_keeps_the_axis_heads_guess_to_the_upper_half(tiny_check
 
 
 def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_checkpoints, tmp_path):
-    """``ModelPredictor(refine=)``: the first model's answer, refined by a hemisphere model from the
-    frame that puts it at +z (``eval.refine_from``); a full-sphere model is refused as the second,
+    """``ModelPredictor(refine=)``: the first model's answer (K copies), refined by a hemisphere
+    model on the first copy from the frame that puts it at +z (``eval.refine_from``); the
+    confidence is the lower of the two; a full-sphere model is refused as the second,
     and so is ``--refine`` beside ``--roughly-upright``.  ``refine="auto"`` with a given checkpoint
     refines nothing."""
     import jax
@@ -623,11 +624,13 @@ def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_che
     out = both(clouds)
     u1 = first(clouds)["up"]
     expect = jax.jit(lambda c, u: refine_from(second.network, second.env_params, "actor_critic", "none", None,
-                                              second.params, c, u)["up"])(clouds, u1)
+                                              second.params, c[:, :1], u)["up"])(clouds, u1)  # its first copy
     np.testing.assert_allclose(np.asarray(out["up"]), np.asarray(expect), atol=1e-5)
     np.testing.assert_allclose(np.asarray(out["first_up"]), np.asarray(u1), atol=1e-6)
     assert not np.allclose(np.asarray(out["up"]), np.asarray(second(clouds)["up"]), atol=1e-3)  # started elsewhere
-    assert np.all((0 <= np.asarray(out["confidence"])) & (np.asarray(out["confidence"]) <= 1))
+    np.testing.assert_allclose(np.asarray(out["confidence"]),
+                               np.minimum(np.asarray(out["first_confidence"]), np.asarray(out["refine_confidence"])))
+    np.testing.assert_allclose(np.asarray(out["first_confidence"]), np.asarray(first(clouds)["confidence"]), atol=1e-5)
     res = o.orient_clouds(meshes)  # the same batch shape: no new compile
     np.testing.assert_allclose(np.stack([r.up for r in res]), np.asarray(out["up"]), atol=1e-5)
     assert "first_up" in res[0].extra

@@ -79,14 +79,24 @@ def _predict(network, env_params, kind, coarse, scorer, params, clouds):
 
 def _predict_cascade(first, second, params, clouds):
     """The jitted body of ``ModelPredictor`` with ``refine``: the first model's answer refined by the
-    second (``eval.refine_from``, as ``eval.make_cascade_eval`` scores it); the confidence is the
-    second's, ``steps`` both models' turns, ``first_up`` the first model's answer."""
+    second (``eval.refine_from``, as ``eval.make_cascade_eval`` scores it with ``tta = (K, 1)``),
+    which refines the first of the K copies only.  The confidence is the
+    lower of the two models' (the second cannot see a first answer that is upside down: it only
+    turns within the upper half), both are returned (``first_confidence``, ``refine_confidence``);
+    ``agreement`` and ``self_check`` are the second's, ``steps`` both models' turns, ``first_up``
+    the first model's answer."""
+    import jax.numpy as jnp
+
     from ..eval import orient_copies, refine_from
 
     p1, p2 = params
     o1 = orient_copies(*first, p1, clouds)
-    o2 = refine_from(*second, p2, clouds, o1["up"])
-    return {**_confidence(o2), "steps": o1["moves"][:, 0] + o2["moves"][:, 0], "first_up": o1["up"]}
+    c1 = _confidence(o1)
+    o2 = refine_from(*second, p2, clouds[:, :1], o1["up"])  # one copy: more gained nothing (results/cascade.md)
+    c2 = _confidence(o2)
+    return {**c2, "confidence": jnp.minimum(c1["confidence"], c2["confidence"]),
+            "first_confidence": c1["confidence"], "refine_confidence": c2["confidence"],
+            "steps": o1["moves"][:, 0] + o2["moves"][:, 0], "first_up": o1["up"]}
 
 
 class ModelPredictor:
@@ -108,7 +118,7 @@ class ModelPredictor:
 
     ``refine``: a second checkpoint, an agent trained under hemisphere rotations, that refines this
     one's answer (the cascade, ``eval.refine_from``): the copies are turned so that the answer is
-    at +z and oriented again by it; the confidence is then the second model's.  One of another
+    at +z and oriented again by it; the confidence is then the lower of the two models'.  One of another
     kind, or one that sees another number of points, raises ``CheckpointError``.
     """
 
