@@ -52,9 +52,15 @@ def main(argv=None) -> int:
     from upright_jax.data.dataset import atomic_write_text
     from upright_jax.eval import evaluate_errors, load_model, make_cascade_eval, summarize
 
+    from upright_jax.checkpoint import CheckpointError
+
     t0 = time.time()
-    c1, net1, env1, p1, d1 = load_model(args.first)
-    c2, net2, env2, p2, d2 = load_model(args.second)
+    try:
+        c1, net1, env1, p1, d1 = load_model(args.first)
+        c2, net2, env2, p2, d2 = load_model(args.second)
+    except CheckpointError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     if c2["env"]["rotations"] != "hemisphere":
         print(f"error: {args.second}: the second model must be a hemisphere model (it was trained under "
               f"{c2['env']['rotations']!r} rotations)", file=sys.stderr)
