@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     from eval_suite import dataset_for
     from upright_jax.config import save_json_atomic
     from upright_jax.data.dataset import atomic_write_text
-    from upright_jax.eval import evaluate_errors, load_model, make_cascade_eval, summarize
+    from upright_jax.eval import check_refiner, evaluate_errors, load_model, make_cascade_eval, model_spec, summarize
 
     from upright_jax.checkpoint import CheckpointError
 
@@ -58,16 +58,9 @@ def main(argv=None) -> int:
     try:
         c1, net1, env1, p1, d1 = load_model(args.first)
         c2, net2, env2, p2, d2 = load_model(args.second)
+        check_refiner(c1, c2, d2)
     except CheckpointError as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
-    if c2["env"]["rotations"] != "hemisphere":
-        print(f"error: {args.second}: the second model must be a hemisphere model (it was trained under "
-              f"{c2['env']['rotations']!r} rotations)", file=sys.stderr)
-        return 2
-    if c1["env"]["n_points"] != c2["env"]["n_points"]:
-        print(f"error: the two models see different point counts ({c1['env']['n_points']} and "
-              f"{c2['env']['n_points']})", file=sys.stderr)
         return 2
 
     def label(c, d):
@@ -85,10 +78,8 @@ def main(argv=None) -> int:
         ds, split = dataset_for(item, c1)
         for rot in (["none"] if ds.prerotated else args.rotations):
             for tta in args.tta:
-                run = make_cascade_eval((net1, env1.replace(rotations=rot), c1["model"]["kind"],
-                                         c1["eval"].get("coarse", "none"), c1["scorer"]),
-                                        (net2, env2, c2["model"]["kind"], c2["eval"].get("coarse", "none"),
-                                         c2["scorer"]), c1["env"]["n_points"], (tta, args.tta_second or tta))
+                run = make_cascade_eval(model_spec(c1, net1, env1.replace(rotations=rot)), model_spec(c2, net2, env2),
+                                        c1["env"]["n_points"], (tta, args.tta_second or tta))
                 err = evaluate_errors(run, (p1, p2), ds.points, ds.up, args.seed, 64)
                 s = {k: summarize(v) for k, v in err.items()}
                 rows.append({"on": item, "rotations": rot, "tta": tta, "tta_second": args.tta_second or tta,

@@ -201,6 +201,26 @@ def refine_from(network, env_params: E.EnvParams, kind: str, coarse: str, scorer
     return dict(o, up=jnp.einsum("bij,bj->bi", rot0, o["up"]), ups=jnp.einsum("bij,bkj->bki", rot0, o["ups"]))
 
 
+def model_spec(config: dict, network, env_params: E.EnvParams) -> tuple:
+    """``(network, env_params, kind, coarse, scorer)``: how ``orient_copies`` and ``refine_from``
+    run a loaded model (its ``eval.coarse`` first guess, its scorer settings)."""
+    return (network, env_params, config["model"]["kind"], config["eval"].get("coarse", "none"), config["scorer"])
+
+
+def check_refiner(first: dict, second: dict, where: str) -> None:
+    """Raise ``CheckpointError`` unless the model of config ``second`` (its folder: ``where``) can
+    refine the answers of the model of config ``first``: an agent trained under hemisphere
+    rotations that sees as many points."""
+    from .checkpoint import CheckpointError
+
+    if second["env"]["rotations"] != "hemisphere" or second["model"]["kind"] != "actor_critic":
+        raise CheckpointError(f"{where}: a refining model must be an agent trained under hemisphere rotations "
+                              f"(this one: {second['model']['kind']}, {second['env']['rotations']!r} rotations)")
+    if int(second["env"]["n_points"]) != int(first["env"]["n_points"]):
+        raise CheckpointError(f"{where}: the refining model sees {second['env']['n_points']} points, "
+                              f"the first model {first['env']['n_points']}")
+
+
 def make_cascade_eval(first: tuple, second: tuple, n_points: int, tta: tuple[int, int] = (1, 1)):
     """``make_batch_eval`` for the cascade: ``first`` and ``second`` are each ``(network,
     env_params, kind, coarse, scorer)``; the samples (rotations and points) are drawn with the

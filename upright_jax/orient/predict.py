@@ -133,17 +133,12 @@ class ModelPredictor:
         self.tta = max(1, int(tta))
         self.refine, self._second = None, None
         if refine:
-            from ..checkpoint import CheckpointError
+            from ..eval import check_refiner, model_spec
 
             c2, net2, env2, p2, d2 = load_model(refine, which)
-            if c2["env"]["rotations"] != "hemisphere" or c2["model"]["kind"] != "actor_critic":
-                raise CheckpointError(f"{d2}: a refining model must be an agent trained under hemisphere rotations "
-                                      f"(this one: {c2['model']['kind']}, {c2['env']['rotations']!r} rotations)")
-            if int(c2["env"]["n_points"]) != self.n_points:
-                raise CheckpointError(f"{d2}: the refining model sees {c2['env']['n_points']} points, "
-                                      f"{self.checkpoint} sees {self.n_points}")
+            check_refiner(self.config, c2, d2)
             self.refine = d2
-            self._second = ((net2, env2, c2["model"]["kind"], c2["eval"].get("coarse", "none"), c2["scorer"]), p2)
+            self._second = (model_spec(c2, net2, env2), p2)
         self.set_coarse(coarse or self.config["eval"].get("coarse", "none"))
 
     def set_coarse(self, coarse: str) -> None:
@@ -151,7 +146,7 @@ class ModelPredictor:
         import jax
 
         self.coarse = coarse
-        first = (self.network, self.env_params, self.kind, self.coarse, self.config["scorer"])
+        first = (self.network, self.env_params, self.kind, self.coarse, self.config["scorer"])  # coarse: as set
         if self._second is None:
             self._fn, self._params = jax.jit(functools.partial(_predict, *first)), self.params
         else:
