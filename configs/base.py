@@ -43,7 +43,9 @@ def get_config():
             "n_points": 2048,  # points the agent sees, resampled from the cache every draw
         },
         "model": {
-            "kind": "actor_critic",  # actor_critic | basenet | scorer (the value-greedy agent, scorer.py)
+            # actor_critic | basenet | scorer (the value-greedy agent, scorer.py) | direction (the
+            # direction classifier: one pass, a distribution over directions_grid's up vectors)
+            "kind": "actor_critic",
             "encoder": [64, 128, 1024],
             "fc": [512, 256, 128],
             "lstm": 128,
@@ -57,6 +59,9 @@ def get_config():
             "axis_head": False,
             # the scorer's pooling over points: max (PointNet) | max_mean (max and mean concatenated)
             "pool": "max",
+            # model.kind = "direction": the grid of up directions it scores (networks.direction_grid;
+            # 3 = 218 directions about 14° apart, covering radius 12.6°)
+            "directions": 3,
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update
@@ -122,6 +127,19 @@ def get_config():
             "rivals": False,
             # the tilt regression covers views tilted by at most this (180 = all views)
             "regress_max_deg": 180.0,
+        },
+        # model.kind = "direction": cross-entropy against a soft target over the grid,
+        # q_j ∝ exp(-(1 - cos θ_j) / (1 - cos tau_deg)), θ_j the angle of direction j from the true up
+        "direction": {
+            "tau_deg": 10.0,
+            # the observed (principal) frame turned by a random rotation of up to this many degrees,
+            # so that an unsteady principal axis does not matter
+            "jitter_deg": 10.0,
+            # a random sign flip of each observed axis (mirror images: up stays up), 8 variants
+            "reflect": True,
+            # at test time the eight sign flips of the observed frame, their distributions averaged
+            # (the answer is then the same for every sign of the principal axes)
+            "symmetrize": True,
         },
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)

@@ -26,7 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from upright_jax.config import save_json_atomic  # noqa: E402
 from upright_jax.data.dataset import atomic_write_text
 from upright_jax.data.sources import get_dataset, named_source
-from upright_jax.eval import (COARSE_MODES, PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report,  # noqa: E402
+from upright_jax.eval import (COARSE_MODES, PCA_BASELINES, evaluate_errors, kind_settings, load_model, make_batch_eval, report,  # noqa: E402
                               stable_pose_errors, summarize)
 
 
@@ -85,7 +85,7 @@ def main():
                 if ck not in runs:  # one compiled function per setting (and per cloud size)
                     runs[ck] = make_batch_eval(network, env_params.replace(rotations=ck[0]), config["model"]["kind"],
                                                config["env"]["n_points"], tta, coarse, args.baselines,
-                                               scorer=config["scorer"])
+                                               scorer=kind_settings(config))
                 run = runs[ck]
                 errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
                 rep = report(errors, ds.category, ds.category_names)

@@ -18,7 +18,7 @@
    as OBJ) through the CLI, end to end; the time and files per second (target: 20 s on 2 cores).
 
 Writes ``OUT.md`` and ``OUT.json`` and prints the total time.  The meshes come from the
-Debian packages unpacked under /work/pkgs (see the README's data commands); ``--sh3d-root`` and
+Debian packages unpacked under $PKGS (default /tmp/pkgs; see the README's data commands); ``--sh3d-root`` and
 ``--fg-root`` point elsewhere.
 """
 
@@ -37,6 +37,7 @@ import numpy as np
 import trimesh
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PKGS = os.environ.get("PKGS", "/tmp/pkgs")  # the unpacked Debian packages (README, data commands)
 sys.path.insert(0, REPO)
 
 from upright_jax.data.dataset import atomic_write_text, split_by_name  # noqa: E402
@@ -197,11 +198,14 @@ def calibration(conf, err) -> list[dict]:
     return rows
 
 
-def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str, extra=()) -> tuple[dict, float, str]:
+def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str, extra=(),
+            refine: str | None = None) -> tuple[dict, float, str]:
     cmd = [sys.executable, "-m", "upright_jax.orient", folder, "--out", out, "--tta", str(tta), "--report", report,
            "--no-progress", *extra]
     if checkpoint:
         cmd += ["--checkpoint", checkpoint]
+    if refine:
+        cmd += ["--refine", refine]
     t0 = time.time()
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     wall = time.time() - t0
@@ -231,14 +235,14 @@ def score_set(rows, rep):
                 failed=failed, err=err, conf=conf)
 
 
-def signal_scores(files: dict, checkpoint, tta: int) -> dict:
+def signal_scores(files: dict, checkpoint, tta: int, refine: str | None = None) -> dict:
     """The confidence's two parts, in process on the same files (``--signals``): for each of
     ``confidence``, ``agreement`` (TTA spread) and ``self_check`` (auxiliary head at the final
     state), the AUROC for ≤15° and the calibration table."""
     from upright_jax.orient import Orienter, read_document
     from upright_jax.orient.core import check_points
 
-    o = Orienter(checkpoint=checkpoint, tta=tta)
+    o = Orienter(checkpoint=checkpoint, tta=tta, refine=refine or "auto")
     clouds, truth = [], []
     for rows in files.values():
         for r in rows:
@@ -334,12 +338,13 @@ def write_text(path: str, text: str) -> None:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
+    ap.add_argument("--refine", default=None, help="passed to the tool's --refine (default: the tool's, auto)")
     ap.add_argument("--max-files", type=int, default=0, help="at most N meshes per collection (0: all)")
     ap.add_argument("--tta", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--sh3d-root", default="/work/pkgs/sweethome3d-furniture")
+    ap.add_argument("--sh3d-root", default=os.path.join(PKGS, "sweethome3d-furniture"))
     ap.add_argument("--fg-root", nargs="+",
-                    default=["/work/pkgs/flightgear-data-models", "/work/pkgs/flightgear-data-ai"])
+                    default=[os.path.join(PKGS, "flightgear-data-models"), os.path.join(PKGS, "flightgear-data-ai")])
     ap.add_argument("--speed-files", type=int, default=200)
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--speed-tta", default="4,1", help="TTA values to time the speed run with (default 4,1)")
@@ -366,7 +371,7 @@ def main():
     folder = os.path.join(tmp, "files")
     print(f"wrote {sum(len(v) for v in files.values())} files to {folder}; running the tool ...", flush=True)
     rep, wall, line = run_cli(folder, os.path.join(tmp, "out"), args.checkpoint, args.tta,
-                              os.path.join(tmp, "report.json"))
+                              os.path.join(tmp, "report.json"), refine=args.refine)
     print(f"  {line}  [{wall:.1f} s wall]", flush=True)
 
     res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"],
@@ -388,7 +393,7 @@ def main():
 
     if args.signals:
         print("scoring the confidence's parts in process ...", flush=True)
-        res["signals"] = signal_scores(files, args.checkpoint, args.tta)
+        res["signals"] = signal_scores(files, args.checkpoint, args.tta, args.refine)
 
     if not args.skip_speed:
         d = os.path.join(tmp, "speed")
@@ -398,7 +403,7 @@ def main():
             print(f"speed: {args.speed_files} meshes of {faces:.0f} faces, TTA {k} ...", flush=True)
             out_k = os.path.join(d, f"out{k}")
             srep, swall, sline = run_cli(os.path.join(d, "in"), out_k, args.checkpoint, k,
-                                         os.path.join(d, f"report{k}.json"))
+                                         os.path.join(d, f"report{k}.json"), refine=args.refine)
             res["speed"].append({"tta": k, "files": args.speed_files, "faces": faces, "seconds": swall,
                                  "files_per_s": args.speed_files / swall, "line": sline,
                                  "failed": srep["summary"]["failed"]})

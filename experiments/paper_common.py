@@ -157,12 +157,12 @@ class Model:
         return ds
 
     def run_for(self, rotations: str):
-        from upright_jax.eval import make_batch_eval
+        from upright_jax.eval import kind_settings, make_batch_eval
 
         if rotations not in self._runs:
             self._runs[rotations] = make_batch_eval(
                 self.network, self.env_params.replace(rotations=rotations), self.kind, self.config["env"]["n_points"],
-                self.tta, self.config["eval"].get("coarse", "none"), self.baselines, scorer=self.config.get("scorer"))
+                self.tta, self.config["eval"].get("coarse", "none"), self.baselines, scorer=kind_settings(self.config))
         return self._runs[rotations]
 
     def errors(self, ds, rotations: str = "hemisphere", seed: int = 0, batch: int = 64) -> dict:

@@ -23,6 +23,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [os.path.dirname(HERE), HERE]  # the package and paper_common, without an install
+AGENT = os.path.join(os.path.dirname(HERE), "assets", "models", "orient_agent")  # the full-sphere agent
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -87,7 +88,9 @@ def show(ax, cloud, up_true, up_pred, title):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--checkpoint", default=None, help="the agent (default: the shipped assets/models/orient)")
+    ap.add_argument("--checkpoint", default=None,
+                    help="the agent (default: assets/models/orient_agent, the full-sphere agent; its trajectory "
+                         "figure needs an agent)")
     ap.add_argument("--basenet", default=None, help="a BaseNet run or checkpoint (the middle row)")
     ap.add_argument("--on", nargs="+", default=["sh3d:test", "sh3d_partial:test", "sh3d_single:test", "procedural:test"],
                     metavar="SOURCE:SPLIT", help="one set per scan type")
@@ -102,12 +105,12 @@ def main(argv=None):
     ap.add_argument("--tag", default=None, help="the output name: results/qualitative_TAG.*")
     ap.add_argument("--results", default=os.path.join(C.REPO, "results"))
     args = ap.parse_args(argv)
-    from upright_jax.eval import default_checkpoint, pca_baselines
+    from upright_jax.eval import pca_baselines
 
     t0 = time.time()
-    agent = C.Model(args.checkpoint or default_checkpoint())
+    agent = C.Model(args.checkpoint or AGENT)
     basenet = C.Model(args.basenet) if args.basenet else None
-    tag = args.tag or os.path.basename(os.path.normpath(args.checkpoint or default_checkpoint()))
+    tag = args.tag or os.path.basename(os.path.normpath(args.checkpoint or AGENT))
     rotations = args.rotations or agent.config["env"]["rotations"]
     mid = "BaseNet" if basenet else f"PCA ({args.pca_variant[4:].replace('_', ', ')}; no BaseNet given)"
 

@@ -28,7 +28,9 @@ sys.path.insert(0, REPO)
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
+    p.add_argument("--checkpoint", default=os.path.join(REPO, "assets", "models", "orient_agent"),
+                   help="a full-sphere agent (default: assets/models/orient_agent, the agent that was the shipped "
+                        "first stage before the direction classifier)")
     p.add_argument("--on", nargs="+", default=["sh3d:val", "sh3d_partial:val", "procedural:val", "flightgear:all"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=64)

@@ -19,6 +19,7 @@ import sys
 import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PKGS = os.environ.get("PKGS", "/tmp/pkgs")  # the unpacked Debian packages (README, data commands)
 sys.path.insert(0, REPO)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
@@ -62,9 +63,9 @@ def main():
     ap.add_argument("--n", type=int, default=12)
     ap.add_argument("--tta", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--sh3d-root", default="/work/pkgs/sweethome3d-furniture")
+    ap.add_argument("--sh3d-root", default=os.path.join(PKGS, "sweethome3d-furniture"))
     ap.add_argument("--fg-root", nargs="+",
-                    default=["/work/pkgs/flightgear-data-models", "/work/pkgs/flightgear-data-ai"])
+                    default=[os.path.join(PKGS, "flightgear-data-models"), os.path.join(PKGS, "flightgear-data-ai")])
     ap.add_argument("--out", default=os.path.join(REPO, "assets", "orient_examples.png"))
     args = ap.parse_args()
 

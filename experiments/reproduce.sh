@@ -52,21 +52,22 @@ python experiments/time_to_accuracy.py
 python experiments/eval_suite.py --checkpoint runs/basenet --json results/basenet.json \
   --on procedural:test sh3d:all flightgear:all | tee results/basenet.txt
 
-# the shipped full-sphere model (issue 8): train, export, evaluate (about 80 minutes of training)
+# the full-sphere agent (issue 8; the shipped first stage until 2026-12-16, now assets/models/orient_agent):
+# train, export, evaluate (about 80 minutes of training)
 python -m upright_jax.train --config configs/orient_axis.py --workdir runs/orient_axis
-python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_axis/best', 'assets/models/orient')"
-python experiments/eval_suite.py --checkpoint assets/models/orient --baselines --rotations sphere hemisphere --tta 1 4 \
+python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_axis/best', 'assets/models/orient_agent')"
+python experiments/eval_suite.py --checkpoint assets/models/orient_agent --baselines --rotations sphere hemisphere --tta 1 4 \
   --on sh3d:test sh3d_partial:test flightgear:test flightgear_partial:test flightgear:all flightgear_partial:all \
        procedural:test procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
   --json results/orient.json --md results/orient.md
 # first-guess designs and TTA on the validation splits
-python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere --tta 1 4 --coarse none head snap axis \
+python experiments/eval_suite.py --checkpoint assets/models/orient_agent --rotations sphere --tta 1 4 --coarse none head snap axis \
   --on sh3d:val sh3d_partial:val --json results/orient_val_designs.json --md results/orient_val_designs.md
 # the same validation splits, through the one prediction path that the orient tool uses (first guesses none/snap/axis)
-python experiments/eval_suite.py --on sh3d:val sh3d_partial:val flightgear:val --rotations sphere --tta 1 \
+python experiments/eval_suite.py --checkpoint assets/models/orient_agent --on sh3d:val sh3d_partial:val flightgear:val --rotations sphere --tta 1 \
   --coarse none snap axis --md results/orient_val_unified.md --json results/orient_val_unified.json
 # the same model under hemisphere rotations, its first guess kept to the upper half (orient --roughly-upright)
-python experiments/eval_suite.py --on sh3d:val sh3d_partial:val flightgear:val procedural:val sh3d:test sh3d_partial:test \
+python experiments/eval_suite.py --checkpoint assets/models/orient_agent --on sh3d:val sh3d_partial:val flightgear:val procedural:val sh3d:test sh3d_partial:test \
   flightgear:test flightgear:all flightgear_partial:all procedural:test --rotations hemisphere --tta 1 4 \
   --coarse axis axis_upper --md results/orient_roughly_upright.md --json results/orient_roughly_upright.json
 # where the shipped agent loses its points: episodes started from the true up, the best principal axis, its own guess
@@ -83,15 +84,15 @@ python experiments/eval_suite.py --checkpoint runs/orient_scorer --on sh3d:val s
 python experiments/ablate_scorer.py regress=runs/orient_scorer_regress rivals_max=runs/orient_scorer_rivals_max \
   rivals_maxmean=runs/orient_scorer_rivals_maxmean rivals_maxmean_regress60=runs/orient_scorer
 # the orient tool on real files, its calibration and speed; renders
-python experiments/orient_files.py --checkpoint assets/models/orient --signals
-python experiments/render_orient.py --checkpoint assets/models/orient
+python experiments/orient_files.py --checkpoint assets/models/orient_agent --signals
+python experiments/render_orient.py --checkpoint assets/models/orient_agent
 # grasp-and-place (issue 10)
-python experiments/grasp_place.py --checkpoint assets/models/orient
+python experiments/grasp_place.py --checkpoint assets/models/orient_agent
 
 # the paper's remaining experiments (issue 11). Evaluation only, on the shipped model (a few minutes):
-python experiments/error_curves.py --checkpoint assets/models/orient --on sh3d:test procedural:test sh3d_partial:test \
-  --rotations hemisphere sphere
-python experiments/qualitative.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test sh3d_single:test procedural:test
+python experiments/error_curves.py --checkpoint assets/models/orient_agent --on sh3d:test procedural:test sh3d_partial:test \
+  --rotations hemisphere sphere --tag orient
+python experiments/qualitative.py --checkpoint assets/models/orient_agent --on sh3d:test sh3d_partial:test sh3d_single:test procedural:test --tag orient
 # Training, --quick (2 CPU cores; runs are reused when finished, so a re-run only tabulates):
 python experiments/table3.py --quick                       # 3 agents x ~10 min, procedural single scans
 python experiments/table1.py --quick --source procedural   # 3 agents x ~10 min + 3 BaseNets x ~3 min
@@ -102,12 +103,13 @@ python -c "from upright_jax.checkpoint import export_model; export_model('runs/o
 python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on sh3d:test sh3d_partial:test flightgear:all \
   flightgear_partial:all procedural:test --rotations hemisphere --tta 1 4 \
   --md assets/models/orient_tilted/evaluation.md --json assets/models/orient_tilted/evaluation.json
-# the cascade (the orient tool's default): the full-sphere model refined by the hemisphere model
-python experiments/cascade.py --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
+# the cascade of 2026-12-14: the full-sphere agent refined by the hemisphere model
+python experiments/cascade.py --first assets/models/orient_agent --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
   flightgear_partial:all procedural:test --rotations sphere --tta 1 4 --md results/cascade.md --json results/cascade.json
-python experiments/cascade.py --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
+python experiments/cascade.py --first assets/models/orient_agent --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
   flightgear_partial:all procedural:test --rotations sphere --tta 4 --tta-second 1 --md results/cascade_tool.md --json results/cascade_tool.json
-python experiments/orient_files.py --signals --out results/orient_files_cascade   # the tool's default, the cascade
+python experiments/orient_files.py --checkpoint assets/models/orient_agent --refine assets/models/orient_tilted \
+  --signals --out results/orient_files_cascade   # the cascade of 2026-12-14
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type

@@ -70,7 +70,7 @@ def also_val_curves(workdir: str, rows: list[dict], sets: list[str], repeats: in
 
     from upright_jax.checkpoint import saved_steps
     from upright_jax.data.sources import get_dataset, mixture_entries, named_source
-    from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, summarize
+    from upright_jax.eval import evaluate_errors, kind_settings, load_model, make_batch_eval, summarize
 
     ckdir = os.path.join(workdir, "checkpoints")
     wall = {r["update"]: r["wall_s"] for r in rows}
@@ -80,7 +80,7 @@ def also_val_curves(workdir: str, rows: list[dict], sets: list[str], repeats: in
                          f"checkpoint.every = eval.every and checkpoint.keep={KEEP_ALL}")
     config, network, env_params, params, _ = load_model(ckdir, step=steps[0])
     run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"],
-                          coarse=config["eval"].get("coarse", "none"), scorer=config["scorer"])
+                          coarse=config["eval"].get("coarse", "none"), scorer=kind_settings(config))
     data = {}
     for item in sets:
         source, _, split = item.partition(":")

@@ -1,6 +1,8 @@
-"""The shipped models (assets/models/orient, the full-sphere model, refined by default by
-assets/models/orient_tilted): they load offline, within their size budget, and the tool's default
-stands known shapes upright from upside down and from on their side."""
+"""The shipped models (assets/models/orient, the full-sphere direction classifier, refined by
+default by the hemisphere agent assets/models/orient_tilted; assets/models/orient_agent, the
+full-sphere agent the experiments of 2026-12-13/14 ran): they load offline, within their size
+budget, and the tool's default stands known shapes upright from upside down and from on their
+side."""
 
 import os
 
@@ -23,13 +25,18 @@ def test_shipped_model_is_there_and_small():
     assert os.path.exists(os.path.join(MODEL, "config.json"))
     assert _size(MODEL) < 25e6
     config, network, env_params, params, d = load_model(MODEL)  # offline: nothing is fetched
-    assert config["env"]["rotations"] == "sphere" and env_params.num_actions == 9
+    assert config["env"]["rotations"] == "sphere" and config["model"]["kind"] == "direction"
+    assert "flightgear" not in {e["source"] for e in config["data"]["mixture"]}  # the held-out collection
+    agent = os.path.join(os.path.dirname(MODEL), "orient_agent")
+    assert _size(agent) < 25e6
+    config, network, env_params, params, d = load_model(agent)
+    assert config["model"]["kind"] == "actor_critic" and env_params.num_actions == 9
 
 
 # procedural shapes of the library's *test* split (named f"{category}_0_{k:05d}"), picked among
 # the first test shapes of their category as ones the model orients: this checks that the shipped
 # artifact loads and works, not how accurate it is (results/orient.md says that)
-KNOWN = [("table", 38), ("chair", 3), ("bottle", 36)]
+KNOWN = [("table", 15), ("chair", 3), ("bottle", 1)]
 
 
 @pytest.fixture(scope="module")

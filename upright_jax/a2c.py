@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import optax
 
 from . import env as E
-from .networks import make_network
+from .networks import decode_direction, make_network
 
 
 class TrainState(NamedTuple):
@@ -274,6 +274,8 @@ def _build_trainer(config: dict, axis_name: str | None = None):
         return make_supervised_trainer(config, axis_name)
     if config["model"]["kind"] == "scorer":
         return make_scorer_trainer(config, axis_name)
+    if config["model"]["kind"] == "direction":
+        return make_direction_trainer(config, axis_name)
     env_params = env_params_from(config)
     network = make_network(config["model"], env_params.num_actions)
     tc, oc = config["train"], config["oracle"]
@@ -393,6 +395,64 @@ def make_supervised_trainer(config: dict, axis_name: str | None = None):
         loss = jnp.linalg.norm(pred - state.up_true, axis=-1).mean()
         err = E.angle_deg(pred, state.up_true)
         return loss, dict(loss=loss, acc15=(err <= 15.0).mean(), err_deg=err.mean())
+
+    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
+    return Trainer(network, env_params, optimizer, jax.jit(init), update)
+
+
+def random_small_rotation(key: chex.PRNGKey, max_deg: float) -> jax.Array:
+    """A rotation about a uniform axis by a uniform angle in [0, ``max_deg``] degrees."""
+    k_axis, k_angle = jax.random.split(key)
+    axis = jax.random.normal(k_axis, (3,))
+    angle = jnp.radians(max_deg) * jax.random.uniform(k_angle, ())
+    return E.axis_angle(axis, angle)
+
+
+def direction_targets(up_obs: jax.Array, grid: jax.Array, tau_deg: float) -> jax.Array:
+    """(B, 3) true up vectors in the observed frame → (B, D) the soft target over ``grid``:
+    ``q_j ∝ exp(-(1 - cos θ_j) / (1 - cos tau))``, θ_j the angle of direction j from the up."""
+    cos = up_obs @ grid.T
+    return jax.nn.softmax(-(1.0 - cos) / (1.0 - jnp.cos(jnp.radians(tau_deg))), axis=-1)
+
+
+def make_direction_trainer(config: dict, axis_name: str | None = None):
+    """The direction classifier (``model.kind = "direction"``): the cloud is rotated as the env
+    rotates it (``env.rotations``), seen in its principal frame (``env.start = "pca"``, one of four
+    sign variants), turned by up to ``direction.jitter_deg`` and mirrored along random axes
+    (``direction.reflect``); the loss is the cross-entropy against ``direction_targets``."""
+    from .networks import SIGN_VECTORS, direction_grid
+
+    env_params = env_params_from(config)
+    if env_params.start != "pca":
+        raise ValueError("model.kind = 'direction' needs env.start = 'pca' (it scores directions in the principal frame)")
+    network = make_network(config["model"], env_params.num_actions)
+    tc, dc = config["train"], config["direction"]
+    optimizer = make_optimizer(tc)
+    batch, n_points = int(tc["num_envs"]), int(config["env"]["n_points"])
+    grid = jnp.asarray(direction_grid(config["model"]["directions"]))
+    tau, jitter, reflect = float(dc["tau_deg"]), float(dc["jitter_deg"]), bool(dc["reflect"])
+    signs = jnp.asarray(SIGN_VECTORS)
+
+    def init(key):
+        k_init, k_state = jax.random.split(key)
+        params = network.init(k_init, jnp.zeros((1, n_points, 3), jnp.float32))
+        return TrainState(params, optimizer.init(params), jnp.zeros((), jnp.int32), k_state)
+
+    def loss_fn(params, key, pts, up, step):
+        k_reset, k_jit, k_sign = jax.random.split(key, 3)
+        obs, state = reset_batch(k_reset, pts, up, env_params)
+        target = jnp.einsum("bji,bj->bi", state.rot, state.up_true)  # up in the observed frame
+        b = pts.shape[0]
+        if jitter > 0:
+            turn = jax.vmap(random_small_rotation, in_axes=(0, None))(jax.random.split(k_jit, b), jitter)
+            obs, target = jnp.einsum("bij,bnj->bni", turn, obs), jnp.einsum("bij,bj->bi", turn, target)
+        if reflect:
+            s = signs[jax.random.randint(k_sign, (b,), 0, 8)]
+            obs, target = obs * s[:, None], target * s
+        logp = jax.nn.log_softmax(network.apply(params, obs))
+        ce = -(direction_targets(target, grid, tau) * logp).sum(-1).mean()
+        err = E.angle_deg(decode_direction(logp, grid), target)
+        return ce, dict(loss=ce, acc15=(err <= 15.0).mean(), err_deg=err.mean())
 
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
     return Trainer(network, env_params, optimizer, jax.jit(init), update)

@@ -2,7 +2,7 @@
 do-nothing baseline and the greedy-oracle ceiling computed on the same rotated samples.
 
     python -m upright_jax.eval --checkpoint RUN_DIR [--split test] [--rotations hemisphere|sphere]
-                               [--tta K] [--data SOURCE] [--json OUT]
+                               [--tta K] [--data SOURCE] [--refine auto|none|CKPT] [--json OUT]
 
 Every sample ``i`` draws its rotation and its points from ``fold_in(PRNGKey(seed), i)``, so the
 numbers do not depend on the batch size and the same seed gives the same numbers.
@@ -22,6 +22,8 @@ import numpy as np
 from . import env as E
 
 THRESHOLDS = (15.0, 10.0, 5.0)
+#: the width of the orient tool's confidence, ``exp(-check² / 2σ²)`` (``orient.predict.CONF_SIGMA_DEG``)
+SELF_CHECK_SIGMA_DEG = 10.0
 
 
 def spin_z(k: int, n: int) -> jax.Array:
@@ -157,7 +159,7 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
     """
     b, k, n, _ = clouds.shape
     chex.assert_shape(clouds, (b, k, n, 3))
-    pca = kind == "actor_critic" and env_params.start == "pca"
+    pca = kind in ("actor_critic", "direction") and env_params.start == "pca"
     if pca:
         spins = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (k, 3, 3))
         flips = jnp.asarray(E.SIGN_FLIPS)[jnp.arange(k) % 4]  # (K, 3, 3)
@@ -174,6 +176,9 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
         sc = scorer or {}
         directions = jnp.asarray(icosphere_directions(sc.get("candidates", 2)))
         ups, check, moves = search(network, params, pts, env_params, directions, sc.get("top_k", 3))
+    elif kind == "direction":
+        copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3)
+        ups, check = direction_ups(network, params, scorer or {}, pts, copy_flips)
     else:
         copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3) if pca else None
         rot0 = episode_start(network, params, env_params, coarse, pts, copy_flips)
@@ -181,6 +186,48 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
         check = E.angle_deg(aux, jnp.broadcast_to(E.Z, aux.shape))
     ups = jnp.einsum("bki,kij->bkj", ups.reshape(b, k, 3), spins)  # back to the input frame: A_iᵀ u
     return {"up": robust_mean(ups), "ups": ups, "check_deg": check.reshape(b, k), "moves": moves.reshape(b, k)}
+
+
+def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array):
+    """The direction classifier (``model.kind = "direction"``) on clouds (M, n, 3), each seen in
+    its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, spread (M,))``.
+    With ``settings["symmetrize"]`` the frame's eight sign flips are scored and their distributions
+    averaged (mapped back onto the grid), so the answer does not depend on the principal axes'
+    signs.  ``check``: its own check, in degrees, on the scale of the agent's (the orient tool's
+    confidence is ``exp(-check² / 2σ²)``, σ = ``SELF_CHECK_SIGMA_DEG``): the check whose confidence
+    is the probability mass within ``radius`` (20°) of the answer, so 1 when all of it is there and
+    near 0.5 when it hesitates between up and down."""
+    from .networks import SIGN_VECTORS, decode_direction, direction_grid, direction_sign_perms
+
+    m, n, _ = points.shape
+    chex.assert_shape(flips, (m, 3, 3))
+    grid_np = direction_grid(settings.get("directions", 3))
+    grid = jnp.asarray(grid_np)
+    rot0 = jnp.einsum("mij,mjk->mik", jax.vmap(E.pca_frame)(points), flips)
+    obs = jnp.einsum("mni,mij->mnj", points, rot0)
+    if settings.get("symmetrize", True):
+        signs, perms = jnp.asarray(SIGN_VECTORS), jnp.asarray(direction_sign_perms(grid_np))
+        logits = network.apply(params, (obs[None] * signs[:, None, None]).reshape(8 * m, n, 3))
+        p = jax.nn.softmax(logits.reshape(8, m, -1), axis=-1)
+        # p_s[j] scores s⊙d_j in the unflipped frame; s⊙s = 1, so d_i gets p_s[perm[s, i]]
+        p = jnp.take_along_axis(p, perms[:, None, :], axis=-1).mean(0)
+        logp = jnp.log(p + 1e-30)
+    else:
+        logp = jax.nn.log_softmax(network.apply(params, obs), axis=-1)
+    radius = 20.0
+    up_obs = decode_direction(logp, grid, radius)
+    mass = (jnp.exp(logp) * ((up_obs @ grid.T) >= jnp.cos(jnp.radians(radius)))).sum(-1)
+    check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass, 1e-6, 1.0)))
+    return jnp.einsum("mij,mj->mi", rot0, up_obs), check
+
+
+def kind_settings(config: dict) -> dict:
+    """The settings ``orient_copies`` needs beside the network for a config's ``model.kind``: the
+    ``scorer`` section (value-greedy agent), or the ``direction`` section and the grid size
+    (direction classifier)."""
+    if config["model"]["kind"] == "direction":
+        return dict(config["direction"], directions=config["model"]["directions"])
+    return config["scorer"]
 
 
 def refine_from(network, env_params: E.EnvParams, kind: str, coarse: str, scorer: dict | None, params,
@@ -204,7 +251,7 @@ def refine_from(network, env_params: E.EnvParams, kind: str, coarse: str, scorer
 def model_spec(config: dict, network, env_params: E.EnvParams) -> tuple:
     """``(network, env_params, kind, coarse, scorer)``: how ``orient_copies`` and ``refine_from``
     run a loaded model (its ``eval.coarse`` first guess, its scorer settings)."""
-    return (network, env_params, config["model"]["kind"], config["eval"].get("coarse", "none"), config["scorer"])
+    return (network, env_params, config["model"]["kind"], config["eval"].get("coarse", "none"), kind_settings(config))
 
 
 def check_refiner(first: dict, second: dict, where: str) -> None:
@@ -467,6 +514,15 @@ def default_checkpoint() -> str:
     return os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "assets", "models", "orient")
 
 
+def default_refiner() -> str | None:
+    """The shipped hemisphere agent, ``assets/models/orient_tilted``, that refines the shipped
+    full-sphere model's answers (the cascade); None where this checkout lacks it."""
+    import os
+
+    d = os.path.join(os.path.dirname(default_checkpoint()), "orient_tilted")
+    return d if os.path.isdir(d) else None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m upright_jax.eval", description=__doc__.split("\n\n")[0])
     p.add_argument("--checkpoint", default=None,
@@ -480,6 +536,10 @@ def main(argv=None) -> int:
     p.add_argument("--coarse", default=None, choices=list(COARSE_MODES),
                    help="start from the auxiliary up head's one-shot guess (head), or that guess snapped to "
                         "the nearest principal axis (snap), then let the agent refine it")
+    p.add_argument("--refine", default="auto", metavar="auto|none|CKPT",
+                   help="a hemisphere agent that refines the model's answer (the cascade, as the orient tool runs "
+                        "it): 'auto' (default) is the shipped assets/models/orient_tilted when no --checkpoint is "
+                        "given, 'none' scores the model alone")
     p.add_argument("--baselines", action="store_true",
                    help="also the classical baselines on the same samples: the four PCA-axis variants and the "
                         "convex hull's most probable resting pose")
@@ -507,8 +567,19 @@ def main(argv=None) -> int:
         rotations = "none" if ds.prerotated else (args.rotations or config["env"]["rotations"])
         coarse = args.coarse or config["eval"].get("coarse", "none")
         env_params = env_params.replace(rotations=rotations)
-        run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta,
-                              coarse, with_points=args.baselines, scorer=config["scorer"])
+        refine = default_refiner() if args.refine == "auto" and not args.checkpoint else (
+            None if args.refine in ("auto", "none") else args.refine)
+        if refine and args.baselines:
+            raise ValueError("--baselines scores one model: pass --refine none with it")
+        if refine:  # the cascade, scored as the orient tool runs it (the second model refines one copy)
+            c2, net2, env2, p2, d2 = load_model(refine, args.which)
+            check_refiner(config, c2, d2)
+            first = (network, env_params, config["model"]["kind"], coarse, kind_settings(config))
+            run = make_cascade_eval(first, model_spec(c2, net2, env2), config["env"]["n_points"], (args.tta, 1))
+            params = (params, p2)
+        else:
+            run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta,
+                                  coarse, with_points=args.baselines, scorer=kind_settings(config))
         errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
     except (CheckpointError, DatasetError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -521,10 +592,13 @@ def main(argv=None) -> int:
         for name in PCA_BASELINES:
             rep["baselines"][name] = summarize(errors[name])
         rep["baselines"]["stable_pose"] = summarize(stable_pose_errors(errors["points"], errors["up_true"]))
-    rep.update(checkpoint=ckpt_dir, data=ds.source, split=args.split, rotations=rotations, tta=args.tta,
-               coarse=coarse, seed=args.seed, trained_on=trained_on)
+    if refine:  # the first stage alone, on the same samples
+        rep["baselines"]["first_stage_alone"] = summarize(errors["first"])
+    rep.update(checkpoint=ckpt_dir, refine=refine, data=ds.source, split=args.split, rotations=rotations,
+               tta=args.tta, coarse=coarse, seed=args.seed, trained_on=trained_on)
     title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
-             f"model trained on {trained_on} ({config['name']})")
+             f"model trained on {trained_on} ({config['name']})"
+             + (f", refined by {refine}" if refine else ""))
     print(format_table(rep, title))
     if args.json:
         save_json_atomic(rep, args.json)

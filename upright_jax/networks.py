@@ -1,4 +1,5 @@
-"""Flax networks: the PointNet encoder, the PointNet-LSTM actor-critic and the supervised BaseNet."""
+"""Flax networks: the PointNet encoder, the PointNet-LSTM actor-critic, the supervised BaseNet and
+the direction classifier (the full-sphere first stage)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import chex
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 def _norm(kind: str):
@@ -214,6 +216,15 @@ class BaseNet(nn.Module):
         return up / (jnp.linalg.norm(up, axis=-1, keepdims=True) + 1e-8)
 
 
+def pointnet_fc(m: nn.Module, points: jax.Array) -> jax.Array:
+    """The trunk of the one-pass networks, called inside ``m``'s compact ``__call__`` (so the
+    submodules are ``m``'s, named ``encoder`` and ``fc``): ``m``'s PointNet encoder (its ``pool``),
+    then its FC stack.  (B, N, 3) → (B, fc[-1])."""
+    chex.assert_rank(points, 3)
+    feat = PointNetEncoder(m.encoder, m.sparse_grad, m.pool, name="encoder")(points)
+    return FCStack(m.fc, m.norm, name="fc")(feat)
+
+
 class TiltScorer(nn.Module):
     """The uprightness critic of ``scorer.py``: PointNet + FC regression of the cloud's tilt from
     upright, in degrees (0 = upright, 180 = upside down).
@@ -230,10 +241,63 @@ class TiltScorer(nn.Module):
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
-        chex.assert_rank(points, 3)
-        feat = PointNetEncoder(self.encoder, self.sparse_grad, self.pool, name="encoder")(points)
-        feat = FCStack(self.fc, self.norm, name="fc")(feat)
-        return 180.0 * nn.Dense(1, name="head")(feat)[:, 0]
+        return 180.0 * nn.Dense(1, name="head")(pointnet_fc(self, points))[:, 0]
+
+
+def direction_grid(k: int) -> np.ndarray:
+    """(D, 3) unit vectors: the integer points of the cube surface ``max |x_i| = k``, normalised.
+    The grid holds the six signed axes, the twelve edge and eight corner diagonals, and it maps to
+    itself under every sign flip and permutation of the axes (``k = 3``: 218 directions, about 14°
+    apart).  The direction classifier scores the up vector against it in the principal frame."""
+    r = np.arange(-int(k), int(k) + 1)
+    g = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+    g = g[np.abs(g).max(axis=1) == int(k)].astype(np.float64)
+    return (g / np.linalg.norm(g, axis=1, keepdims=True)).astype(np.float32)
+
+
+def direction_sign_perms(grid: np.ndarray) -> np.ndarray:
+    """(8, D) int: ``perm[s, j]`` is the index of ``signs[s] * grid[j]`` in ``grid``, for the eight
+    sign vectors of ``SIGN_VECTORS`` (the grid maps to itself under each)."""
+    out = np.zeros((8, len(grid)), np.int64)
+    for s, sg in enumerate(SIGN_VECTORS):
+        d = (grid * sg) @ grid.T
+        out[s] = np.argmax(d, axis=1)
+        assert np.allclose(d[np.arange(len(grid)), out[s]], 1.0, atol=1e-5), "grid not closed under sign flips"
+    return out
+
+
+#: the eight sign vectors (reflections and half-turns about the axes); the first is the identity
+SIGN_VECTORS = np.array([[a, b, c] for a in (1, -1) for b in (1, -1) for c in (1, -1)], np.float32)
+
+
+def decode_direction(logp: jax.Array, grid: jax.Array, radius_deg: float = 20.0) -> jax.Array:
+    """(B, D) log-probabilities over ``grid`` (D, 3) → (B, 3) unit up vectors: the most probable
+    direction, refined by the probability-weighted mean of the directions within ``radius_deg`` of
+    it (finer than the grid's spacing)."""
+    p = jnp.exp(logp)
+    best = grid[jnp.argmax(logp, axis=-1)]  # (B, 3)
+    near = (best @ grid.T) >= jnp.cos(jnp.radians(radius_deg))  # (B, D)
+    m = jnp.einsum("bd,di->bi", p * near, grid)
+    return m / (jnp.linalg.norm(m, axis=-1, keepdims=True) + 1e-12)
+
+
+class DirectionNet(nn.Module):
+    """The direction classifier (``model.kind = "direction"``): PointNet + FC, and one logit per
+    direction of ``direction_grid`` for "this is the up vector" in the observed frame (the cloud's
+    principal frame).  One pass per cloud; the hemisphere agent then refines its answer."""
+
+    num_directions: int
+    encoder: Sequence[int] = (64, 128, 1024)
+    fc: Sequence[int] = (512, 256, 128)
+    norm: str = "layer"
+    sparse_grad: bool = True
+    pool: str = "max"
+
+    @nn.compact
+    def __call__(self, points: jax.Array) -> jax.Array:
+        logits = nn.Dense(self.num_directions, name="head")(pointnet_fc(self, points))
+        chex.assert_shape(logits, (points.shape[0], self.num_directions))
+        return logits
 
 
 def make_network(model_cfg: dict, num_actions: int):
@@ -248,4 +312,7 @@ def make_network(model_cfg: dict, num_actions: int):
         return BaseNet(**common)
     if kind == "scorer":
         return TiltScorer(pool=model_cfg.get("pool", "max"), **common)
-    raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic', 'basenet' or 'scorer'")
+    if kind == "direction":
+        return DirectionNet(num_directions=len(direction_grid(model_cfg.get("directions", 3))),
+                            pool=model_cfg.get("pool", "max"), **common)
+    raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic', 'basenet', 'scorer' or 'direction'")

@@ -129,7 +129,7 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     ``train.devices`` > 1 (0: all) trains data-parallel (``parallel.make_steps``); in a multi-host
     run every process calls this, and process 0 alone validates and writes metrics and plots."""
     from .checkpoint import Checkpointer, restore
-    from .eval import evaluate_errors, make_batch_eval, summarize
+    from .eval import evaluate_errors, kind_settings, make_batch_eval, summarize
 
     primary = parallel.is_primary()
     progress = progress and primary
@@ -184,14 +184,14 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     weights = steps.place(train_pool.weights) if len(entries) > 1 else None
     n_val = min(config["eval"]["n_val"], len(val_ds))
     vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
-    val_key = (id(trainer), config["eval"].get("coarse", "none"), json.dumps(config["scorer"], sort_keys=True))
+    val_key = (id(trainer), config["eval"].get("coarse", "none"), json.dumps(kind_settings(config), sort_keys=True))
     # the same (cached) trainer validates with the same compiled function
     val_run = memo(_VAL_RUNS, val_key, lambda: (trainer, make_batch_eval(
         network, env_params, config["model"]["kind"], config["env"]["n_points"], coarse=val_key[1],
-        scorer=config["scorer"])))[1]
+        scorer=kind_settings(config))))[1]
 
     def steps_per_update(step):  # environment steps (network passes on a cloud) per update
-        if config["model"]["kind"] == "basenet":
+        if config["model"]["kind"] in ("basenet", "direction"):
             return tc["num_envs"]
         if config["model"]["kind"] == "scorer":
             return tc["num_envs"] * config["scorer"]["views"]

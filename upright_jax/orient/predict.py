@@ -145,8 +145,10 @@ class ModelPredictor:
         """Start every copy from this first guess (``eval.coarse_start``) from now on."""
         import jax
 
+        from ..eval import kind_settings
+
         self.coarse = coarse
-        first = (self.network, self.env_params, self.kind, self.coarse, self.config["scorer"])  # coarse: as set
+        first = (self.network, self.env_params, self.kind, self.coarse, kind_settings(self.config))  # coarse: as set
         if self._second is None:
             self._fn, self._params = jax.jit(functools.partial(_predict, *first)), self.params
         else:

@@ -1,0 +1,185 @@
+"""The direction classifier (model.kind = "direction"): its grid, its soft targets, its decoding,
+its invariance to the principal axes' signs, its training and its place in the cascade."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from upright_jax import env as E
+from upright_jax.a2c import direction_targets, make_trainer
+from upright_jax.config import load_config
+from upright_jax.eval import direction_ups, kind_settings, make_cascade_eval, model_spec
+from upright_jax.networks import SIGN_VECTORS, decode_direction, direction_grid, direction_sign_perms
+
+
+def _tiny_direction(**extra):
+    c = load_config("tiny")
+    c["model"].update(kind="direction", pool="max_mean", directions=2, **extra)
+    c["env"].update(rotations="sphere", start="pca", step_degrees=[4.0, 16.0])
+    c["oracle"].update(imitation_coef=0.0, imitation_final=0.0)
+    return c
+
+
+def test_grid_holds_the_axes_and_covers_the_sphere():
+    g = direction_grid(3)
+    assert g.shape == (218, 3)
+    np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-6)
+    for a in np.eye(3):  # the six signed axes are on it exactly
+        assert np.isclose((g @ a).max(), 1.0) and np.isclose((g @ -a).max(), 1.0)
+    q = np.random.default_rng(0).normal(size=(20000, 3))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    assert np.degrees(np.arccos(np.clip((q @ g.T).max(1), -1, 1))).max() < 13.0
+
+
+def test_sign_perms_map_the_grid_onto_itself():
+    g = direction_grid(3)
+    perms = direction_sign_perms(g)
+    for s, sg in enumerate(SIGN_VECTORS):
+        np.testing.assert_allclose(g[perms[s]], g * sg, atol=1e-6)
+        assert sorted(perms[s]) == list(range(len(g)))  # a permutation
+
+
+def test_targets_peak_at_the_true_up_and_decoding_recovers_it():
+    g = jnp.asarray(direction_grid(3))
+    rng = np.random.default_rng(1)
+    up = rng.normal(size=(64, 3))
+    up[0] = [0, 0, -1.0]
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    q = direction_targets(jnp.asarray(up, jnp.float32), g, 10.0)
+    np.testing.assert_allclose(q.sum(-1), 1.0, atol=1e-5)
+    nearest = np.argmax(up @ np.asarray(g).T, axis=1)
+    np.testing.assert_array_equal(np.argmax(np.asarray(q), axis=1), nearest)
+    # the target itself, decoded, is within a few degrees of the truth: finer than the grid (whose
+    # nearest direction alone is up to 12.6° off), the rest is the refining agent's
+    err = np.asarray(E.angle_deg(decode_direction(jnp.log(q), g), jnp.asarray(up, jnp.float32)))
+    assert err.max() < 6.0 and err.mean() < 3.0, (err.max(), err.mean())
+
+
+def test_symmetrized_answer_does_not_depend_on_the_axes_signs():
+    c = _tiny_direction()
+    tr = make_trainer(c)
+    ts = tr.init(jax.random.PRNGKey(0))
+    pts = jnp.asarray(np.random.default_rng(2).normal(size=(3, 64, 3)) * [1.0, 0.6, 0.3], jnp.float32)
+    settings = kind_settings(c)
+    assert settings["symmetrize"] and settings["directions"] == 2
+    answers = []
+    for f in range(4):
+        flips = jnp.broadcast_to(jnp.asarray(E.SIGN_FLIPS)[f], (3, 3, 3))
+        up, check = direction_ups(tr.network, ts.params, settings, pts, flips)
+        np.testing.assert_allclose(np.linalg.norm(up, axis=-1), 1.0, atol=1e-5)
+        assert np.all(np.asarray(check) >= 0) and np.all(np.isfinite(np.asarray(check)))
+        answers.append(np.asarray(up))
+    for a in answers[1:]:
+        np.testing.assert_allclose(a, answers[0], atol=1e-4)
+    # without the symmetrization a random network's answer moves with the signs
+    plain = [np.asarray(direction_ups(tr.network, ts.params, dict(settings, symmetrize=False), pts,
+                                      jnp.broadcast_to(jnp.asarray(E.SIGN_FLIPS)[f], (3, 3, 3)))[0]) for f in range(4)]
+    assert max(np.abs(p - plain[0]).max() for p in plain[1:]) > 1e-3
+
+
+def test_training_lowers_the_loss_and_is_seeded():
+    c = _tiny_direction()
+    c["train"].update(num_envs=16, lr=3e-3)
+    tr = make_trainer(c)
+    rng = np.random.default_rng(3)
+    pts = jnp.asarray(rng.normal(size=(8, 128, 3)) * [1.0, 0.7, 0.2], jnp.float32)  # flat boxes: up = least spread
+    up = jnp.broadcast_to(jnp.asarray([0, 0, 1.0], jnp.float32), (8, 3))
+    update = jax.jit(tr.update)
+
+    def run(seed, n):
+        ts, losses = tr.init(jax.random.PRNGKey(seed)), []
+        for _ in range(n):
+            ts, m = update(ts, pts, up)
+            losses.append(float(m["loss"]))
+        return ts, losses
+
+    ts, losses = run(0, 60)
+    assert np.isfinite(losses).all()
+    assert np.mean(losses[-10:]) < np.mean(losses[:10]) - 0.2, (losses[:10], losses[-10:])
+    ts2, losses2 = run(0, 5)
+    np.testing.assert_array_equal(losses2, losses[:5])
+
+
+def test_needs_a_principal_frame_start():
+    c = _tiny_direction()
+    c["env"]["start"] = "identity"
+    with pytest.raises(ValueError, match="env.start"):
+        make_trainer(c)
+
+
+def test_cascade_runs_with_a_direction_first_stage():
+    c1 = _tiny_direction()
+    c2 = load_config("tiny")  # a hemisphere agent, as the refiner must be
+    t1, t2 = make_trainer(c1), make_trainer(c2)
+    p1, p2 = t1.init(jax.random.PRNGKey(0)), t2.init(jax.random.PRNGKey(1))
+    run = make_cascade_eval(model_spec(c1, t1.network, t1.env_params), model_spec(c2, t2.network, t2.env_params),
+                            64, tta=(4, 1))
+    rng = np.random.default_rng(4)
+    pts = jnp.asarray(rng.normal(size=(5, 128, 3)), jnp.float32)
+    up = jnp.broadcast_to(jnp.asarray([0, 0, 1.0], jnp.float32), (5, 3))
+    out = run((p1.params, p2.params), pts, up, jax.random.split(jax.random.PRNGKey(2), 5))
+    for k in ("agent", "first", "second", "identity", "oracle"):
+        v = np.asarray(out[k])
+        assert v.shape == (5,) and np.all((v >= 0) & (v <= 180.0001)), k
+
+
+class _OneHot:
+    """A classifier that puts all its mass on one grid direction of the observed frame."""
+
+    def __init__(self, j, d):
+        self.j, self.d = j, d
+
+    def apply(self, params, obs):
+        return jnp.where(jnp.arange(self.d) == self.j, 0.0, -1e9)[None].repeat(obs.shape[0], 0)
+
+
+def test_check_is_the_confidence_of_the_mass_near_the_answer():
+    from upright_jax.eval import SELF_CHECK_SIGMA_DEG
+    from upright_jax.orient.predict import CONF_SIGMA_DEG
+
+    assert SELF_CHECK_SIGMA_DEG == CONF_SIGMA_DEG
+    g = direction_grid(2)
+    j = int(np.argmax(g @ [0.0, 0.0, 1.0]))
+    pts = jnp.asarray(np.random.default_rng(5).normal(size=(2, 32, 3)) * [1.0, 0.6, 0.3], jnp.float32)
+    flips = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (2, 3, 3))
+    # all the mass on one direction, unsymmetrised: the answer is that direction, and sure of it
+    up, check = direction_ups(_OneHot(j, len(g)), None, {"directions": 2, "symmetrize": False}, pts, flips)
+    np.testing.assert_allclose(np.asarray(check), 0.0, atol=1e-3)
+    frames = jax.vmap(E.pca_frame)(pts)
+    np.testing.assert_allclose(np.asarray(up), np.asarray(frames[:, :, 2]), atol=1e-5)  # +z of the frame
+    # symmetrised, the sign flips split it between +z and -z of the frame: half the mass each
+    _, check = direction_ups(_OneHot(j, len(g)), None, {"directions": 2, "symmetrize": True}, pts, flips)
+    conf = np.exp(-np.asarray(check) ** 2 / (2 * CONF_SIGMA_DEG**2))
+    np.testing.assert_allclose(conf, 0.5, atol=1e-3)
+
+
+def _save_untrained(config, wd):
+    from upright_jax.checkpoint import Checkpointer
+
+    ck = Checkpointer(wd)
+    ck.save(jax.jit(make_trainer(config).init)(jax.random.PRNGKey(0)), config, best=True)
+    ck.close()
+    return wd
+
+
+def test_eval_cli_scores_the_cascade_and_the_first_stage_on_the_same_samples(tmp_path, tiny_data_path):
+    import json
+
+    from upright_jax.eval import main
+
+    first = _save_untrained(_tiny_direction(), str(tmp_path / "direction"))
+    second = _save_untrained(load_config("tiny"), str(tmp_path / "agent"))
+    out, alone = str(tmp_path / "cascade.json"), str(tmp_path / "alone.json")
+    common = ["--checkpoint", first, "--data", tiny_data_path, "--split", "all", "--rotations", "sphere"]
+    assert main(common + ["--refine", second, "--json", out]) == 0
+    assert main(common + ["--refine", "none", "--json", alone]) == 0
+    rep, rep1 = json.load(open(out)), json.load(open(alone))
+    assert rep["refine"] == second and rep1["refine"] is None
+    # the cascade's "first stage alone" row is the first stage scored by itself, on the same samples
+    for k in ("acc15", "acc5", "mean_err_deg", "n"):
+        assert np.isclose(rep["baselines"]["first_stage_alone"][k], rep1[k], atol=1e-4), k
+    assert rep["baselines"]["identity"] == rep1["baselines"]["identity"]
+    # --baselines scores one model; a refiner that is not a hemisphere agent is refused
+    assert main(common + ["--refine", second, "--baselines"]) == 2
+    assert main(common + ["--refine", first]) == 2
