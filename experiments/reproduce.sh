@@ -110,6 +110,20 @@ python experiments/cascade.py --first assets/models/orient_agent --on sh3d:val s
   flightgear_partial:all procedural:test --rotations sphere --tta 4 --tta-second 1 --md results/cascade_tool.md --json results/cascade_tool.json
 python experiments/orient_files.py --checkpoint assets/models/orient_agent --refine assets/models/orient_tilted \
   --signals --out results/orient_files_cascade   # the cascade of 2026-12-14
+# the shipped first stage since 2026-12-16: the direction classifier (62 min), refined by orient_tilted
+python -m upright_jax.train --config configs/orient_direction.py --workdir runs/orient_direction
+# (its 9,000-update run, results/cascade_direction_9k_val.md: -o train.num_updates=9000 --workdir runs/orient_direction_9k)
+python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_direction/best', 'assets/models/orient')"
+python experiments/cascade.py --first runs/orient_direction/best --on sh3d:val sh3d_partial:val --rotations sphere --tta 1 \
+  --md results/cascade_direction_val.md --json results/cascade_direction_val.json
+python experiments/cascade.py --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all \
+  procedural:test procedural_partial:test --rotations sphere hemisphere --tta 1 \
+  --md results/cascade_direction.md --json results/cascade_direction.json
+python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
+  --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
+       procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
+  --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
+python experiments/orient_files.py --signals --out results/orient_files_direction   # the tool's default
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type

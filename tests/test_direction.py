@@ -173,8 +173,12 @@ def test_eval_cli_scores_the_cascade_and_the_first_stage_on_the_same_samples(tmp
     out, alone = str(tmp_path / "cascade.json"), str(tmp_path / "alone.json")
     common = ["--checkpoint", first, "--data", tiny_data_path, "--split", "all", "--rotations", "sphere"]
     assert main(common + ["--refine", second, "--json", out]) == 0
-    assert main(common + ["--refine", "none", "--json", alone]) == 0
+    assert main(common + ["--refine", "none", "--json", alone, "--misses"]) == 0
     rep, rep1 = json.load(open(out)), json.load(open(alone))
+    # --misses lists exactly the samples more than 15° off, worst first
+    errs = [m["err_deg"] for m in rep1["misses"]]
+    assert len(errs) == round((1 - rep1["acc15"]) * rep1["n"]) and all(e > 15 for e in errs)
+    assert errs == sorted(errs, reverse=True) and all(m["name"] for m in rep1["misses"])
     assert rep["refine"] == second and rep1["refine"] is None
     # the cascade's "first stage alone" row is the first stage scored by itself, on the same samples
     for k in ("acc15", "acc5", "mean_err_deg", "n"):

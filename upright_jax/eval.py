@@ -190,7 +190,7 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
 
 def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array):
     """The direction classifier (``model.kind = "direction"``) on clouds (M, n, 3), each seen in
-    its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, spread (M,))``.
+    its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, check (M,))``.
     With ``settings["symmetrize"]`` the frame's eight sign flips are scored and their distributions
     averaged (mapped back onto the grid), so the answer does not depend on the principal axes'
     signs.  ``check``: its own check, in degrees, on the scale of the agent's (the orient tool's
@@ -546,6 +546,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--max-samples", type=int, default=0, help="evaluate only the first M samples (0: all)")
+    p.add_argument("--misses", action="store_true",
+                   help="also list every sample more than 15° off: its error, category and shape name")
     p.add_argument("--json", default=None, help="write the results here as JSON")
     args = p.parse_args(argv)
 
@@ -600,6 +602,13 @@ def main(argv=None) -> int:
              f"model trained on {trained_on} ({config['name']})"
              + (f", refined by {refine}" if refine else ""))
     print(format_table(rep, title))
+    if args.misses:
+        e = errors["agent"]
+        rep["misses"] = [{"err_deg": float(e[i]), "category": ds.category_names[ds.category[i]], "name": str(ds.name[i])}
+                         for i in np.argsort(-e) if e[i] > 15.0]
+        print(f"\n{len(rep['misses'])} of {len(e)} samples more than 15° off:")
+        for m in rep["misses"]:
+            print(f"  {m['err_deg']:6.1f}°  {m['category']:<20} {m['name']}")
     if args.json:
         save_json_atomic(rep, args.json)
         print(f"wrote {args.json}")
