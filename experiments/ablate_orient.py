@@ -3,6 +3,7 @@ change each, scored on the validation splits of the real collection it trains on
 complete and partial clouds, sphere rotations: `eval.val_sources`), never on a test split.
 
     python experiments/ablate_orient.py [--stop 1500] [--reference runs/orient] [--only NAME ...]
+           [--config configs/orient.py] [--out ablation_orient]
 
 Every variant trains the first ``--stop`` updates of the full schedule (``train.stop_at_update``;
 the learning-rate schedule still spans the full run), with the same seed, so its validation curve
@@ -55,6 +56,9 @@ def main():
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--no-train", action="store_true", help="only tabulate the runs that exist")
     ap.add_argument("--workdir", default="runs/ablate_orient")
+    ap.add_argument("--config", default="configs/orient.py",
+                    help="the recipe the variants change (e.g. configs/orient_direction.py, with its run as --reference)")
+    ap.add_argument("--out", default="ablation_orient", help="results/OUT.{md,json} and assets/OUT.png")
     ap.add_argument("--extra", nargs="*", default=[], metavar="NAME=DIR",
                     help="an existing workdir of a variant (e.g. identity_start=runs/orient_identity_start)")
     args = ap.parse_args()
@@ -67,7 +71,7 @@ def main():
         wd = extra.get(name, os.path.join(args.workdir, name))
         rows = read_rows(os.path.join(wd, "metrics.jsonl"))
         if not args.no_train and (not rows or rows[-1]["update"] < args.stop):
-            cmd = [sys.executable, "-m", "upright_jax.train", "--config", "configs/orient.py", "--workdir", wd,
+            cmd = [sys.executable, "-m", "upright_jax.train", "--config", args.config, "--workdir", wd,
                    "--no-progress", "-o", f"train.stop_at_update={args.stop}"]
             for o in overrides:
                 cmd += ["-o", o]
@@ -82,10 +86,11 @@ def main():
     marks = sorted({r["update"] for rows in curves.values() for r in rows})
     marks = [m for m in marks if m % 500 == 0]
     lines = [f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; validation accuracy within 15° "
-             "(argmax actions, the model's own first guess) on the Sweet Home 3D validation split, complete and "
+             "(the model as validation runs it: an agent's greedy episode from its own first guess, a classifier's "
+             "answer alone) on the Sweet Home 3D validation split, complete and "
              "partial clouds (315 clouds, sphere rotations; do nothing 0.019, greedy oracle 1.000), against "
              "updates of the same schedule and seed", "",
-             "| run | change against `configs/orient.py` | " + " | ".join(f"{m}" for m in marks) + " |",
+             f"| run | change against `{args.config}` | " + " | ".join(f"{m}" for m in marks) + " |",
              "|---|---|" + "---|" * len(marks)]
     for name, rows in curves.items():
         what = "the reference" if name == "reference" else (VARIANTS[name][1] if name in VARIANTS else name)
@@ -101,13 +106,13 @@ def main():
 
     save_json_atomic({"date": str(datetime.date.today()), "stop": args.stop, "variants":
                       {k: {"change": VARIANTS[k][0] if k in VARIANTS else [], "val": v} for k, v in curves.items()}},
-                     "results/ablation_orient.json")
+                     f"results/{args.out}.json")
 
     def _w(tmp):
         with open(tmp, "w") as f:
             f.write(text + "\n")
 
-    atomic_write("results/ablation_orient.md", _w)
+    atomic_write(f"results/{args.out}.md", _w)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -120,7 +125,7 @@ def main():
     ax.set_ylabel("val ≤15° (Sweet Home 3D, sphere)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    atomic_write("assets/ablation_orient.png", lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+    atomic_write(f"assets/{args.out}.png", lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
 
 
 if __name__ == "__main__":

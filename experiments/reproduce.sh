@@ -124,6 +124,9 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --rotations s
        procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
   --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
 python experiments/orient_files.py --signals --out results/orient_files_direction   # the tool's default
+# 512 points against 256, the first 4,000 updates of the same schedule and seed (about 25 min)
+python experiments/ablate_orient.py --config configs/orient_direction.py --reference runs/orient_direction --stop 4000 \
+  --only points_512 --workdir runs/ablate_direction --out ablation_direction
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type
