@@ -199,39 +199,10 @@ class ActorCritic(nn.Module):
         return carry, logits, value, up
 
 
-class BaseNet(nn.Module):
-    """Supervised baseline (the paper's Figure 4): PointNet + FC regression of the up vector."""
-
-    encoder: Sequence[int] = (64, 128, 1024)
-    fc: Sequence[int] = (512, 256, 128)
-    norm: str = "layer"
-    sparse_grad: bool = True
-
-    @nn.compact
-    def __call__(self, points: jax.Array) -> jax.Array:
-        chex.assert_rank(points, 3)
-        feat = PointNetEncoder(self.encoder, self.sparse_grad, name="encoder")(points)
-        feat = FCStack(self.fc, self.norm, name="fc")(feat)
-        up = nn.Dense(3, name="head")(feat)
-        return up / (jnp.linalg.norm(up, axis=-1, keepdims=True) + 1e-8)
-
-
-def pointnet_fc(m: nn.Module, points: jax.Array) -> jax.Array:
-    """The trunk of the one-pass networks, called inside ``m``'s compact ``__call__`` (so the
-    submodules are ``m``'s, named ``encoder`` and ``fc``): ``m``'s PointNet encoder (its ``pool``),
-    then its FC stack.  (B, N, 3) → (B, fc[-1])."""
-    chex.assert_rank(points, 3)
-    feat = PointNetEncoder(m.encoder, m.sparse_grad, m.pool, name="encoder")(points)
-    return FCStack(m.fc, m.norm, name="fc")(feat)
-
-
-class TiltScorer(nn.Module):
-    """The uprightness critic of ``scorer.py``: PointNet + FC regression of the cloud's tilt from
-    upright, in degrees (0 = upright, 180 = upside down).
-
-    ``pool = "max_mean"`` concatenates the mean over points of the last per-point layer to its
-    max: a max-pool sees the shape's envelope, which is the same upright and upside down for a
-    box-like cabinet, while a mean sees where the points (the mass) are."""
+class OnePassNet(nn.Module):
+    """The trunk of the one-pass networks (BaseNet, the tilt critic, the direction classifier):
+    a PointNet encoder (its ``pool``), then an FC stack; each subclass puts its head on ``trunk``.
+    The submodules are named ``encoder`` and ``fc``, as the checkpoints have them."""
 
     encoder: Sequence[int] = (64, 128, 1024)
     fc: Sequence[int] = (512, 256, 128)
@@ -239,9 +210,33 @@ class TiltScorer(nn.Module):
     sparse_grad: bool = True
     pool: str = "max"
 
+    def trunk(self, points: jax.Array) -> jax.Array:
+        """(B, N, 3) → (B, fc[-1]); called from a subclass's compact ``__call__``."""
+        chex.assert_rank(points, 3)
+        feat = PointNetEncoder(self.encoder, self.sparse_grad, self.pool, name="encoder")(points)
+        return FCStack(self.fc, self.norm, name="fc")(feat)
+
+
+class BaseNet(OnePassNet):
+    """Supervised baseline (the paper's Figure 4): PointNet + FC regression of the up vector."""
+
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
-        return 180.0 * nn.Dense(1, name="head")(pointnet_fc(self, points))[:, 0]
+        up = nn.Dense(3, name="head")(self.trunk(points))
+        return up / (jnp.linalg.norm(up, axis=-1, keepdims=True) + 1e-8)
+
+
+class TiltScorer(OnePassNet):
+    """The uprightness critic of ``scorer.py``: PointNet + FC regression of the cloud's tilt from
+    upright, in degrees (0 = upright, 180 = upside down).
+
+    ``pool = "max_mean"`` concatenates the mean over points of the last per-point layer to its
+    max: a max-pool sees the shape's envelope, which is the same upright and upside down for a
+    box-like cabinet, while a mean sees where the points (the mass) are."""
+
+    @nn.compact
+    def __call__(self, points: jax.Array) -> jax.Array:
+        return 180.0 * nn.Dense(1, name="head")(self.trunk(points))[:, 0]
 
 
 def direction_grid(k: int) -> np.ndarray:
@@ -281,21 +276,16 @@ def decode_direction(logp: jax.Array, grid: jax.Array, radius_deg: float = 20.0)
     return m / (jnp.linalg.norm(m, axis=-1, keepdims=True) + 1e-12)
 
 
-class DirectionNet(nn.Module):
+class DirectionNet(OnePassNet):
     """The direction classifier (``model.kind = "direction"``): PointNet + FC, and one logit per
     direction of ``direction_grid`` for "this is the up vector" in the observed frame (the cloud's
     principal frame).  One pass per cloud; the hemisphere agent then refines its answer."""
 
-    num_directions: int
-    encoder: Sequence[int] = (64, 128, 1024)
-    fc: Sequence[int] = (512, 256, 128)
-    norm: str = "layer"
-    sparse_grad: bool = True
-    pool: str = "max"
+    num_directions: int = 218  # len(direction_grid(3)); make_network passes the config's
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
-        logits = nn.Dense(self.num_directions, name="head")(pointnet_fc(self, points))
+        logits = nn.Dense(self.num_directions, name="head")(self.trunk(points))
         chex.assert_shape(logits, (points.shape[0], self.num_directions))
         return logits
 
