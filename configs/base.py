@@ -85,6 +85,9 @@ def get_config():
             # stop after this update (0 = run to num_updates); the schedule still spans num_updates,
             # so a short run is the first part of the full one (ablations)
             "stop_at_update": 0,
+            # a model or run to take the network's parameters from (a fine-tuning start: a fresh
+            # optimiser and schedule); "" = a random start.  Its layers must match model.*
+            "init_from": "",
             # devices to train on, data parallel (upright_jax/parallel.py; --devices): num_envs and
             # oracle.pretrain_batch are the global batch, split evenly among them; 1 = one device,
             # as before; 0 = every device of every process (a multi-host run uses all of them).

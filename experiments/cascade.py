@@ -79,7 +79,8 @@ def main(argv=None) -> int:
         for rot in (["none"] if ds.prerotated else args.rotations):
             for tta in args.tta:
                 run = make_cascade_eval(model_spec(c1, net1, env1.replace(rotations=rot)), model_spec(c2, net2, env2),
-                                        c1["env"]["n_points"], (tta, args.tta_second or tta))
+                                        c1["env"]["n_points"], (tta, args.tta_second or tta),
+                                        n_second=int(c2["env"]["n_points"]))
                 err = evaluate_errors(run, (p1, p2), ds.points, ds.up, args.seed, 64)
                 s = {k: summarize(v) for k, v in err.items()}
                 rows.append({"on": item, "rotations": rot, "tta": tta, "tta_second": args.tta_second or tta,

@@ -636,6 +636,20 @@ def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_che
     assert "first_up" in res[0].extra
     with pytest.raises(CheckpointError, match="refining model must be an agent trained under hemisphere"):
         ModelPredictor(tiny_checkpoints["pca"], refine=tiny_checkpoints["identity"])
+    # a second model that sees fewer points refines from the first of them; one that sees more is refused
+    n1 = both.n_points
+    for n2, name in ((n1 // 2, "fewer"), (n1 * 2, "more")):
+        c = load_config("tiny", ["env.rotations=hemisphere", f"env.n_points={n2}"])
+        ck = Checkpointer(str(tmp_path / name))
+        ck.save(jax.jit(make_trainer(c).init)(jax.random.PRNGKey(1)), c, best=True)
+        ck.close()
+    small = ModelPredictor(tiny_checkpoints["pca"], tta=2, refine=str(tmp_path / "fewer"))
+    s2 = ModelPredictor(str(tmp_path / "fewer"), tta=1)
+    expect = jax.jit(lambda c, u: refine_from(s2.network, s2.env_params, "actor_critic", "none", None,
+                                              s2.params, c[:, :1, :n1 // 2], u)["up"])(clouds, u1)
+    np.testing.assert_allclose(np.asarray(small(clouds)["up"]), np.asarray(expect), atol=1e-5)
+    with pytest.raises(CheckpointError, match="more than the first model's"):
+        ModelPredictor(tiny_checkpoints["pca"], refine=str(tmp_path / "more"))
     with pytest.raises(OrientError, match="--refine cannot be combined"):
         Orienter(checkpoint=tiny_checkpoints["pca"], refine=wd, roughly_upright="z")
     assert Orienter(checkpoint=tiny_checkpoints["pca"], tta=1).refine is None  # auto: only for the shipped model

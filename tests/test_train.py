@@ -195,6 +195,33 @@ def test_resume_reaches_the_same_parameters(tmp_path, tiny_data_path):
         train(other, str(tmp_path / "full"), resume=True, progress=False)
 
 
+def test_init_from_starts_from_a_models_parameters(tmp_path, tiny_data_path):
+    """``train.init_from``: a fine-tuning start from another run's parameters (and another number of
+    points: a PointNet pools them), a fresh optimiser; the run's fingerprint changes only when it is
+    set; a network of other layer shapes is refused by name."""
+    from upright_jax.checkpoint import Checkpointer
+    from upright_jax.config import fingerprint
+
+    cfg = tiny(tiny_data_path, "train.num_updates=2", "checkpoint.every=2", "eval.every=2")
+    src = make_trainer(cfg).init(jax.random.PRNGKey(7))  # another seed than the run's own
+    ck = Checkpointer(str(tmp_path / "src"))
+    ck.save(src, cfg, best=True)
+    ck.close()
+    n = int(cfg["env"]["n_points"])
+    ft = tiny(tiny_data_path, "train.num_updates=0", f"train.init_from={tmp_path / 'src'}", f"env.n_points={2 * n}")
+    assert fingerprint(ft) != fingerprint({**ft, "train": {**ft["train"], "init_from": ""}})
+    assert fingerprint(cfg) == fingerprint({**cfg, "train": {k: v for k, v in cfg["train"].items() if k != "init_from"}})
+    train(ft, str(tmp_path / "ft"), progress=False)  # no updates: the saved parameters are the start
+    got, _ = restore(str(tmp_path / "ft" / "checkpoints"), make_trainer(ft).init(jax.random.PRNGKey(0)))
+    for x, y in zip(jax.tree_util.tree_leaves(got.params), jax.tree_util.tree_leaves(src.params)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert int(got.step) == 0
+    wide = tiny(tiny_data_path, "train.num_updates=1", f"train.init_from={tmp_path / 'src'}",
+                f"model.encoder=[8, {2 * cfg['model']['encoder'][-1]}]")
+    with pytest.raises(RunError, match="init_from.*differs"):
+        train(wide, str(tmp_path / "wide"), progress=False)
+
+
 def test_config_errors():
     with pytest.raises(ConfigError, match="valid keys"):
         load_config("tiny", ["train.lrr=1"])

@@ -231,15 +231,19 @@ def kind_settings(config: dict) -> dict:
 
 
 def refine_from(network, env_params: E.EnvParams, kind: str, coarse: str, scorer: dict | None, params,
-                clouds: jax.Array, up0: jax.Array) -> dict:
+                clouds: jax.Array, up0: jax.Array, n_points: int | None = None) -> dict:
     """A second model refines a first answer (the *cascade*): the K copies of each cloud
     (B, K, n, 3) are turned so that its first answer ``up0`` (B, 3, input frame) is at +z
     (``a2c.partial_turn``, the shortest turn), oriented by this model from there
     (``orient_copies``), and the answers are turned back into the input frame.  Returns
     ``orient_copies``'s dict with ``up`` and ``ups`` in the input frame.  Meant for a full-sphere
-    model's answer refined by a hemisphere model, which assumes that up is within 90° of +z."""
+    model's answer refined by a hemisphere model, which assumes that up is within 90° of +z.
+    ``n_points``: the second model sees the first ``n_points`` points of each copy only (its input
+    size, where the first model sees more; the points of a sample are in random order)."""
     from .a2c import partial_turn
 
+    if n_points is not None:
+        clouds = clouds[:, :, :n_points]
     b, k, n, _ = clouds.shape
     chex.assert_shape(up0, (b, 3))
     rot0 = jax.vmap(partial_turn)(up0, jnp.ones(b))  # its third column is up0
@@ -257,24 +261,27 @@ def model_spec(config: dict, network, env_params: E.EnvParams) -> tuple:
 def check_refiner(first: dict, second: dict, where: str) -> None:
     """Raise ``CheckpointError`` unless the model of config ``second`` (its folder: ``where``) can
     refine the answers of the model of config ``first``: an agent trained under hemisphere
-    rotations that sees as many points."""
+    rotations that sees at most as many points (it then refines from a subset of them:
+    ``refine_from(n_points=)``)."""
     from .checkpoint import CheckpointError
 
     if second["env"]["rotations"] != "hemisphere" or second["model"]["kind"] != "actor_critic":
         raise CheckpointError(f"{where}: a refining model must be an agent trained under hemisphere rotations "
                               f"(this one: {second['model']['kind']}, {second['env']['rotations']!r} rotations)")
-    if int(second["env"]["n_points"]) != int(first["env"]["n_points"]):
+    if int(second["env"]["n_points"]) > int(first["env"]["n_points"]):
         raise CheckpointError(f"{where}: the refining model sees {second['env']['n_points']} points, "
-                              f"the first model {first['env']['n_points']}")
+                              f"more than the first model's {first['env']['n_points']}")
 
 
-def make_cascade_eval(first: tuple, second: tuple, n_points: int, tta: tuple[int, int] = (1, 1)):
+def make_cascade_eval(first: tuple, second: tuple, n_points: int, tta: tuple[int, int] = (1, 1),
+                      n_second: int | None = None):
     """``make_batch_eval`` for the cascade: ``first`` and ``second`` are each ``(network,
     env_params, kind, coarse, scorer)``; the samples (rotations and points) are drawn with the
     first's ``env_params``, as ``make_batch_eval`` draws them.  ``run((params1, params2), points,
     up, keys)`` returns the errors of the cascade (``agent``), of the first model alone
     (``first``), of the second alone from the input frame (``second``), of doing nothing and of the
-    first model's greedy oracle, on the same samples."""
+    first model's greedy oracle, on the same samples.  ``n_second``: the points the second model
+    sees (``refine_from(n_points=)``; the second alone sees them too), when fewer than ``n_points``."""
     net1, env1, kind1, coarse1, sc1 = first
     net2, env2, kind2, coarse2, sc2 = second
     draw = functools.partial(draw_sample, env_params=env1, n_points=n_points)
@@ -289,8 +296,8 @@ def make_cascade_eval(first: tuple, second: tuple, n_points: int, tta: tuple[int
             return jnp.broadcast_to(state.points[:, None], (b, k) + state.points.shape[1:])
 
         u1 = orient_copies(net1, env1, kind1, coarse1, sc1, p1, copies(max(1, tta[0])))["up"]
-        u2 = orient_copies(net2, env2, kind2, coarse2, sc2, p2, copies(max(1, tta[1])))["up"]
-        uc = refine_from(net2, env2, kind2, coarse2, sc2, p2, copies(max(1, tta[1])), u1)["up"]
+        u2 = orient_copies(net2, env2, kind2, coarse2, sc2, p2, copies(max(1, tta[1]))[:, :, :n_second])["up"]
+        uc = refine_from(net2, env2, kind2, coarse2, sc2, p2, copies(max(1, tta[1])), u1, n_points=n_second)["up"]
         oracle = jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, env1).up_pred
         t = state.up_true
         return dict(agent=E.angle_deg(uc, t), first=E.angle_deg(u1, t), second=E.angle_deg(u2, t),
@@ -577,7 +584,8 @@ def main(argv=None) -> int:
             c2, net2, env2, p2, d2 = load_model(refine, args.which)
             check_refiner(config, c2, d2)
             first = (network, env_params, config["model"]["kind"], coarse, kind_settings(config))
-            run = make_cascade_eval(first, model_spec(c2, net2, env2), config["env"]["n_points"], (args.tta, 1))
+            run = make_cascade_eval(first, model_spec(c2, net2, env2), config["env"]["n_points"], (args.tta, 1),
+                                    n_second=int(c2["env"]["n_points"]))
             params = (params, p2)
         else:
             run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"], args.tta,

@@ -123,6 +123,25 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
 _VAL_RUNS: dict = {}  # (id of a cached Trainer, coarse, scorer) → (that Trainer, its validation function)
 
 
+def init_params(path: str, template):
+    """The parameters of the model or run at ``path`` (``train.init_from``), checked against the
+    structure and shapes of ``template`` (a TrainState): a fine-tuning start.  The input size (points
+    per cloud) may differ, as pooling makes a PointNet independent of it; the layers may not."""
+    from .checkpoint import CheckpointError, find_checkpoint_dir, restore_params
+
+    d = find_checkpoint_dir(path)
+    try:
+        params = restore_params(d, template)
+    except CheckpointError as e:
+        raise RunError(f"train.init_from={path}: cannot take its parameters: its network differs from this "
+                       f"config's, or it is unreadable ({e})") from None
+    want = jax.tree_util.tree_map(lambda a: (a.shape, a.dtype), template.params)
+    got = jax.tree_util.tree_map(lambda a: (a.shape, a.dtype), params)
+    if want != got:
+        raise RunError(f"train.init_from={path}: its network differs from this config's (layer shapes)")
+    return params
+
+
 def train(config: dict, workdir: str, resume: bool = False, progress: bool = True) -> dict:
     """Run (or continue) training.  Returns the last validation summary.
 
@@ -169,7 +188,12 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     metrics_path = os.path.join(workdir, "metrics.jsonl")
     rows: list[dict] = []
     best = -1.0
-    if resume and ckpt.latest_step() is not None:
+    resuming = resume and ckpt.latest_step() is not None
+    if tc.get("init_from") and not resuming:
+        state = state._replace(params=steps.place(init_params(tc["init_from"], steps.local(state))))
+        if primary:
+            print(f"parameters from {tc['init_from']} (train.init_from); a fresh optimiser and schedule")
+    if resuming:
         # a save of any device count: replicated state is saved once, restored onto these devices
         state = steps.place(restore(os.path.join(workdir, "checkpoints"), state)[0])
         rows = [r for r in read_metrics(metrics_path) if r["update"] <= int(state.step)]

@@ -77,14 +77,15 @@ def _predict(network, env_params, kind, coarse, scorer, params, clouds):
     return {**_confidence(o), "steps": o["moves"][:, 0]}
 
 
-def _predict_cascade(first, second, params, clouds):
+def _predict_cascade(first, second, params, clouds, n_second=None):
     """The jitted body of ``ModelPredictor`` with ``refine``: the first model's answer refined by the
     second (``eval.refine_from``, as ``eval.make_cascade_eval`` scores it with ``tta = (K, 1)``),
     which refines the first of the K copies only.  The confidence is the
     lower of the two models' (the second cannot see a first answer that is upside down: it only
     turns within the upper half), both are returned (``first_confidence``, ``refine_confidence``);
     ``agreement`` and ``self_check`` are the second's, ``steps`` both models' turns, ``first_up``
-    the first model's answer."""
+    the first model's answer.  ``n_second``: the points the second model sees, of each copy's
+    first ones (``refine_from(n_points=)``), where it takes fewer than the first."""
     import jax.numpy as jnp
 
     from ..eval import orient_copies, refine_from
@@ -92,7 +93,7 @@ def _predict_cascade(first, second, params, clouds):
     p1, p2 = params
     o1 = orient_copies(*first, p1, clouds)
     c1 = _confidence(o1)
-    o2 = refine_from(*second, p2, clouds[:, :1], o1["up"])  # one copy: more gained nothing (results/cascade.md)
+    o2 = refine_from(*second, p2, clouds[:, :1], o1["up"], n_points=n_second)  # one copy: more gained nothing (results/cascade.md)
     c2 = _confidence(o2)
     return {**c2, "confidence": jnp.minimum(c1["confidence"], c2["confidence"]),
             "first_confidence": c1["confidence"], "refine_confidence": c2["confidence"],
@@ -119,7 +120,8 @@ class ModelPredictor:
     ``refine``: a second checkpoint, an agent trained under hemisphere rotations, that refines this
     one's answer (the cascade, ``eval.refine_from``): the copies are turned so that the answer is
     at +z and oriented again by it; the confidence is then the lower of the two models'.  One of another
-    kind, or one that sees another number of points, raises ``CheckpointError``.
+    kind, or one that sees more points than this one, raises ``CheckpointError``; one that sees fewer
+    refines from the first of each copy's points (they are drawn independently).
     """
 
     def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None,
@@ -139,6 +141,7 @@ class ModelPredictor:
             check_refiner(self.config, c2, d2)
             self.refine = d2
             self._second = (model_spec(c2, net2, env2), p2)
+            self._n_second = int(c2["env"]["n_points"])
         self.set_coarse(coarse or self.config["eval"].get("coarse", "none"))
 
     def set_coarse(self, coarse: str) -> None:
@@ -152,7 +155,7 @@ class ModelPredictor:
         if self._second is None:
             self._fn, self._params = jax.jit(functools.partial(_predict, *first)), self.params
         else:
-            self._fn = jax.jit(functools.partial(_predict_cascade, first, self._second[0]))
+            self._fn = jax.jit(functools.partial(_predict_cascade, first, self._second[0], n_second=self._n_second))
             self._params = (self.params, self._second[1])
 
     def __call__(self, clouds):

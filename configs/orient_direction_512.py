@@ -1,0 +1,20 @@
+"""The direction classifier fine-tuned with 512 points per cloud (issue 8).
+
+``configs/orient_direction.py`` trained 20,000 updates at 256 points and was still improving at its
+end; the 512-point ablation (``results/ablation_direction.md``) led the 256-point run by 0.03-0.07
+within 15° from update 2,500 on, at twice the cost of an update.  Training 512 points from scratch
+for as long would take four hours on 2 CPU cores, so this run starts from the shipped classifier's
+parameters (``train.init_from``; a PointNet's pooling makes it independent of the number of points)
+with a fresh optimiser, a lower learning rate and its own cosine schedule.  Everything else (data
+mixture, augmentation, validation on the Sweet Home 3D validation split) is the same.
+"""
+
+from orient_direction import get_config as direction_config
+
+
+def get_config():
+    c = direction_config()
+    c["name"] = "orient_direction_512"
+    c["env"]["n_points"] = 512
+    c["train"].update(init_from="assets/models/orient", num_updates=15000, lr=3e-4, time_limit_minutes=95.0)
+    return c
