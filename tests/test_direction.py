@@ -187,3 +187,28 @@ def test_eval_cli_scores_the_cascade_and_the_first_stage_on_the_same_samples(tmp
     # --baselines scores one model; a refiner that is not a hemisphere agent is refused
     assert main(common + ["--refine", second, "--baselines"]) == 2
     assert main(common + ["--refine", first]) == 2
+
+
+def test_ensemble_averages_the_members_distributions_on_their_own_points():
+    """``networks.DirectionEnsemble``: its distribution is the mean of its members'; member k sees
+    the first ``n_points[k]`` points only; one member is that member itself."""
+    from upright_jax.networks import DirectionEnsemble, ensemble_params
+
+    c = _tiny_direction()
+    tr = make_trainer(c)
+    pa, pb = tr.init(jax.random.PRNGKey(0)).params, tr.init(jax.random.PRNGKey(1)).params
+    pts = jnp.asarray(np.random.default_rng(3).normal(size=(2, 64, 3)), jnp.float32)
+    net = tr.network
+    ens = DirectionEnsemble(members=(net, net), n_points=(32, 64))
+    logp = ens.apply(ensemble_params([pa, pb]), pts)
+    want = 0.5 * (jax.nn.softmax(net.apply(pa, pts[:, :32])) + jax.nn.softmax(net.apply(pb, pts)))
+    np.testing.assert_allclose(np.exp(np.asarray(logp)), np.asarray(want), atol=1e-6)
+    np.testing.assert_allclose(np.exp(np.asarray(logp)).sum(-1), 1.0, atol=1e-5)
+    one = DirectionEnsemble(members=(net,), n_points=(32,))
+    moved = pts.at[:, 32:].set(pts[:, 32:] * 3.0 + 1.0)  # the points it does not see
+    np.testing.assert_allclose(np.asarray(one.apply(ensemble_params([pa]), moved)),
+                               np.asarray(jax.nn.log_softmax(net.apply(pa, pts[:, :32]))), atol=1e-5)
+    settings = kind_settings(c)
+    flips = jnp.broadcast_to(jnp.eye(3), (2, 3, 3))
+    up_e = direction_ups(ens, ensemble_params([pa, pb]), settings, pts, flips)[0]
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(up_e), axis=-1), 1.0, atol=1e-5)

@@ -515,19 +515,20 @@ def load_model(checkpoint: str, which: str = "best", step: int | None = None):
 
 
 def default_checkpoint() -> str:
-    """The shipped full-sphere model, ``assets/models/orient`` in the repository."""
-    import os
+    """The shipped full-sphere model, ``assets/models/orient`` in the repository (where the orient
+    tool looks: ``orient.core.default_checkpoint``)."""
+    from .orient.core import default_checkpoint as shipped
 
-    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "assets", "models", "orient")
+    return shipped()
 
 
 def default_refiner() -> str | None:
     """The shipped hemisphere agent, ``assets/models/orient_tilted``, that refines the shipped
-    full-sphere model's answers (the cascade); None where this checkout lacks it."""
-    import os
+    full-sphere model's answers (the cascade), as the orient tool's ``refine="auto"`` resolves it
+    (``orient.core.default_refine``); None where this checkout lacks it."""
+    from .orient.core import default_refine
 
-    d = os.path.join(os.path.dirname(default_checkpoint()), "orient_tilted")
-    return d if os.path.isdir(d) else None
+    return default_refine(None, None)
 
 
 def main(argv=None) -> int:

@@ -290,6 +290,29 @@ class DirectionNet(OnePassNet):
         return logits
 
 
+class DirectionEnsemble(nn.Module):
+    """Direction classifiers averaged: the log of the mean of their distributions over the same
+    grid.  Member k sees the first ``n_points[k]`` points of the cloud (a random subset where the
+    points are in random order, as the evaluation and the orient tool sample them), so a 256-point
+    and a 512-point classifier can vote on one 512-point sample.  Its parameters are the members',
+    under ``member_0``, ``member_1``, ... (``ensemble_params``)."""
+
+    members: tuple
+    n_points: tuple
+
+    @nn.compact
+    def __call__(self, points: jax.Array) -> jax.Array:
+        # copies named member_k: the same network object twice is still two members
+        nets = [m.clone(parent=self, name=f"member_{k}") for k, m in enumerate(self.members)]
+        logp = [jax.nn.log_softmax(net(points[:, :n]), axis=-1) for net, n in zip(nets, self.n_points)]
+        return jax.nn.logsumexp(jnp.stack(logp), axis=0) - jnp.log(float(len(logp)))
+
+
+def ensemble_params(member_params) -> dict:
+    """The parameters of a ``DirectionEnsemble`` from its members' (each ``{"params": ...}``)."""
+    return {"params": {f"member_{k}": p["params"] for k, p in enumerate(member_params)}}
+
+
 def make_network(model_cfg: dict, num_actions: int):
     kind = model_cfg["kind"]
     common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"],

@@ -1,0 +1,106 @@
+"""Direction classifiers alone and averaged (``networks.DirectionEnsemble``), each refined by the
+hemisphere agent, on the same rotated samples.
+
+Every sample draws as many points as the largest member sees; a member that sees fewer takes the
+first of them (a random subset), and so does the refiner.  Rows: each member alone, then the
+ensemble of all of them; each with the cascade (``eval.make_cascade_eval``), doing nothing and the
+oracle beside it.  Meant for the validation splits: the choice of what ships is made there.
+
+    python experiments/ensemble_direction.py --members assets/models/orient runs/orient_direction_512/best \\
+           --on sh3d:val sh3d_partial:val [--rotations sphere] [--md results/ensemble_direction_val.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import sys
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [REPO, os.path.dirname(os.path.abspath(__file__))]
+
+
+def fmt(s):
+    return f"{s['acc15']:.3f} / {s['acc10']:.3f} / {s['acc5']:.3f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--members", nargs="+", required=True, help="direction classifiers (model.kind=direction)")
+    ap.add_argument("--second", default=os.path.join(REPO, "assets", "models", "orient_tilted"))
+    ap.add_argument("--on", nargs="+", default=["sh3d:val", "sh3d_partial:val"], metavar="SOURCE:SPLIT")
+    ap.add_argument("--rotations", nargs="+", default=["sphere"], choices=["hemisphere", "sphere"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--md", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+
+    from eval_suite import dataset_for
+    from upright_jax.checkpoint import CheckpointError
+    from upright_jax.config import save_json_atomic
+    from upright_jax.data.dataset import atomic_write_text
+    from upright_jax.eval import (check_refiner, evaluate_errors, kind_settings, load_model, make_cascade_eval,
+                                  model_spec, summarize)
+    from upright_jax.networks import DirectionEnsemble, ensemble_params
+
+    t0 = time.time()
+    try:
+        members = [load_model(m) for m in args.members]
+        c2, net2, env2, p2, d2 = load_model(args.second)
+        for c, _, _, _, d in members:
+            if c["model"]["kind"] != "direction":
+                raise CheckpointError(f"{d}: not a direction classifier (model.kind={c['model']['kind']!r})")
+            if kind_settings(c) != kind_settings(members[0][0]):
+                raise CheckpointError(f"{d}: its direction settings differ from {members[0][4]}'s")
+            check_refiner(c, c2, d2)
+    except CheckpointError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    ns = [int(c["env"]["n_points"]) for c, *_ in members]
+    n = max(ns)
+    c1, env1 = members[max(range(len(ns)), key=ns.__getitem__)][0], members[0][2]
+    settings = kind_settings(c1)
+    names = [f"{os.path.relpath(d, REPO)} ({c['name']}, {c['env']['n_points']} points)" for c, _, _, _, d in members]
+    variants = [(names[k], (k,)) for k in range(len(members))]
+    variants.append(("ensemble of all" if len(members) > 1 else "the member", tuple(range(len(members)))))
+
+    head = (f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; direction classifiers and their "
+            f"ensemble, refined by {os.path.relpath(d2, REPO)}; {n} points per sample (a member with fewer takes "
+            f"the first of them); TTA 1; within 15° / 10° / 5°")
+    print(head)
+    md = [head, "", "| first stage | tested on | rotations | n | cascade | first stage alone | do nothing | oracle |",
+          "|---|---|---|---|---|---|---|---|"]
+    rows = []
+    for label, idx in variants:
+        net = DirectionEnsemble(members=tuple(members[k][1] for k in idx), n_points=tuple(ns[k] for k in idx))
+        params = ensemble_params([members[k][3] for k in idx])
+        for item in args.on:
+            ds, split = dataset_for(item, c1)
+            for rot in args.rotations:
+                run = make_cascade_eval((net, env1.replace(rotations=rot), "direction", "none", settings),
+                                        model_spec(c2, net2, env2), n, (1, 1), n_second=int(c2["env"]["n_points"]))
+                err = evaluate_errors(run, (params, p2), ds.points, ds.up, args.seed, 64)
+                s = {k: summarize(v) for k, v in err.items()}
+                rows.append({"first": label, "members": [args.members[k] for k in idx], "on": item,
+                             "rotations": rot, "n": len(ds), **s})
+                line = (f"| {label} | {item} | {rot} | {len(ds)} | **{fmt(s['agent'])}** | {fmt(s['first'])} | "
+                        f"{fmt(s['identity'])} | {fmt(s['oracle'])} |")
+                print(line, flush=True)
+                md.append(line)
+    took = time.time() - t0
+    md += ["", f"`python experiments/ensemble_direction.py {' '.join(sys.argv[1:] if argv is None else argv)}` "
+               f"({took:.0f} s)"]
+    if args.json:
+        save_json_atomic({"date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs",
+                          "members": args.members, "second": os.path.relpath(d2, REPO), "seconds": took,
+                          "results": rows}, args.json)
+    if args.md:
+        atomic_write_text(args.md, "\n".join(md) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
