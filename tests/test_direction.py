@@ -212,3 +212,42 @@ def test_ensemble_averages_the_members_distributions_on_their_own_points():
     flips = jnp.broadcast_to(jnp.eye(3), (2, 3, 3))
     up_e = direction_ups(ens, ensemble_params([pa, pb]), settings, pts, flips)[0]
     np.testing.assert_allclose(np.linalg.norm(np.asarray(up_e), axis=-1), 1.0, atol=1e-5)
+
+
+def test_exported_ensemble_loads_as_one_model(tmp_path):
+    """``checkpoint.export_ensemble``: two classifiers that see 32 and 64 points ship as one model
+    whose answers are the ensemble's; a member of other settings is refused by name."""
+    from upright_jax.checkpoint import Checkpointer, CheckpointError, export_ensemble
+    from upright_jax.eval import load_model
+    from upright_jax.networks import DirectionEnsemble, ensemble_params
+
+    dirs, params = [], []
+    for k, n in enumerate((32, 64)):
+        c = _tiny_direction()
+        c["env"]["n_points"] = n
+        c["name"] = f"m{n}"
+        ts = make_trainer(c).init(jax.random.PRNGKey(k))
+        ck = Checkpointer(str(tmp_path / f"m{n}"))
+        ck.save(ts, c, best=True)
+        ck.close()
+        dirs.append(str(tmp_path / f"m{n}"))
+        params.append(ts.params)
+    out = export_ensemble(dirs, str(tmp_path / "ens"))
+    config, network, env_params, p, _ = load_model(out)
+    assert config["env"]["n_points"] == 64 and [m["n_points"] for m in config["model"]["members"]] == [32, 64]
+    assert (tmp_path / "ens" / "config.json").exists()
+    pts = jnp.asarray(np.random.default_rng(4).normal(size=(2, 64, 3)), jnp.float32)
+    one = make_trainer(_tiny_direction()).network
+    want = DirectionEnsemble(members=(one, one), n_points=(32, 64)).apply(ensemble_params(params), pts)
+    np.testing.assert_allclose(np.asarray(network.apply(p, pts)), np.asarray(want), atol=1e-5)
+    flips = jnp.broadcast_to(jnp.eye(3), (2, 3, 3))
+    up = direction_ups(network, p, kind_settings(config), pts, flips)[0]
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(up), axis=-1), 1.0, atol=1e-5)
+    odd = _tiny_direction()
+    odd["direction"]["tau_deg"] = 20.0
+    ck = Checkpointer(str(tmp_path / "odd"))
+    ck.save(make_trainer(odd).init(jax.random.PRNGKey(5)), odd, best=True)
+    ck.close()
+    with pytest.raises(CheckpointError, match="odd.*settings differ"):
+        export_ensemble([dirs[0], str(tmp_path / "odd")], str(tmp_path / "bad"))
+    assert not (tmp_path / "bad").exists()

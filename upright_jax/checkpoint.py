@@ -64,23 +64,63 @@ def export_model(ckpt_dir: str, out_dir: str, extra_meta: dict | None = None) ->
     no optimiser state (a third of the size), the config and metrics kept, ``params_only`` set.
     Written to a temporary folder beside ``out_dir`` and renamed, so a killed export leaves the
     previous model whole.  ``out_dir`` also gets ``config.json``.  Returns ``out_dir``."""
-    import json
-    import shutil
-    import tempfile
-
     meta = read_meta(ckpt_dir)
     src = _manager(ckpt_dir, None, create=False)
     step = src.latest_step()
     raw = src.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
+    return _write_model(raw["params"], raw["step"], {**meta, **(extra_meta or {})}, out_dir)
+
+
+MEMBER_KEYS = ("encoder", "fc", "pool", "norm", "sparse_grad")  # what model.members holds of each
+
+
+def export_ensemble(model_dirs: list[str], out_dir: str, extra_meta: dict | None = None) -> str:
+    """Ship direction classifiers (``model.kind = "direction"``, exported models or runs) as one
+    model: ``networks.DirectionEnsemble``, their distributions averaged.  Its config is that of the
+    member that sees the most points, with ``model.members`` listing each member's layers and
+    points and ``env.n_points`` their maximum; its parameters are the members' (``ensemble_params``).
+    The members must score the same grid with the same settings; a clear error names the one that
+    does not.  Written like ``export_model`` (a temporary folder, renamed)."""
+    from .eval import kind_settings, load_model
+    from .networks import ensemble_params
+
+    loaded = [load_model(d) for d in model_dirs]
+    if len(loaded) < 2:
+        raise CheckpointError("an ensemble needs two models or more")
+    base = loaded[0][0]
+    for c, _, _, _, d in loaded:
+        if c["model"]["kind"] != "direction" or c["model"].get("members"):
+            raise CheckpointError(f"{d}: an ensemble member must be one direction classifier "
+                                  f"(model.kind={c['model']['kind']!r})")
+        if kind_settings(c) != kind_settings(base) or c["env"] != {**base["env"], "n_points": c["env"]["n_points"]}:
+            raise CheckpointError(f"{d}: its direction or environment settings differ from {loaded[0][4]}'s")
+    big = max(loaded, key=lambda m: int(m[0]["env"]["n_points"]))[0]
+    members = [{**{k: c["model"][k] for k in MEMBER_KEYS if k in c["model"]}, "n_points": int(c["env"]["n_points"])}
+               for c, *_ in loaded]
+    config = {**big, "name": "+".join(c["name"] for c, *_ in loaded),
+              "model": {**big["model"], "members": members}}
+    meta = {"config": config, "step": 0, "metrics": {}, "members": [os.path.relpath(d) for *_, d in loaded],
+            **(extra_meta or {})}
+    params = ensemble_params([p for _, _, _, p, _ in loaded])
+    return _write_model(params, np.zeros((), np.int32), meta, out_dir)
+
+
+def _write_model(params, step, meta: dict, out_dir: str) -> str:
+    """``params`` (and the update count ``step``) as a params-only model in ``out_dir``, with its
+    ``config.json``; through a temporary folder beside it, renamed."""
+    import json
+    import shutil
+    import tempfile
+
     out_dir = os.path.abspath(out_dir)
     parent = os.path.dirname(out_dir)
     os.makedirs(parent, exist_ok=True)
     tmp = tempfile.mkdtemp(dir=parent, prefix="." + os.path.basename(out_dir) + ".")
     try:
         mngr = _manager(tmp, None)
-        meta = {**meta, **(extra_meta or {}), "params_only": True}
+        meta = {**meta, "params_only": True}
         mngr.save(int(meta["step"]), args=ocp.args.Composite(
-            state=ocp.args.StandardSave({"params": raw["params"], "step": raw["step"]}),
+            state=ocp.args.StandardSave({"params": params, "step": step}),
             meta=ocp.args.JsonSave(meta)))
         mngr.wait_until_finished()
         mngr.close()

@@ -143,8 +143,9 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
     """Hash of the settings that define a run (its length, and the devices it trains on, may change
     on resume)."""
     flat = {k: v for k, v in flatten(cfg).items() if k not in ignore}
-    if not flat.get("train.init_from"):  # unset: the fingerprint of runs made before the key existed
-        flat.pop("train.init_from", None)
+    for k in ("train.init_from", "model.members"):  # unset: the fingerprint of runs made before they existed
+        if not flat.get(k):
+            flat.pop(k, None)
     return hashlib.sha1(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]
 
 

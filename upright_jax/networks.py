@@ -325,6 +325,11 @@ def make_network(model_cfg: dict, num_actions: int):
         return BaseNet(**common)
     if kind == "scorer":
         return TiltScorer(pool=model_cfg.get("pool", "max"), **common)
+    if kind == "direction" and model_cfg.get("members"):
+        members = model_cfg["members"]
+        nets = tuple(make_network({**model_cfg, **{k: v for k, v in m.items() if k != "n_points"}, "members": []},
+                                  num_actions) for m in members)
+        return DirectionEnsemble(members=nets, n_points=tuple(int(m["n_points"]) for m in members))
     if kind == "direction":
         return DirectionNet(num_directions=len(direction_grid(model_cfg.get("directions", 3))),
                             pool=model_cfg.get("pool", "max"), **common)
