@@ -63,7 +63,7 @@ def get_config():
             # 3 = 218 directions about 14° apart, covering radius 12.6°)
             "directions": 3,
             # model.kind = "direction": an ensemble of classifiers (networks.DirectionEnsemble), each
-            # {"encoder", "fc", "pool", "norm", "n_points"}, their distributions averaged, member k
+            # {"encoder", "fc", "pool", "norm", "sparse_grad", "n_points"}, their distributions averaged, member k
             # on the first n_points of env.n_points; built by checkpoint.export_ensemble; [] = one
             "members": [],
         },

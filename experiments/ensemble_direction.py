@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from eval_suite import dataset_for
-    from upright_jax.checkpoint import CheckpointError
+    from upright_jax.checkpoint import CheckpointError, same_prediction_settings
     from upright_jax.config import save_json_atomic
     from upright_jax.data.dataset import atomic_write_text
     from upright_jax.eval import (check_refiner, evaluate_errors, kind_settings, load_model, make_cascade_eval,
@@ -53,15 +53,16 @@ def main(argv=None) -> int:
         for c, _, _, _, d in members:
             if c["model"]["kind"] != "direction":
                 raise CheckpointError(f"{d}: not a direction classifier (model.kind={c['model']['kind']!r})")
-            if kind_settings(c) != kind_settings(members[0][0]):
-                raise CheckpointError(f"{d}: its direction settings differ from {members[0][4]}'s")
+            if not same_prediction_settings(c, members[0][0]):
+                raise CheckpointError(f"{d}: its grid, symmetrisation or environment differ from {members[0][4]}'s")
             check_refiner(c, c2, d2)
     except CheckpointError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     ns = [int(c["env"]["n_points"]) for c, *_ in members]
     n = max(ns)
-    c1, env1 = members[max(range(len(ns)), key=ns.__getitem__)][0], members[0][2]
+    big = max(range(len(ns)), key=ns.__getitem__)
+    c1, env1 = members[big][0], members[big][2]
     settings = kind_settings(c1)
     names = [f"{os.path.relpath(d, REPO)} ({c['name']}, {c['env']['n_points']} points)" for c, _, _, _, d in members]
     variants = [(names[k], (k,)) for k in range(len(members))]
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
         params = ensemble_params([members[k][3] for k in idx])
         for item in args.on:
             ds, split = dataset_for(item, c1)
-            for rot in args.rotations:
+            for rot in (["none"] if ds.prerotated else args.rotations):
                 run = make_cascade_eval((net, env1.replace(rotations=rot), "direction", "none", settings),
                                         model_spec(c2, net2, env2), n, (1, 1), n_second=int(c2["env"]["n_points"]))
                 err = evaluate_errors(run, (params, p2), ds.points, ds.up, args.seed, 64)

@@ -244,7 +244,7 @@ def test_exported_ensemble_loads_as_one_model(tmp_path):
     up = direction_ups(network, p, kind_settings(config), pts, flips)[0]
     np.testing.assert_allclose(np.linalg.norm(np.asarray(up), axis=-1), 1.0, atol=1e-5)
     odd = _tiny_direction()
-    odd["direction"]["tau_deg"] = 20.0
+    odd["direction"]["symmetrize"] = False
     ck = Checkpointer(str(tmp_path / "odd"))
     ck.save(make_trainer(odd).init(jax.random.PRNGKey(5)), odd, best=True)
     ck.close()

@@ -648,6 +648,9 @@ def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_che
     expect = jax.jit(lambda c, u: refine_from(s2.network, s2.env_params, "actor_critic", "none", None,
                                               s2.params, c[:, :1, :n1 // 2], u)["up"])(clouds, u1)
     np.testing.assert_allclose(np.asarray(small(clouds)["up"]), np.asarray(expect), atol=1e-5)
+    on_all = jax.jit(lambda c, u: refine_from(s2.network, s2.env_params, "actor_critic", "none", None,
+                                              s2.params, c[:, :1], u)["up"])(clouds, u1)
+    assert not np.allclose(np.asarray(expect), np.asarray(on_all), atol=1e-4)  # it saw only its points
     with pytest.raises(CheckpointError, match="more than the first model's"):
         ModelPredictor(tiny_checkpoints["pca"], refine=str(tmp_path / "more"))
     with pytest.raises(OrientError, match="--refine cannot be combined"):

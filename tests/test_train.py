@@ -210,7 +210,11 @@ def test_init_from_starts_from_a_models_parameters(tmp_path, tiny_data_path):
     n = int(cfg["env"]["n_points"])
     ft = tiny(tiny_data_path, "train.num_updates=0", f"train.init_from={tmp_path / 'src'}", f"env.n_points={2 * n}")
     assert fingerprint(ft) != fingerprint({**ft, "train": {**ft["train"], "init_from": ""}})
-    assert fingerprint(cfg) == fingerprint({**cfg, "train": {k: v for k, v in cfg["train"].items() if k != "init_from"}})
+    # unset, the new keys leave the fingerprint of a run made before them as it was
+    before = {**cfg, "train": {k: v for k, v in cfg["train"].items() if k != "init_from"},
+              "model": {k: v for k, v in cfg["model"].items() if k != "members"}}
+    assert fingerprint(cfg) == fingerprint(before)
+    assert fingerprint(cfg) != fingerprint({**cfg, "model": {**cfg["model"], "members": [{"n_points": 8}]}})
     train(ft, str(tmp_path / "ft"), progress=False)  # no updates: the saved parameters are the start
     got, _ = restore(str(tmp_path / "ft" / "checkpoints"), make_trainer(ft).init(jax.random.PRNGKey(0)))
     for x, y in zip(jax.tree_util.tree_leaves(got.params), jax.tree_util.tree_leaves(src.params)):

@@ -74,14 +74,24 @@ def export_model(ckpt_dir: str, out_dir: str, extra_meta: dict | None = None) ->
 MEMBER_KEYS = ("encoder", "fc", "pool", "norm", "sparse_grad")  # what model.members holds of each
 
 
+def same_prediction_settings(a: dict, b: dict) -> bool:
+    """Whether direction classifiers of configs ``a`` and ``b`` can be averaged: the same grid and
+    symmetrisation, and the same environment but for the points they see (training-only settings,
+    such as the target width or the augmentation, may differ)."""
+    keys = ("symmetrize",)
+    return (a["model"].get("directions") == b["model"].get("directions")
+            and all(a["direction"].get(k) == b["direction"].get(k) for k in keys)
+            and {**a["env"], "n_points": 0} == {**b["env"], "n_points": 0})
+
+
 def export_ensemble(model_dirs: list[str], out_dir: str, extra_meta: dict | None = None) -> str:
     """Ship direction classifiers (``model.kind = "direction"``, exported models or runs) as one
     model: ``networks.DirectionEnsemble``, their distributions averaged.  Its config is that of the
     member that sees the most points, with ``model.members`` listing each member's layers and
     points and ``env.n_points`` their maximum; its parameters are the members' (``ensemble_params``).
-    The members must score the same grid with the same settings; a clear error names the one that
-    does not.  Written like ``export_model`` (a temporary folder, renamed)."""
-    from .eval import kind_settings, load_model
+    The members must score the same grid with the same settings (``same_prediction_settings``); a
+    clear error names the one that does not.  Written like ``export_model`` (a temporary folder, renamed)."""
+    from .eval import load_model
     from .networks import ensemble_params
 
     loaded = [load_model(d) for d in model_dirs]
@@ -92,8 +102,8 @@ def export_ensemble(model_dirs: list[str], out_dir: str, extra_meta: dict | None
         if c["model"]["kind"] != "direction" or c["model"].get("members"):
             raise CheckpointError(f"{d}: an ensemble member must be one direction classifier "
                                   f"(model.kind={c['model']['kind']!r})")
-        if kind_settings(c) != kind_settings(base) or c["env"] != {**base["env"], "n_points": c["env"]["n_points"]}:
-            raise CheckpointError(f"{d}: its direction or environment settings differ from {loaded[0][4]}'s")
+        if not same_prediction_settings(c, base):
+            raise CheckpointError(f"{d}: its grid, symmetrisation or environment settings differ from {loaded[0][4]}'s")
     big = max(loaded, key=lambda m: int(m[0]["env"]["n_points"]))[0]
     members = [{**{k: c["model"][k] for k in MEMBER_KEYS if k in c["model"]}, "n_points": int(c["env"]["n_points"])}
                for c, *_ in loaded]

@@ -295,7 +295,10 @@ class DirectionEnsemble(nn.Module):
     grid.  Member k sees the first ``n_points[k]`` points of the cloud (a random subset where the
     points are in random order, as the evaluation and the orient tool sample them), so a 256-point
     and a 512-point classifier can vote on one 512-point sample.  Its parameters are the members',
-    under ``member_0``, ``member_1``, ... (``ensemble_params``)."""
+    under ``member_0``, ``member_1``, ... (``ensemble_params``).  All members see the cloud in one
+    frame, the principal frame of all its points (``eval.direction_ups``): the frame that makes
+    their distributions over the grid comparable; a member that sees fewer points would compute a
+    slightly different frame from them alone."""
 
     members: tuple
     n_points: tuple

@@ -124,21 +124,21 @@ _VAL_RUNS: dict = {}  # (id of a cached Trainer, coarse, scorer) → (that Train
 
 
 def init_params(path: str, template):
-    """The parameters of the model or run at ``path`` (``train.init_from``), checked against the
-    structure and shapes of ``template`` (a TrainState): a fine-tuning start.  The input size (points
-    per cloud) may differ, as pooling makes a PointNet independent of it; the layers may not."""
-    from .checkpoint import CheckpointError, find_checkpoint_dir, restore_params
+    """The network parameters of the model or run at ``path`` (``train.init_from``), read with that
+    model's own config (so its optimiser may differ), checked against the tree and shapes of
+    ``template`` (a TrainState): a fine-tuning start.  The points per cloud may differ, as pooling
+    makes a PointNet independent of their number; the layers may not."""
+    from .checkpoint import CheckpointError
+    from .eval import load_model
 
-    d = find_checkpoint_dir(path)
     try:
-        params = restore_params(d, template)
+        params = load_model(path)[3]
     except CheckpointError as e:
-        raise RunError(f"train.init_from={path}: cannot take its parameters: its network differs from this "
-                       f"config's, or it is unreadable ({e})") from None
+        raise RunError(f"train.init_from={path}: {e}") from None
     want = jax.tree_util.tree_map(lambda a: (a.shape, a.dtype), template.params)
     got = jax.tree_util.tree_map(lambda a: (a.shape, a.dtype), params)
-    if want != got:
-        raise RunError(f"train.init_from={path}: its network differs from this config's (layer shapes)")
+    if jax.tree_util.tree_structure(want) != jax.tree_util.tree_structure(got) or want != got:
+        raise RunError(f"train.init_from={path}: its network differs from this config's (layers or their shapes)")
     return params
 
 
