@@ -55,6 +55,10 @@ def build_parser():
                    help="the up model: a run directory or checkpoint folder (default: assets/models/orient, "
                         "else runs/orient)")
     p.add_argument("--which", default="best", choices=("best", "latest"))
+    p.add_argument("--refine", default="auto", metavar="auto|none|CKPT",
+                   help="a hemisphere agent that refines the up model's answer, as the orient tool does: auto "
+                        "(default) = assets/models/orient_tilted when no --checkpoint is given (the shipped "
+                        "system), none otherwise")
     p.add_argument("--tta", type=int, default=4, help="test-time copies of each scan for the model (default 4)")
     p.add_argument("--sets", nargs="+", default=["bottles", "objects"], choices=("bottles", "objects"))
     p.add_argument("--quick", action="store_true", help="a short run: 8 cases per set")
@@ -96,7 +100,12 @@ def main(argv=None) -> int:
         return 2
     n_cases = 8 if args.quick and args.cases is None else args.cases
     spec = GR.GripperSpec.from_xml()
-    estimators = {"model": ModelUp(ckpt, which=args.which, tta=args.tta, seed=args.seed), "ground truth": TruthUp(),
+    from upright_jax.orient.core import default_refine
+
+    refine = default_refine(args.checkpoint, None) if args.refine == "auto" else (
+        None if args.refine == "none" else args.refine)
+    estimators = {"model": ModelUp(ckpt, which=args.which, tta=args.tta, seed=args.seed, refine=refine),
+                  "ground truth": TruthUp(),
                   "PCA axis": PCAUp()}
     try:
         model_info = estimators["model"].describe()
@@ -265,7 +274,9 @@ def goals_line(s: dict) -> str:
 
 def format_markdown(rep: dict) -> str:
     out = [f"# Grasp-and-place (issue 10), {rep['date']}", "",
-           f"`{rep['command']}`; up model `{rep['checkpoint']}` ({rep['model'].get('dir', '')}, tta "
+           f"`{rep['command']}`; up model `{rep['checkpoint']}`"
+           + (f", refined by `{os.path.relpath(rep['model']['refine'], REPO)}` (the cascade)" if rep['model'].get('refine') else "")
+           + f" ({rep['model'].get('dir', '')}, tta "
            f"{rep['model'].get('tta')}); {rep['n_episodes']} episodes on {rep['workers']} threads in "
            f"{rep['timings_s']['total_s']} s." + (" **ORACLE normals.**" if rep["oracle_normals"] else ""), ""]
     for set_name, s in rep["sets"].items():

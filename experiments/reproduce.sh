@@ -87,7 +87,7 @@ python experiments/ablate_scorer.py regress=runs/orient_scorer_regress rivals_ma
 python experiments/orient_files.py --checkpoint assets/models/orient_agent --signals
 python experiments/render_orient.py --checkpoint assets/models/orient_agent
 # grasp-and-place (issue 10)
-python experiments/grasp_place.py --checkpoint assets/models/orient_agent
+python experiments/grasp_place.py --no-progress   # the shipped system (2026-12-16); the run of 2026-12-13 used the agent then shipped
 
 # the paper's remaining experiments (issue 11). Evaluation only, on the shipped model (a few minutes):
 python experiments/error_curves.py --checkpoint assets/models/orient_agent --on sh3d:test procedural:test sh3d_partial:test \
@@ -127,6 +127,12 @@ python experiments/orient_files.py --signals --out results/orient_files_directio
 # 512 points against 256, the first 4,000 updates of the same schedule and seed (about 25 min)
 python experiments/ablate_orient.py --config configs/orient_direction.py --reference runs/orient_direction --stop 4000 \
   --only points_512 --workdir runs/ablate_direction --out ablation_direction
+# 512 points, fine-tuned from the shipped classifier (91 min), and ensembles, chosen on validation (not shipped)
+python -m upright_jax.train --config configs/orient_direction_512.py --workdir runs/orient_direction_512
+python experiments/ensemble_direction.py --members assets/models/orient runs/orient_direction_512/best runs/orient_direction_512/checkpoints \
+  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_val.md --json results/ensemble_direction_val.json
+python experiments/ensemble_direction.py --members assets/models/orient runs/orient_direction_512/checkpoints \
+  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_pair_val.md --json results/ensemble_direction_pair_val.json
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type

@@ -291,7 +291,9 @@ OTHER_COUNTS = (("mug", 3), ("cup", 3), ("lamp", 2), ("cabinet", 2))
 def sh3d_root_candidates() -> list:
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     c = [os.environ.get("UPRIGHT_SH3D_ROOT", ""), os.path.join(repo, "pkgs", "sweethome3d-furniture"),
-         os.path.join(os.path.dirname(repo), "pkgs", "sweethome3d-furniture"), "/usr/share/sweethome3d/furniture"]
+         os.path.join(os.path.dirname(repo), "pkgs", "sweethome3d-furniture"),
+         os.path.join(os.environ.get("PKGS", "/tmp/pkgs"), "sweethome3d-furniture"),  # as the experiments unpack it
+         "/usr/share/sweethome3d/furniture"]
     return [p for p in c if p and os.path.exists(p)]
 
 
