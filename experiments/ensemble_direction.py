@@ -19,12 +19,7 @@ import platform
 import sys
 import time
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [REPO, os.path.dirname(os.path.abspath(__file__))]
-
-
-def fmt(s):
-    return f"{s['acc15']:.3f} / {s['acc10']:.3f} / {s['acc5']:.3f}"
+from cascade import REPO, fmt  # also puts the repository and experiments/ on sys.path
 
 
 def main(argv=None) -> int:

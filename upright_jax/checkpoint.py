@@ -91,10 +91,9 @@ def export_ensemble(model_dirs: list[str], out_dir: str, extra_meta: dict | None
     points and ``env.n_points`` their maximum; its parameters are the members' (``ensemble_params``).
     The members must score the same grid with the same settings (``same_prediction_settings``); a
     clear error names the one that does not.  Written like ``export_model`` (a temporary folder, renamed)."""
-    from .eval import load_model
     from .networks import ensemble_params
 
-    loaded = [load_model(d) for d in model_dirs]
+    loaded = [(c, tr.network, tr.env_params, p, d) for c, tr, p, d in (load(m) for m in model_dirs)]
     if len(loaded) < 2:
         raise CheckpointError("an ensemble needs two models or more")
     base = loaded[0][0]
@@ -162,6 +161,22 @@ def restore_params(ckpt_dir: str, template: TrainState, step: int | None = None)
         raise CheckpointError(f"{ckpt_dir}: model {step} is missing, corrupt or of another shape "
                               f"({type(e).__name__}: {e})") from e
     return out["state"]["params"]
+
+
+def load(path: str, which: str = "best", step: int | None = None):
+    """``(config, trainer, params, folder)``: the model at ``path`` (a run directory or a
+    checkpoint folder, ``find_checkpoint_dir``), its saved config with today's defaults filled in,
+    the trainer that config builds (``a2c.make_trainer``: its network and environment) and the
+    parameters of its latest save, or of update ``step``."""
+    from .a2c import make_trainer
+    from .config import with_defaults
+
+    d = find_checkpoint_dir(path, which)
+    config = with_defaults(read_meta(d, step)["config"])
+    tr = make_trainer(config)
+    template = jax.eval_shape(tr.init, jax.random.PRNGKey(0))
+    template = jax.tree_util.tree_map(lambda s: jax.numpy.zeros(s.shape, s.dtype), template)
+    return config, tr, restore_params(d, template, step), d
 
 
 def find_checkpoint_dir(path: str, which: str = "best") -> str:

@@ -167,3 +167,26 @@ def memo(cache: dict, key, make, keep: int = 16):
             cache.pop(next(iter(cache)))
         cache[key] = make()
     return cache[key]
+
+
+# ----------------------------------------------------------------------------- the shipped models
+
+
+def default_checkpoint(roughly_upright: bool = False) -> str:
+    """The shipped full-sphere model, ``assets/models/orient`` in the repository; for inputs known
+    to be roughly upright, the shipped hemisphere model ``assets/models/orient_tilted`` where it is
+    there."""
+    models = Path(__file__).resolve().parent.parent / "assets" / "models"
+    if roughly_upright and (models / "orient_tilted").is_dir():
+        return str(models / "orient_tilted")
+    return str(models / "orient")
+
+
+def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str | None:
+    """What ``refine="auto"`` resolves to: the shipped hemisphere model ``assets/models/orient_tilted``
+    when the shipped full-sphere model is used (no ``checkpoint``) without ``roughly_upright`` and the
+    hemisphere model is in this checkout; otherwise None."""
+    if checkpoint or roughly_upright:
+        return None
+    d = default_checkpoint(roughly_upright=True)
+    return d if os.path.basename(d) == "orient_tilted" else None

@@ -499,25 +499,18 @@ def agent_trajectory(network, params, env_params: E.EnvParams, state: E.EnvState
 
 def load_model(checkpoint: str, which: str = "best", step: int | None = None):
     """``(config, network, env_params, params, folder)`` from a run directory or a checkpoint
-    folder: its latest save, or the save of update ``step``."""
-    from .a2c import make_trainer
-    from .checkpoint import find_checkpoint_dir, read_meta, restore_params
-    from .config import with_defaults
+    folder: its latest save, or the save of update ``step`` (``checkpoint.load``); the shipped
+    model when ``checkpoint`` is empty."""
+    from .checkpoint import load
 
-    d = find_checkpoint_dir(checkpoint or default_checkpoint(), which)
-    meta = read_meta(d, step)
-    config = with_defaults(meta["config"])
-    tr = make_trainer(config)
-    network, env_params, init = tr.network, tr.env_params, tr.init
-    template = jax.eval_shape(init, jax.random.PRNGKey(0))
-    template = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), template)
-    return config, network, env_params, restore_params(d, template, step), d
+    config, trainer, params, d = load(checkpoint or default_checkpoint(), which, step)
+    return config, trainer.network, trainer.env_params, params, d
 
 
 def default_checkpoint() -> str:
     """The shipped full-sphere model, ``assets/models/orient`` in the repository (where the orient
-    tool looks: ``orient.core.default_checkpoint``)."""
-    from .orient.core import default_checkpoint as shipped
+    tool looks: ``config.default_checkpoint``)."""
+    from .config import default_checkpoint as shipped
 
     return shipped()
 
@@ -525,8 +518,8 @@ def default_checkpoint() -> str:
 def default_refiner() -> str | None:
     """The shipped hemisphere agent, ``assets/models/orient_tilted``, that refines the shipped
     full-sphere model's answers (the cascade), as the orient tool's ``refine="auto"`` resolves it
-    (``orient.core.default_refine``); None where this checkout lacks it."""
-    from .orient.core import default_refine
+    (``config.default_refine``); None where this checkout lacks it."""
+    from .config import default_refine
 
     return default_refine(None, None)
 

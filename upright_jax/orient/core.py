@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import geometry as G
+from ..config import default_checkpoint, default_refine  # noqa: F401 - the tool's defaults, shared with eval
 from .fileio import SUPPORTED, InputError, read_document
 
 #: a predicted tilt below this is "already upright": the file is left unrotated
@@ -25,28 +26,6 @@ REPORT_KEYS = ("input", "output", "up", "rotation", "tilt_deg", "confidence", "s
 
 class OrientError(RuntimeError):
     """A problem with the command as a whole (missing checkpoint, a refused --out, no files)."""
-
-
-def default_checkpoint(roughly_upright: bool = False) -> str:
-    """The shipped full-sphere model, ``assets/models/orient`` in the repository; for inputs known
-    to be roughly upright, the shipped hemisphere model ``assets/models/orient_tilted`` where it is
-    there."""
-    import upright_jax
-
-    models = Path(upright_jax.__file__).resolve().parent.parent / "assets" / "models"
-    if roughly_upright and (models / "orient_tilted").is_dir():
-        return str(models / "orient_tilted")
-    return str(models / "orient")
-
-
-def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str | None:
-    """What ``refine="auto"`` resolves to: the shipped hemisphere model ``assets/models/orient_tilted``
-    when the shipped full-sphere model is used (no ``checkpoint``) without ``roughly_upright`` and the
-    hemisphere model is in this checkout; otherwise None."""
-    if checkpoint or roughly_upright:
-        return None
-    d = default_checkpoint(roughly_upright=True)
-    return d if os.path.basename(d) == "orient_tilted" else None
 
 
 @dataclasses.dataclass
