@@ -7,6 +7,11 @@ for as long would take four hours on 2 CPU cores, so this run starts from the sh
 parameters (``train.init_from``; a PointNet's pooling makes it independent of the number of points)
 with a fresh optimiser, a lower learning rate and its own cosine schedule.  Everything else (data
 mixture, augmentation, validation on the Sweet Home 3D validation split) is the same.
+
+Run on 2026-12-16 (15,000 updates, 91 min, 2 CPU cores), starting from ``assets/models/orient`` as it
+was then: the 256-point classifier of ``configs/orient_direction.py`` (update 19,500).  It did not
+beat that model on validation (README, issue 8), so it is not shipped.  Should the shipped model
+change, this config starts from the new one; ``-o train.init_from=DIR`` names another.
 """
 
 from orient_direction import get_config as direction_config
