@@ -85,7 +85,7 @@ python experiments/ablate_scorer.py regress=runs/orient_scorer_regress rivals_ma
   rivals_maxmean=runs/orient_scorer_rivals_maxmean rivals_maxmean_regress60=runs/orient_scorer
 # the orient tool on real files, its calibration and speed; renders
 python experiments/orient_files.py --checkpoint assets/models/orient_agent --signals
-python experiments/render_orient.py --checkpoint assets/models/orient_agent
+python experiments/render_orient.py   # the shipped system (2026-12-16)
 # grasp-and-place (issue 10)
 python experiments/grasp_place.py --no-progress   # the shipped system (2026-12-16); the run of 2026-12-13 used the agent then shipped
 
