@@ -92,6 +92,8 @@ python experiments/grasp_place.py --no-progress   # the shipped system (2026-12-
 # the paper's remaining experiments (issue 11). Evaluation only, on the shipped model (a few minutes):
 python experiments/error_curves.py --checkpoint assets/models/orient_agent --on sh3d:test procedural:test sh3d_partial:test \
   --rotations hemisphere sphere --tag orient
+python experiments/error_curves.py --on sh3d:test procedural:test sh3d_partial:test --rotations hemisphere sphere \
+  --tag orient_direction   # the shipped first stage (2026-12-16)
 python experiments/qualitative.py --checkpoint assets/models/orient_agent --on sh3d:test sh3d_partial:test sh3d_single:test procedural:test --tag orient
 # Training, --quick (2 CPU cores; runs are reused when finished, so a re-run only tabulates):
 python experiments/table3.py --quick                       # 3 agents x ~10 min, procedural single scans
