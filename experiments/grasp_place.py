@@ -100,10 +100,9 @@ def main(argv=None) -> int:
         return 2
     n_cases = 8 if args.quick and args.cases is None else args.cases
     spec = GR.GripperSpec.from_xml()
-    from upright_jax.orient.core import default_refine
+    from upright_jax.config import resolve_refine
 
-    refine = default_refine(args.checkpoint, None) if args.refine == "auto" else (
-        None if args.refine == "none" else args.refine)
+    refine = resolve_refine(args.refine, args.checkpoint)
     estimators = {"model": ModelUp(ckpt, which=args.which, tta=args.tta, seed=args.seed, refine=refine),
                   "ground truth": TruthUp(),
                   "PCA axis": PCAUp()}

@@ -190,3 +190,12 @@ def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str |
         return None
     d = default_checkpoint(roughly_upright=True)
     return d if os.path.basename(d) == "orient_tilted" else None
+
+
+def resolve_refine(refine: str | None, checkpoint: str | None, roughly_upright: str | None = None) -> str | None:
+    """A ``--refine`` value as the tool, ``eval`` and the grasp experiment read it: ``"auto"`` is
+    ``default_refine(checkpoint, roughly_upright)``, None or ``"none"`` no refinement, anything
+    else the refining model's path."""
+    if refine == "auto":
+        return default_refine(checkpoint, roughly_upright)
+    return None if refine in (None, "none") else refine

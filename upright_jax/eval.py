@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import env as E
+from .config import default_checkpoint, resolve_refine  # noqa: F401 - the shipped model, as the tool finds it
 
 THRESHOLDS = (15.0, 10.0, 5.0)
 #: the width of the orient tool's confidence, ``exp(-check² / 2σ²)`` (``orient.predict.CONF_SIGMA_DEG``)
@@ -507,23 +508,6 @@ def load_model(checkpoint: str, which: str = "best", step: int | None = None):
     return config, trainer.network, trainer.env_params, params, d
 
 
-def default_checkpoint() -> str:
-    """The shipped full-sphere model, ``assets/models/orient`` in the repository (where the orient
-    tool looks: ``config.default_checkpoint``)."""
-    from .config import default_checkpoint as shipped
-
-    return shipped()
-
-
-def default_refiner() -> str | None:
-    """The shipped hemisphere agent, ``assets/models/orient_tilted``, that refines the shipped
-    full-sphere model's answers (the cascade), as the orient tool's ``refine="auto"`` resolves it
-    (``config.default_refine``); None where this checkout lacks it."""
-    from .config import default_refine
-
-    return default_refine(None, None)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m upright_jax.eval", description=__doc__.split("\n\n")[0])
     p.add_argument("--checkpoint", default=None,
@@ -570,8 +554,7 @@ def main(argv=None) -> int:
         rotations = "none" if ds.prerotated else (args.rotations or config["env"]["rotations"])
         coarse = args.coarse or config["eval"].get("coarse", "none")
         env_params = env_params.replace(rotations=rotations)
-        refine = default_refiner() if args.refine == "auto" and not args.checkpoint else (
-            None if args.refine in ("auto", "none") else args.refine)
+        refine = resolve_refine(args.refine, args.checkpoint)
         if refine and args.baselines:
             raise ValueError("--baselines scores one model: pass --refine none with it")
         if refine:  # the cascade, scored as the orient tool runs it (the second model refines one copy)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import geometry as G
-from ..config import default_checkpoint, default_refine  # noqa: F401 - the tool's defaults, shared with eval
+from ..config import default_checkpoint, resolve_refine  # the tool's defaults, shared with eval
 from .fileio import SUPPORTED, InputError, read_document
 
 #: a predicted tilt below this is "already upright": the file is left unrotated
@@ -109,8 +109,7 @@ class Orienter:
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
         if roughly_upright not in (None, "z", "y"):
             raise OrientError(f"--roughly-upright must be 'z' or 'y', got {roughly_upright!r}")
-        refine = default_refine(checkpoint, roughly_upright) if refine == "auto" else (
-            None if refine in (None, "none") else refine)
+        refine = resolve_refine(refine, checkpoint, roughly_upright)
         if refine and roughly_upright:
             raise OrientError("--refine cannot be combined with --roughly-upright (which already uses a hemisphere "
                               "model; pass --refine none)")
