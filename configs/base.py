@@ -50,9 +50,11 @@ def get_config():
             "fc": [512, 256, 128],
             "lstm": 128,
             "norm": "layer",  # layer | none
-            "remat": False,  # rematerialise the encoder in the backward pass (saves memory)
-            # exact gradient through the last PointNet layer + max-pool that touches only the
-            # winning points (networks.dense_relu_maxpool); False = plain autodiff
+            # rematerialise the encoder in the backward pass: saves memory only with sparse_grad =
+            # False or pool = max_mean (pointnet_maxpool already keeps just the cloud and indices)
+            "remat": False,
+            # exact gradient through the PointNet layers + max-pool that needs only the winning
+            # point of each channel (networks.pointnet_maxpool); False = plain autodiff
             "sparse_grad": True,
             # a 6-way head on the first pass: which signed axis of the observed (principal) frame
             # is up; trained with train.axis_coef, used by eval.coarse = "axis"

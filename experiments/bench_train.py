@@ -4,15 +4,17 @@ gradient + Adam), and the fraction of XLA's float32 matrix-product rate it achie
     python experiments/bench_train.py [--updates 5] [--json OUT]
 
 Settings: the ``paper`` configuration (2048 points, PointNet 3→64→128→1024, 20 steps) at batch 4
-and batch 16, and the ``quick`` configuration.  ``paper (before)`` is the batch-4 update with the
-last layer's pool computed as before 2026-12-13 (XLA's argmax reduction over the whole product;
-``_pool_before``), for a before/after on the same machine in the same run: this machine kind's
-speed varies by up to 2× from hour to hour, so only figures from one run compare.  Environment steps = batch × t_max per update (every
+and batch 16, and the ``quick`` configuration.  The ``before`` rows are the same updates with the
+encoder's gradient as it was from 2026-12-13 to 2026-12-16 (``_encoder_before``: plain autodiff
+through the hidden layers at every point, a sparse rule for the last layer and the pool only),
+for a before/after on the same machine in the same run: this machine kind's speed varies by up
+to 2× from hour to hour, so only figures from one run compare.  Environment steps = batch × t_max per update (every
 step of every environment is computed; the update's cost does not depend on when episodes stop).
 FLOPs per environment step are counted from the network's shapes (the per-point layers dominate;
 XLA's cost analysis counts a ``lax.scan`` body once, so it cannot be used here): the forward pass
-of every PointNet layer, the backward pass (2× forward) of all but the last, and the last layer's
-sparse backward (``networks.dense_relu_maxpool``).  ``dense-equiv`` is the same step counted as
+of every PointNet layer, and the backward pass of ``networks.pointnet_maxpool``: the hidden layers
+recomputed and differentiated (3× forward) at the B·C winning points (or at all B·N points when
+there are no more points than channels, as in ``quick``), and the last layer's gathered rows.  ``dense-equiv`` is the same step counted as
 plain autodiff would compute it (3× forward everywhere), the figure the project notes use (about
 1.7 GFLOP per step of the paper network).
 """
@@ -46,41 +48,65 @@ def matmul_gflops(n: int = 2048, reps: int = 10) -> float:
     return 2 * n**3 / best / 1e9
 
 
-def _pool_before():
-    """The last PointNet layer's forward rule as it was before 2026-12-13: the bias added to the
-    whole (B, N, C) product, then XLA's ``argmax`` reduction over the points (same values and
-    gradient, slower).  Patched into ``networks`` for the ``before`` rows of this benchmark only."""
+def _encoder_before():
+    """``networks.PointNetEncoder`` as it was from 2026-12-13 to 2026-12-16 (sparse gradient only):
+    ``nn.Dense`` hidden layers differentiated by autodiff at every point, then the last layer and
+    the pool with a custom rule that sends the gradient to the winning point of each channel.
+    The same parameters, values and gradients; patched into ``networks`` for the ``before`` row."""
+    import flax.linen as nn
+
     from upright_jax import networks as N
 
     @jax.custom_vjp
     def drm(x, kernel, bias):
-        return jnp.max(jax.nn.relu(x @ kernel + bias), axis=1)
+        return jax.nn.relu(N.max_product(x, kernel)[1] + bias)
 
     def fwd(x, kernel, bias):
-        pre = x @ kernel + bias
-        idx = jnp.argmax(pre, axis=1)
-        top = jnp.take_along_axis(pre, idx[:, None, :], axis=1)[:, 0]
+        idx, top = N.max_product(x, kernel)
+        top = top + bias
         return jax.nn.relu(top), (x, kernel, idx, top)
 
-    drm.defvjp(fwd, N._drm_bwd)
-    return drm
+    def bwd(res, g):
+        x, kernel, idx, top = res
+        g = jnp.where(top > 0, g, 0.0)
+        x_sel = jnp.take_along_axis(x, idx[..., None], axis=1)  # (B, C, I)
+        b_idx = jnp.broadcast_to(jnp.arange(x.shape[0])[:, None], idx.shape)
+        d_x = jnp.zeros_like(x).at[b_idx, idx].add(g[..., None] * kernel.T[None])
+        return d_x, jnp.einsum("bci,bc->ic", x_sel, g), g.sum(0)
+
+    drm.defvjp(fwd, bwd)
+
+    class Encoder(nn.Module):
+        features: tuple = (64, 128, 1024)
+        sparse_grad: bool = True
+        pool: str = "max"
+
+        @nn.compact
+        def __call__(self, points):
+            x = points
+            for f in self.features[:-1]:
+                x = jax.nn.relu(nn.Dense(f)(x))
+            k, b = N.DenseParams(self.features[-1], name=f"Dense_{len(self.features) - 1}")(x.shape[-1])
+            return drm(x, k, b)
+
+    return Encoder
 
 
 def bench(name: str, overrides: list[str], updates: int, before: bool = False) -> dict:
     cfg = load_config(name, overrides)
     from upright_jax import networks as N
 
-    current = N.dense_relu_maxpool
+    current = N.PointNetEncoder
     if before:
-        N.dense_relu_maxpool = _pool_before()
+        N.PointNetEncoder = _encoder_before()
     try:
-        row = _bench(cfg, updates)
+        row = _bench(cfg, updates, before)
     finally:
-        N.dense_relu_maxpool = current
+        N.PointNetEncoder = current
     return {"config": name + (" (before)" if before else ""), "overrides": overrides, **row}
 
 
-def _bench(cfg: dict, updates: int) -> dict:
+def _bench(cfg: dict, updates: int, before: bool = False) -> dict:
     tr = make_trainer(cfg, cache=False)  # fresh closures: the before rows patch networks
     env_params, init, update = tr.env_params, tr.init, tr.update
     rng = np.random.default_rng(0)
@@ -89,7 +115,7 @@ def _bench(cfg: dict, updates: int) -> dict:
     points, up = jnp.asarray(pts), jnp.tile(jnp.array([[0.0, 0.0, 1.0]]), (64, 1))
     state = init(jax.random.PRNGKey(0))
     compiled = jax.jit(update, donate_argnums=0).lower(state, points, up).compile()
-    flops_step, dense_step = step_flops(cfg)
+    flops_step, dense_step = step_flops(cfg, before)
     state, m = compiled(state, points, up)
     jax.block_until_ready(state)
     times = []
@@ -107,14 +133,19 @@ def _bench(cfg: dict, updates: int) -> dict:
             "achieved_gflops": rate * flops_step / 1e9, "dense_equiv_gflops": rate * dense_step / 1e9}
 
 
-def step_flops(cfg):
-    """(FLOPs of one training environment step as computed, the same with dense autodiff)."""
+def step_flops(cfg, before: bool = False):
+    """(FLOPs of one training environment step as computed, the same with dense autodiff).
+    ``before``: as ``_encoder_before`` computes it (the hidden layers' backward at every point)."""
     n = cfg["env"]["n_points"]
     widths = [3] + list(cfg["model"]["encoder"])
     layers = [2 * n * a * b for a, b in zip(widths[:-1], widths[1:])]  # forward, per cloud
     fc = [widths[-1]] + list(cfg["model"]["fc"])
     head = sum(2 * a * b for a, b in zip(fc[:-1], fc[1:])) + 2 * 4 * 2 * fc[-1] * cfg["model"]["lstm"]
-    ours = sum(layers) + 2 * sum(layers[:-1]) + 3 * head + 4 * widths[-1] * widths[-2]
+    c = widths[-1]  # the backward recomputes and differentiates the hidden layers at min(C, N) points
+    hidden = sum(2 * min(c, n) * a * b for a, b in zip(widths[:-2], widths[1:-1]))
+    ours = sum(layers) + 3 * hidden + 3 * head + 4 * c * widths[-2]
+    if before:
+        ours = sum(layers) + 2 * sum(layers[:-1]) + 3 * head + 4 * c * widths[-2]
     dense = 3 * (sum(layers) + head)
     return ours, dense
 
@@ -128,6 +159,7 @@ def main():
     rows = [bench("paper", ["train.num_envs=4"], args.updates, before=True),
             bench("paper", ["train.num_envs=4"], args.updates),
             bench("paper", ["train.num_envs=16"], max(2, args.updates // 2)),
+            bench("quick", [], args.updates, before=True),
             bench("quick", [], args.updates)]
     peak_after = matmul_gflops()
     peak = max(peak, peak_after)

@@ -317,22 +317,47 @@ def test_commands_reject_bad_input(tmp_path, tiny_data_path):
 
 
 def test_sparse_maxpool_gradient_is_exact():
+    """``pointnet_maxpool``'s custom gradient equals autodiff of the plain encoder, in both of its
+    branches: more points than channels (the trunk at the winners) and fewer (at every point)."""
     from upright_jax.networks import PointNetEncoder
 
-    x = jax.random.normal(jax.random.PRNGKey(0), (3, 40, 3))
-    enc_s, enc_d = PointNetEncoder((8, 16), sparse_grad=True), PointNetEncoder((8, 16), sparse_grad=False)
-    p = enc_d.init(jax.random.PRNGKey(1), x)
-    assert jax.tree_util.tree_structure(p) == jax.tree_util.tree_structure(enc_s.init(jax.random.PRNGKey(1), x))
-    w = jax.random.normal(jax.random.PRNGKey(2), (3, 16))
+    # more points than channels, fewer, C == N with two hidden layers, one layer only, and N > 128
+    # (the chunked max_product); the last cloud holds every point twice (exact ties)
+    for n, feats, dup in ((10, (8, 16), False), (32, (4, 8, 32), False), (16, (12,), False),
+                          (64, (4, 8, 32), False), (256, (8, 16, 32), False), (40, (8, 16), True)):
+        x = jax.random.normal(jax.random.PRNGKey(n), (3, n // 2 if dup else n, 3))
+        if dup:
+            x = jnp.concatenate([x, x], axis=1)
+        enc_s, enc_d = PointNetEncoder(feats, sparse_grad=True), PointNetEncoder(feats, sparse_grad=False)
+        p = enc_d.init(jax.random.PRNGKey(1), x)
+        ps = enc_s.init(jax.random.PRNGKey(1), x)  # the same layout and the same initial values
+        assert jax.tree_util.tree_structure(p) == jax.tree_util.tree_structure(ps)
+        for a, b in zip(jax.tree_util.tree_leaves(p), jax.tree_util.tree_leaves(ps)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        w = jax.random.normal(jax.random.PRNGKey(2), (3, feats[-1]))
 
-    def loss(enc, params, x):
-        return jnp.sum(jnp.sin(enc.apply(params, x) * w))
+        def loss(enc, params, x):
+            return jnp.sum(jnp.sin(enc.apply(params, x) * w))
 
-    np.testing.assert_allclose(loss(enc_s, p, x), loss(enc_d, p, x), rtol=1e-6)
-    gs = jax.grad(lambda p, x: loss(enc_s, p, x), argnums=(0, 1))(p, x)
-    gd = jax.grad(lambda p, x: loss(enc_d, p, x), argnums=(0, 1))(p, x)
-    for a, b in zip(jax.tree_util.tree_leaves(gs), jax.tree_util.tree_leaves(gd)):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(loss(enc_s, p, x), loss(enc_d, p, x), rtol=1e-6)
+        gs = jax.grad(lambda p, x: loss(enc_s, p, x), argnums=(0, 1))(p, x)
+        gd = jax.grad(lambda p, x: loss(enc_d, p, x), argnums=(0, 1))(p, x)
+        assert float(jnp.abs(gd[1]).max()) > 0  # the points do receive gradient
+        # with ties only the points' gradient may differ (all of it goes to one copy, not half to each)
+        for a, b in zip(jax.tree_util.tree_leaves(gs[0] if dup else gs), jax.tree_util.tree_leaves(gd[0] if dup else gd)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+        if dup:  # the two copies of each point together get what autodiff gives them together
+            h = n // 2
+            np.testing.assert_allclose(np.asarray(gs[1][:, :h] + gs[1][:, h:]), np.asarray(gd[1][:, :h] + gd[1][:, h:]),
+                                       rtol=1e-4, atol=1e-5)
+    # the layers may come as lists: the gradient still has their structure
+    from upright_jax.networks import pointnet_maxpool
+
+    x = jax.random.normal(jax.random.PRNGKey(5), (2, 10, 3))
+    layers = [[jax.random.normal(jax.random.PRNGKey(6), (3, 8)), jnp.zeros(8)],
+              [jax.random.normal(jax.random.PRNGKey(7), (8, 16)), jnp.zeros(16)]]
+    g = jax.grad(lambda l: pointnet_maxpool(x, l).sum())(layers)
+    assert jax.tree_util.tree_structure(g) == jax.tree_util.tree_structure(layers)
 
 
 def test_tree_argmax_over_points_matches_argmax():

@@ -43,21 +43,6 @@ def max_product(x: jax.Array, kernel: jax.Array, chunk: int = 128) -> tuple[jax.
     return idx, top
 
 
-@jax.custom_vjp
-def dense_relu_maxpool(x: jax.Array, kernel: jax.Array, bias: jax.Array) -> jax.Array:
-    """``max_n relu(x[b, n] @ kernel + bias)``: (B, N, I) → (B, C).
-
-    The same value as the plain composition, with a cheaper exact gradient: only the point that
-    wins the max-pool in each channel receives gradient, so the backward pass gathers those
-    B·C rows instead of multiplying two dense (B·N, C) products.  For PointNet's widest layer
-    (128→1024 over 2048 points) that removes about two thirds of the training FLOPs.  Ties in the
-    max send the whole gradient to one of the tied points (autodiff of ``jnp.max`` splits it).
-    relu is monotone and the bias is the same for every point, so the max of relu(x W + b) is
-    relu(max(x W) + b): the pool runs on the bare product (``max_product``).
-    """
-    return nn.relu(max_product(x, kernel)[1] + bias)
-
-
 def argmax_points(pre: jax.Array) -> tuple[jax.Array, jax.Array]:
     """``(argmax, max)`` of (B, N, C) over the points axis, each (B, C): a pairwise tree of
     log2(N) elementwise passes (the halves compared, the larger kept with its index).  Exact; a
@@ -84,47 +69,96 @@ def argmax_points(pre: jax.Array) -> tuple[jax.Array, jax.Array]:
     return idx[:, 0], pre[:, 0]
 
 
-def _drm_fwd(x, kernel, bias):
-    idx, top = max_product(x, kernel)  # (B, C)
+def pointnet_maxpool(points: jax.Array, layers) -> jax.Array:
+    """A PointNet trunk and its max-pool: ``max_n relu(... relu(points[b, n] @ k0 + b0) ... @ kL + bL)``,
+    (B, N, 3) → (B, C), ``layers`` the ((kernel, bias), ...) of every per-point layer.
+
+    The same value as the plain composition, with a cheaper exact gradient.  Only the point that
+    wins the max-pool in each channel receives gradient.  When there are fewer channels C than
+    points N, the backward pass recomputes the trunk at those B·C winning points only (their rows
+    of ``points``, saved with the winners' indices) instead of differentiating every layer at all
+    N points; otherwise it recomputes the hidden layers at every point and gathers the last
+    layer's winning rows.  Either way the residuals are the cloud and the indices, not the
+    (B, N, I) activations, which also makes a ``lax.scan`` over steps cheaper to reverse.  Against
+    the rule before (2026-12-13 to 16: autodiff through the hidden layers at every point, a custom
+    rule for the last layer only), the paper's 3→64→128→1024 on 2048 points differentiates its
+    hidden layers at 1024 points instead of 2048 (0.628 against 0.645 GFLOP a step) and no longer
+    saves 6 MB of activations a step; the whole update was 25 % faster (``bench_train``'s
+    ``before`` rows).  The second branch recomputes the hidden layers (3× their forward instead of
+    2×) to keep the residuals small.  Ties in the max send the whole gradient to one of the tied points
+    (autodiff of ``jnp.max`` splits it).  relu is monotone and the bias is the same for every
+    point, so the max of relu(x W + b) is relu(max(x W) + b): the pool runs on the bare product
+    (``max_product``)."""
+    return _pointnet_maxpool(points, _as_layers(layers))
+
+
+@jax.custom_vjp
+def _pointnet_maxpool(points: jax.Array, layers: tuple) -> jax.Array:
+    return _pm_fwd(points, layers)[0]
+
+
+def _as_layers(layers) -> tuple:
+    """``layers`` as a tuple of (kernel, bias) tuples: the cotangent's container must match."""
+    return tuple((k, b) for k, b in layers)
+
+
+def _hidden(x: jax.Array, layers) -> jax.Array:
+    for k, b in layers:
+        x = nn.relu(x @ k + b)
+    return x
+
+
+def _pm_fwd(points, layers):
+    kernel, bias = layers[-1]
+    idx, top = max_product(_hidden(points, layers[:-1]), kernel)  # (B, C)
     top = top + bias
-    return nn.relu(top), (x, kernel, idx, top)
+    return nn.relu(top), (points, layers, idx, top)
 
 
-def _drm_bwd(res, g):
-    x, kernel, idx, top = res
+def _pm_bwd(res, g):
+    points, layers, idx, top = res
     g = jnp.where(top > 0, g, 0.0)  # (B, C)
-    x_sel = jnp.take_along_axis(x, idx[..., None], axis=1)  # (B, C, I): the winning point of each channel
-    d_kernel = jnp.einsum("bci,bc->ic", x_sel, g)
-    d_bias = g.sum(0)
-    contrib = g[..., None] * kernel.T[None]  # (B, C, I)
-    b_idx = jnp.broadcast_to(jnp.arange(x.shape[0])[:, None], idx.shape)
-    d_x = jnp.zeros_like(x).at[b_idx, idx].add(contrib)
-    return d_x, d_kernel, d_bias
+    b_idx = jnp.broadcast_to(jnp.arange(points.shape[0])[:, None], idx.shape)
+    kernel, bias = layers[-1]
+    if idx.shape[1] < points.shape[1]:  # fewer channels than points: the trunk at the winners only
+        p_sel = jnp.take_along_axis(points, idx[..., None], axis=1)  # (B, C, 3): each channel's winner
+
+        def winners(p_sel, layers):  # channel c of the trunk at its own winning point, before the relu
+            return jnp.einsum("bci,ic->bc", _hidden(p_sel, layers[:-1]), layers[-1][0]) + layers[-1][1]
+
+        _, vjp = jax.vjp(winners, p_sel, layers)
+        d_sel, d_layers = vjp(g)
+        return jnp.zeros_like(points).at[b_idx, idx].add(d_sel), d_layers
+    # otherwise the hidden layers at every point, recomputed, and the last layer's gathered rows
+    x, vjp = jax.vjp(_hidden, points, layers[:-1])
+    x_sel = jnp.take_along_axis(x, idx[..., None], axis=1)  # (B, C, I)
+    d_x = jnp.zeros_like(x).at[b_idx, idx].add(g[..., None] * kernel.T[None])
+    d_points, d_hidden = vjp(d_x)
+    return d_points, (*d_hidden, (jnp.einsum("bci,bc->ic", x_sel, g), g.sum(0)))
 
 
-dense_relu_maxpool.defvjp(_drm_fwd, _drm_bwd)
+_pointnet_maxpool.defvjp(_pm_fwd, _pm_bwd)
 
 
-class DenseReluMaxPool(nn.Module):
-    """A Dense layer, ReLU and a max-pool over points; parameters laid out as ``nn.Dense``'s."""
+class DenseParams(nn.Module):
+    """The kernel and bias of an ``nn.Dense`` (same names, shapes and initialisers), for a
+    layer that a custom rule applies."""
 
     features: int
-    sparse_grad: bool = True
 
     @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
-        kernel = self.param("kernel", nn.initializers.lecun_normal(), (x.shape[-1], self.features), jnp.float32)
+    def __call__(self, in_features: int):
+        kernel = self.param("kernel", nn.initializers.lecun_normal(), (in_features, self.features), jnp.float32)
         bias = self.param("bias", nn.initializers.zeros, (self.features,), jnp.float32)
-        if self.sparse_grad:
-            return dense_relu_maxpool(x, kernel, bias)
-        return jnp.max(nn.relu(x @ kernel + bias), axis=1)
+        return kernel, bias
 
 
 class PointNetEncoder(nn.Module):
     """Shared per-point MLP (e.g. 3→64→128→1024) with ReLU, then a max-pool over points.
 
-    ``sparse_grad``: the last layer and the max-pool use ``dense_relu_maxpool`` (same values,
+    ``sparse_grad``: the layers and the max-pool are ``pointnet_maxpool`` (same values, a
     cheaper exact gradient); False uses plain autodiff.  Both have the same parameters.
+    ``pool = "max_mean"`` always uses plain autodiff (the mean sends gradient to every point).
     """
 
     features: Sequence[int] = (64, 128, 1024)
@@ -134,12 +168,16 @@ class PointNetEncoder(nn.Module):
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
         chex.assert_rank(points, 3)  # (B, N, 3)
+        if self.pool == "max" and self.sparse_grad:
+            widths = (points.shape[-1],) + tuple(self.features)
+            layers = tuple(DenseParams(f, name=f"Dense_{i}")(w) for i, (w, f) in enumerate(zip(widths, self.features)))
+            return pointnet_maxpool(points, layers)
         x = points
         for f in self.features[:-1]:
             x = nn.relu(nn.Dense(f)(x))
         n = len(self.features) - 1
         if self.pool == "max":
-            return DenseReluMaxPool(self.features[-1], self.sparse_grad, name=f"Dense_{n}")(x)
+            return jnp.max(nn.relu(nn.Dense(self.features[-1], name=f"Dense_{n}")(x)), axis=1)
         if self.pool == "max_mean":
             x = nn.relu(nn.Dense(self.features[-1], name=f"Dense_{n}")(x))
             return jnp.concatenate([x.max(axis=1), x.mean(axis=1)], axis=-1)
