@@ -37,8 +37,16 @@ SIZES = {
 
 
 def val_rows(path: str) -> list[dict]:
+    """The validation rows of a run's ``metrics.jsonl``, or the ``quick_val`` rows of an earlier
+    ``results/paper_recipe*.json`` (the same rows, kept when the run directory is gone)."""
     from upright_jax.train import read_metrics
 
+    if path.endswith(".json"):
+        with open(path) as f:
+            rows = json.load(f).get("quick_val")
+        if not rows:
+            raise SystemExit(f"{path}: no quick_val rows to compare with")
+        return rows
     return [r for r in read_metrics(path) if "val_acc15" in r]
 
 
@@ -52,7 +60,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=None, help="wall-time budget (default: 120, --quick 10)")
     ap.add_argument("--compare", default=os.path.join(C.REPO, "runs", "quick", "metrics.jsonl"),
-                    help="the metrics.jsonl of a quick run to plot beside (skipped when missing)")
+                    help="the metrics.jsonl of a quick run to plot beside (skipped when missing), or an earlier "
+                         "results/paper_recipe*.json whose quick_val rows to reuse")
     ap.add_argument("--runs", default=None, help="workdir (default runs/paper_recipe[_quick])")
     ap.add_argument("--no-test", action="store_true", help="skip the test-split evaluation of the best checkpoint")
     C.add_size_args(ap)

@@ -135,8 +135,10 @@ python experiments/ensemble_direction.py --members assets/models/orient runs/ori
   --on sh3d:val sh3d_partial:val --md results/ensemble_direction_val.md --json results/ensemble_direction_val.json
 python experiments/ensemble_direction.py --members assets/models/orient runs/orient_direction_512/checkpoints \
   --on sh3d:val sh3d_partial:val --md results/ensemble_direction_pair_val.md --json results/ensemble_direction_pair_val.json
+python experiments/tiebreak_direction.py   # the resting pose as the up-or-down tie-breaker (validation)
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
+python experiments/paper_recipe.py --compare results/paper_recipe_quick.json   # 120 min of configs/paper.py (issue 11)
 # error curves and figures of Table 1's models (agent and BaseNet on the same samples), per scan type
 for scan in complete partial single; do
   src=$([ $scan = complete ] && echo procedural || echo procedural_$scan)

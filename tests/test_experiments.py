@@ -141,3 +141,38 @@ def test_time_to_accuracy_scores_each_kept_checkpoint_at_its_logged_wall_time(tm
     assert out["identity"]["acc15"] == pytest.approx(float((err["identity"] <= 15).mean()))
     best = max(out["curve"], key=lambda p: (p["val_acc15"] + p["val_acc5"], -p["wall_s"]))
     assert out["best"] == best
+
+
+def test_tiebreak_modes_start_at_the_classifiers_answer_and_stay_apart():
+    """``tiebreak_direction.modes``: the first mode is the argmax refined as the classifier decodes
+    it (``decode_direction``), so λ = 0 is the classifier; later modes keep their separation and
+    come in order of probability."""
+    import jax.numpy as jnp
+    import tiebreak_direction as T
+
+    from upright_jax.networks import decode_direction, direction_grid
+
+    grid = direction_grid(3).astype(np.float64)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        logits = rng.normal(size=len(grid)) * 3.0
+        p = np.exp(logits - logits.max())
+        p /= p.sum()
+        m = T.modes(p, grid, 3, 45.0)
+        ref = np.asarray(decode_direction(jnp.log(jnp.asarray(p[None], jnp.float32)), jnp.asarray(grid, jnp.float32)))[0]
+        np.testing.assert_allclose(m[0][0], ref, atol=1e-5)
+        assert m[0][1] == p.max() and m[0][1] >= m[1][1] >= m[2][1]
+        assert m[0][2] == int(np.argmax(p))
+        for i in range(3):
+            assert abs(np.linalg.norm(m[i][0]) - 1.0) < 1e-9 and m[i][1] == p[m[i][2]]
+            for j in range(i):  # the grid directions they grew from are 45° or more apart
+                assert T.angle(grid[m[i][2]], grid[m[j][2]]) >= 45.0
+        # no direction 45° from both earlier modes is more probable than the third
+        free = (T.angle(grid, grid[m[0][2]]) >= 45.0) & (T.angle(grid, grid[m[1][2]]) >= 45.0)
+        assert p[free].max() == m[2][1]
+    # a distribution with two equal peaks at opposite poles: both are modes
+    z = np.zeros(len(grid))
+    top, bottom = int(np.argmax(grid[:, 2])), int(np.argmin(grid[:, 2]))
+    z[top] = z[bottom] = 0.5
+    (u0, p0, _), (u1, p1, _) = T.modes(z, grid, 2, 45.0)
+    assert p0 == p1 == 0.5 and abs(u0[2]) > 0.999 and abs(u1[2]) > 0.999 and u0[2] * u1[2] < 0

@@ -192,13 +192,28 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
 def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array):
     """The direction classifier (``model.kind = "direction"``) on clouds (M, n, 3), each seen in
     its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, check (M,))``.
-    With ``settings["symmetrize"]`` the frame's eight sign flips are scored and their distributions
-    averaged (mapped back onto the grid), so the answer does not depend on the principal axes'
-    signs.  ``check``: its own check, in degrees, on the scale of the agent's (the orient tool's
-    confidence is ``exp(-check² / 2σ²)``, σ = ``SELF_CHECK_SIGMA_DEG``): the check whose confidence
-    is the probability mass within ``radius`` (20°) of the answer, so 1 when all of it is there and
-    near 0.5 when it hesitates between up and down."""
-    from .networks import SIGN_VECTORS, decode_direction, direction_grid, direction_sign_perms
+    The up is the distribution's most probable direction, refined (``decode_direction``) and
+    turned back into the input frame.  ``check``: its own check, in degrees, on the scale of the
+    agent's (the orient tool's confidence is ``exp(-check² / 2σ²)``, σ = ``SELF_CHECK_SIGMA_DEG``):
+    the check whose confidence is the probability mass within ``radius`` (20°) of the answer, so 1
+    when all of it is there and near 0.5 when it hesitates between up and down."""
+    from .networks import decode_direction
+
+    rot0, logp, grid = direction_distribution(network, params, settings, points, flips)
+    radius = 20.0
+    up_obs = decode_direction(logp, grid, radius)
+    mass = (jnp.exp(logp) * ((up_obs @ grid.T) >= jnp.cos(jnp.radians(radius)))).sum(-1)
+    check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass, 1e-6, 1.0)))
+    return jnp.einsum("mij,mj->mi", rot0, up_obs), check
+
+
+def direction_distribution(network, params, settings: dict, points: jax.Array, flips: jax.Array):
+    """The direction classifier's distribution for clouds (M, n, 3), each seen in its principal
+    frame times ``flips`` (M, 3, 3): ``(rot0 (M, 3, 3), logp (M, D), grid (D, 3))``, ``logp[m, d]``
+    the log-probability that up is ``rot0[m] @ grid[d]`` in the input frame.  With
+    ``settings["symmetrize"]`` the frame's eight sign flips are scored and their distributions
+    averaged (mapped back onto the grid), so it does not depend on the principal axes' signs."""
+    from .networks import SIGN_VECTORS, direction_grid, direction_sign_perms
 
     m, n, _ = points.shape
     chex.assert_shape(flips, (m, 3, 3))
@@ -215,11 +230,7 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
         logp = jnp.log(p + 1e-30)
     else:
         logp = jax.nn.log_softmax(network.apply(params, obs), axis=-1)
-    radius = 20.0
-    up_obs = decode_direction(logp, grid, radius)
-    mass = (jnp.exp(logp) * ((up_obs @ grid.T) >= jnp.cos(jnp.radians(radius)))).sum(-1)
-    check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass, 1e-6, 1.0)))
-    return jnp.einsum("mij,mj->mi", rot0, up_obs), check
+    return rot0, logp, grid
 
 
 def kind_settings(config: dict) -> dict:
