@@ -318,13 +318,12 @@ def test_commands_reject_bad_input(tmp_path, tiny_data_path):
 
 def test_sparse_maxpool_gradient_is_exact():
     """``pointnet_maxpool``'s custom gradient equals autodiff of the plain encoder, in both of its
-    branches: more points than channels (the trunk at the winners) and fewer (at every point)."""
+    branches: more points than channels (the trunk at the winners) and no more (at every point)."""
     from upright_jax.networks import PointNetEncoder
 
-    # more points than channels, fewer, C == N with two hidden layers, one layer only, and N > 128
-    # (the chunked max_product); the last cloud holds every point twice (exact ties)
-    for n, feats, dup in ((10, (8, 16), False), (32, (4, 8, 32), False), (16, (12,), False),
-                          (64, (4, 8, 32), False), (256, (8, 16, 32), False), (40, (8, 16), True)):
+    # fewer points than channels, C == N with two hidden layers, N > 128 (the chunked max_product)
+    # with more points than channels, and one layer on a cloud that holds every point twice (ties)
+    for n, feats, dup in ((10, (8, 16), False), (32, (4, 8, 32), False), (256, (4, 8, 16), False), (40, (16,), True)):
         x = jax.random.normal(jax.random.PRNGKey(n), (3, n // 2 if dup else n, 3))
         if dup:
             x = jnp.concatenate([x, x], axis=1)
@@ -340,8 +339,8 @@ def test_sparse_maxpool_gradient_is_exact():
             return jnp.sum(jnp.sin(enc.apply(params, x) * w))
 
         np.testing.assert_allclose(loss(enc_s, p, x), loss(enc_d, p, x), rtol=1e-6)
-        gs = jax.grad(lambda p, x: loss(enc_s, p, x), argnums=(0, 1))(p, x)
-        gd = jax.grad(lambda p, x: loss(enc_d, p, x), argnums=(0, 1))(p, x)
+        gs = jax.jit(jax.grad(lambda p, x: loss(enc_s, p, x), argnums=(0, 1)))(p, x)
+        gd = jax.jit(jax.grad(lambda p, x: loss(enc_d, p, x), argnums=(0, 1)))(p, x)
         assert float(jnp.abs(gd[1]).max()) > 0  # the points do receive gradient
         # with ties only the points' gradient may differ (all of it goes to one copy, not half to each)
         for a, b in zip(jax.tree_util.tree_leaves(gs[0] if dup else gs), jax.tree_util.tree_leaves(gd[0] if dup else gd)):

@@ -83,10 +83,11 @@ def pointnet_maxpool(points: jax.Array, layers) -> jax.Array:
     the rule before (2026-12-13 to 16: autodiff through the hidden layers at every point, a custom
     rule for the last layer only), the paper's 3→64→128→1024 on 2048 points differentiates its
     hidden layers at 1024 points instead of 2048 (0.628 against 0.645 GFLOP a step) and no longer
-    saves 6 MB of activations a step; the whole update was 25 % faster (``bench_train``'s
-    ``before`` rows).  The second branch recomputes the hidden layers (3× their forward instead of
-    2×) to keep the residuals small.  Ties in the max send the whole gradient to one of the tied points
-    (autodiff of ``jnp.max`` splits it).  relu is monotone and the bias is the same for every
+    saves 6 MB of activations a step: its whole update took 0.624 s against 0.750 s (batch 4,
+    ``bench_train``'s ``before`` row, 2026-12-16, 2 CPU cores), mostly for the memory.  The second
+    branch recomputes the hidden layers (3× their forward instead of 2×) to keep the residuals
+    small; ``quick`` (256 points, 256 channels) took 0.577 s against 0.639 s.  Ties in the max send
+    the whole gradient to one of the tied points (autodiff of ``jnp.max`` splits it).  relu is monotone and the bias is the same for every
     point, so the max of relu(x W + b) is relu(max(x W) + b): the pool runs on the bare product
     (``max_product``)."""
     return _pointnet_maxpool(points, _as_layers(layers))
