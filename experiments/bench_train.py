@@ -141,11 +141,12 @@ def step_flops(cfg, before: bool = False):
     layers = [2 * n * a * b for a, b in zip(widths[:-1], widths[1:])]  # forward, per cloud
     fc = [widths[-1]] + list(cfg["model"]["fc"])
     head = sum(2 * a * b for a, b in zip(fc[:-1], fc[1:])) + 2 * 4 * 2 * fc[-1] * cfg["model"]["lstm"]
-    c = widths[-1]  # the backward recomputes and differentiates the hidden layers at min(C, N) points
-    hidden = sum(2 * min(c, n) * a * b for a, b in zip(widths[:-2], widths[1:-1]))
-    ours = sum(layers) + 3 * hidden + 3 * head + 4 * c * widths[-2]
-    if before:
-        ours = sum(layers) + 2 * sum(layers[:-1]) + 3 * head + 4 * c * widths[-2]
+    c = widths[-1]
+    # the hidden layers' backward: now recomputed and differentiated (3× forward) at min(C, N)
+    # points; before, differentiated (2× forward) at every point with their activations saved
+    rows, times = (n, 2) if before else (min(c, n), 3)
+    hidden = sum(2 * rows * a * b for a, b in zip(widths[:-2], widths[1:-1]))
+    ours = sum(layers) + times * hidden + 3 * head + 4 * c * widths[-2]
     dense = 3 * (sum(layers) + head)
     return ours, dense
 

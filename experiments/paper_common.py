@@ -87,6 +87,13 @@ def header(what: str) -> str:
     return f"{datetime.date.today()} {machine()}; {what}"
 
 
+def angle(u, v) -> np.ndarray:
+    """Degrees between the vectors of ``u`` and ``v`` (..., 3), broadcast; need not be unit."""
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.degrees(np.arccos(np.clip((u * v).sum(-1), -1.0, 1.0)))
+
+
 def fmt(s: dict) -> str:
     """``0.957 / 0.934 / 0.860``: a summary's accuracy within 15° / 10° / 5°."""
     return f"{s['acc15']:.3f} / {s['acc10']:.3f} / {s['acc5']:.3f}"

@@ -67,12 +67,6 @@ def run_basenet(model: C.Model, state) -> np.ndarray:
     return np.asarray(jnp.einsum("bij,bj->bi", state.rot, pred))
 
 
-def angle(u, v) -> np.ndarray:
-    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
-    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.degrees(np.arccos(np.clip((u * v).sum(-1), -1.0, 1.0)))
-
-
 def show(ax, cloud, up_true, up_pred, title):
     """One panel: the cloud, coloured by height, and the true (green) and predicted (red) up arrows."""
     ax.scatter(cloud[:, 0], cloud[:, 1], cloud[:, 2], s=1.2, c=cloud[:, 2], cmap="viridis", depthshade=False)
@@ -130,8 +124,8 @@ def main(argv=None):
         blocks.append({"on": item, "data": ds.source, "scan": ds.source.split(":")[-1],
                        "rotations": "as scanned" if ds.prerotated else rotations, "idx": idx, "points": pts,
                        "up_true": up_true, "mid_up": mid_up, "rots": rots, "errs": errs, "turns": turns,
-                       "input_err": angle(np.broadcast_to([0.0, 0.0, 1.0], up_true.shape), up_true),
-                       "mid_err": angle(mid_up, up_true), "names": ds.name[idx].tolist(),
+                       "input_err": C.angle(np.broadcast_to([0.0, 0.0, 1.0], up_true.shape), up_true),
+                       "mid_err": C.angle(mid_up, up_true), "names": ds.name[idx].tolist(),
                        "categories": [ds.category_names[c] for c in ds.category[idx]]})
         b = blocks[-1]
         print(f"{item}: agent errors " + " ".join(f"{e:.1f}" for e in b["errs"][-1]) + f"; {mid.split(' (')[0]} "

@@ -39,15 +39,11 @@ NEAR_DEG = 20.0  # a mode's refinement radius (as eval.direction_ups)
 PRIOR_DEG = 30.0  # a mode agrees with the resting pose within this angle
 
 
-def angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.degrees(np.arccos(np.clip((a * b).sum(-1), -1.0, 1.0)))
-
-
 def modes(p: np.ndarray, grid: np.ndarray, k: int, separation_deg: float) -> list[tuple[np.ndarray, float, int]]:
     """The ``k`` most probable directions of ``p`` over ``grid`` (D, 3), each at least
     ``separation_deg`` from the ones before, as ``(refined unit vector, its probability, its index
-    in grid)``; the
-    refinement is ``decode_direction``'s (the weighted mean of the directions within NEAR_DEG)."""
+    in grid)``; the refinement is ``decode_direction``'s (the weighted mean of the directions within
+    NEAR_DEG)."""
     near = grid @ grid.T >= np.cos(np.radians(NEAR_DEG))
     out, taken = [], []
     for j in np.argsort(-p):
@@ -59,18 +55,6 @@ def modes(p: np.ndarray, grid: np.ndarray, k: int, separation_deg: float) -> lis
         if len(out) == k:
             break
     return out
-
-
-def batched(dist, pts: np.ndarray, batch: int = 64):
-    """``dist`` on ``pts`` in batches of ``batch``, the last padded, as ``evaluate_errors`` runs the
-    evaluation (one compiled shape, the same arithmetic): ``(rot0, logp, grid)`` as float64."""
-    out = []
-    for s in range(0, len(pts), batch):
-        sl = np.minimum(np.arange(s, s + batch), len(pts) - 1)
-        r, lp, grid = dist(pts[sl])
-        out.append((np.asarray(r)[: len(pts) - s], np.asarray(lp)[: len(pts) - s]))
-    return (np.concatenate([o[0] for o in out]).astype(np.float64),
-            np.concatenate([o[1] for o in out]).astype(np.float64), np.asarray(grid, np.float64))
 
 
 def main(argv=None):
@@ -92,6 +76,7 @@ def main(argv=None):
     from eval_suite import dataset_for
     from upright_jax.eval import (direction_distribution, evaluate_errors, kind_settings, load_model,
                                   make_batch_eval, stable_pose_up)
+    from upright_jax.networks import direction_grid
 
     t0 = time.time()
     config, net, env, params, folder = load_model(args.checkpoint)
@@ -100,28 +85,34 @@ def main(argv=None):
     settings, n = kind_settings(config), int(config["env"]["n_points"])
     env = env.replace(rotations=args.rotations)
     run = make_batch_eval(net, env, "direction", n, 1, "none", with_points=True, scorer=settings)
-    dist = jax.jit(lambda pts: direction_distribution(net, params, settings, pts,
-                                                      jnp.broadcast_to(jnp.eye(3), (pts.shape[0], 3, 3))))
+    @jax.jit
+    def dist(params, pts, up, keys):  # on the drawn samples, batched by evaluate_errors as the evaluation is
+        flips = jnp.broadcast_to(jnp.eye(3), (pts.shape[0], 3, 3))
+        rot0, logp, _ = direction_distribution(net, params, settings, pts, flips)
+        return {"rot0": rot0, "logp": logp}
+
+    grid = np.asarray(direction_grid(settings.get("directions", 3)), np.float64)
     kmax = max(args.k)
     per_set, pooled = {}, {}
     for item in args.on:
         ds, _ = dataset_for(item, config)
         err = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64)
         pts, up = err["points"], err["up_true"]
-        rot0, logp, grid = batched(dist, pts)
+        d = evaluate_errors(dist, params, pts, up, args.seed, 64)
+        rot0, logp = d["rot0"].astype(np.float64), d["logp"].astype(np.float64)
         p = np.exp(logp)
         m = [modes(p[i], grid, kmax, args.separation) for i in range(len(pts))]
         # the modes in the input frame: rot0 @ direction
         ups = np.stack([np.stack([rot0[i] @ u for u, _, _ in mi] + [rot0[i] @ mi[-1][0]] * (kmax - len(mi))) for i, mi in enumerate(m)])
         peak = np.array([[w for _, w, _ in mi] + [0.0] * (kmax - len(mi)) for mi in m])
-        e_modes = angle(ups, up[:, None])  # (B, kmax)
+        e_modes = C.angle(ups, up[:, None])  # (B, kmax)
         rest = np.stack([stable_pose_up(q) for q in pts])
         e = {"classifier alone": np.asarray(err["agent"]), "do nothing": np.asarray(err["identity"]),
-             "greedy oracle": np.asarray(err["oracle"]), "resting pose of the hull, alone": angle(rest, up),
+             "greedy oracle": np.asarray(err["oracle"]), "resting pose of the hull, alone": C.angle(rest, up),
              "ceiling: the answer or its antipode, whichever is right": np.minimum(e_modes[:, 0], 180 - e_modes[:, 0])}
         for k in args.k:
             e[f"ceiling: the best of the first {k} modes"] = e_modes[:, :k].min(1)
-        agree = angle(ups, rest[:, None]) <= PRIOR_DEG
+        agree = C.angle(ups, rest[:, None]) <= PRIOR_DEG
         for k in args.k:
             for lam in args.weights:
                 score = np.log(peak[:, :k] + 1e-30) + lam * agree[:, :k]

@@ -148,6 +148,7 @@ def test_tiebreak_modes_start_at_the_classifiers_answer_and_stay_apart():
     it (``decode_direction``), so λ = 0 is the classifier; later modes keep their separation and
     come in order of probability."""
     import jax.numpy as jnp
+    import paper_common as C
     import tiebreak_direction as T
 
     from upright_jax.networks import decode_direction, direction_grid
@@ -166,9 +167,9 @@ def test_tiebreak_modes_start_at_the_classifiers_answer_and_stay_apart():
         for i in range(3):
             assert abs(np.linalg.norm(m[i][0]) - 1.0) < 1e-9 and m[i][1] == p[m[i][2]]
             for j in range(i):  # the grid directions they grew from are 45° or more apart
-                assert T.angle(grid[m[i][2]], grid[m[j][2]]) >= 45.0
+                assert C.angle(grid[m[i][2]], grid[m[j][2]]) >= 45.0
         # no direction 45° from both earlier modes is more probable than the third
-        free = (T.angle(grid, grid[m[0][2]]) >= 45.0) & (T.angle(grid, grid[m[1][2]]) >= 45.0)
+        free = (C.angle(grid, grid[m[0][2]]) >= 45.0) & (C.angle(grid, grid[m[1][2]]) >= 45.0)
         assert p[free].max() == m[2][1]
     # a distribution with two equal peaks at opposite poles: both are modes
     z = np.zeros(len(grid))
