@@ -68,6 +68,11 @@ def get_config():
             # {"encoder", "fc", "pool", "norm", "sparse_grad", "n_points"}, their distributions averaged, member k
             # on the first n_points of env.n_points; built by checkpoint.export_ensemble; [] = one
             "members": [],
+            # each point sees, beside its coordinates, the shape of the surface around it in a
+            # Gaussian window of each of these widths, in units of the cloud's radius
+            # (networks.local_shape: the offset from the window's centroid and its covariance;
+            # 0.08 spans about ten of 256 points); [] = the coordinates alone
+            "local_scales": [],
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update

@@ -10,8 +10,10 @@ mixture, augmentation, validation on the Sweet Home 3D validation split) is the 
 
 Run on 2026-12-16 (15,000 updates, 91 min, 2 CPU cores), starting from ``assets/models/orient`` as it
 was then: the 256-point classifier of ``configs/orient_direction.py`` (update 19,500).  It did not
-beat that model on validation (README, issue 8), so it is not shipped.  Should the shipped model
-change, this config starts from the new one; ``-o train.init_from=DIR`` names another.
+beat that model on validation (README, issue 8), so it is not shipped.  Since 2026-12-17 the shipped
+classifier has local surface features (``configs/orient_local.py``) and other first-layer shapes, so
+this config starts from the plain classifier's own run, ``runs/orient_direction/best``
+(``-o train.init_from=DIR`` names another).
 """
 
 from orient_direction import get_config as direction_config
@@ -21,5 +23,5 @@ def get_config():
     c = direction_config()
     c["name"] = "orient_direction_512"
     c["env"]["n_points"] = 512
-    c["train"].update(init_from="assets/models/orient", num_updates=15000, lr=3e-4, time_limit_minutes=95.0)
+    c["train"].update(init_from="runs/orient_direction/best", num_updates=15000, lr=3e-4, time_limit_minutes=95.0)
     return c

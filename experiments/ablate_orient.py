@@ -35,6 +35,10 @@ VARIANTS = {
                          "{'source': 'sh3d', 'weight': 0.0}, {'source': 'sh3d_partial', 'weight': 0.0}]"],
                         "no real shapes in training (Sweet Home 3D at weight 0: validation only)"),
     "points_512": (["env.n_points=512"], "512 points per cloud instead of 256"),
+    "local_shape": (["model.local_scales=[0.08]"],
+                    "each point also sees the surface around it (networks.local_shape, a Gaussian window of 0.08)"),
+    "local_two_scales": (["model.local_scales=[0.08, 0.2]"],
+                         "local_shape at two scales: windows of 0.08 and 0.2"),
 }
 
 

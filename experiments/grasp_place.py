@@ -57,8 +57,8 @@ def build_parser():
     p.add_argument("--which", default="best", choices=("best", "latest"))
     p.add_argument("--refine", default="auto", metavar="auto|none|CKPT",
                    help="a hemisphere agent that refines the up model's answer, as the orient tool does: auto "
-                        "(default) = assets/models/orient_tilted when no --checkpoint is given (the shipped "
-                        "system), none otherwise")
+                        "(default) = what the shipped model's defaults.json names when no --checkpoint is given "
+                        "(since 2026-12-17: none), none otherwise")
     p.add_argument("--tta", type=int, default=4, help="test-time copies of each scan for the model (default 4)")
     p.add_argument("--sets", nargs="+", default=["bottles", "objects"], choices=("bottles", "objects"))
     p.add_argument("--quick", action="store_true", help="a short run: 8 cases per set")

@@ -87,7 +87,7 @@ python experiments/ablate_scorer.py regress=runs/orient_scorer_regress rivals_ma
 python experiments/orient_files.py --checkpoint assets/models/orient_agent --signals
 python experiments/render_orient.py   # the shipped system (2026-12-16)
 # grasp-and-place (issue 10)
-python experiments/grasp_place.py --no-progress   # the shipped system (2026-12-16); the run of 2026-12-13 used the agent then shipped
+python experiments/grasp_place.py --no-progress   # the shipped system (since 2026-12-17 the classifier with local features, alone; earlier runs: the README)
 
 # the paper's remaining experiments (issue 11). Evaluation only, on the shipped model (a few minutes):
 python experiments/error_curves.py --checkpoint assets/models/orient_agent --on sh3d:test procedural:test sh3d_partial:test \
@@ -115,27 +115,54 @@ python experiments/orient_files.py --checkpoint assets/models/orient_agent --ref
 # the shipped first stage since 2026-12-16: the direction classifier (62 min), refined by orient_tilted
 python -m upright_jax.train --config configs/orient_direction.py --workdir runs/orient_direction
 # (its 9,000-update run, results/cascade_direction_9k_val.md: -o train.num_updates=9000 --workdir runs/orient_direction_9k)
-python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_direction/best', 'assets/models/orient')"
 python experiments/cascade.py --first runs/orient_direction/best --on sh3d:val sh3d_partial:val --rotations sphere --tta 1 \
   --md results/cascade_direction_val.md --json results/cascade_direction_val.json
-python experiments/cascade.py --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all \
-  procedural:test procedural_partial:test --rotations sphere hemisphere --tta 1 \
+python experiments/cascade.py --first runs/orient_direction/best --on sh3d:test sh3d_partial:test flightgear:test flightgear:all \
+  flightgear_partial:all procedural:test procedural_partial:test --rotations sphere hemisphere --tta 1 \
   --md results/cascade_direction.md --json results/cascade_direction.json
+python experiments/eval_suite.py --checkpoint runs/orient_direction/best --rotations sphere hemisphere --tta 1 --baselines \
+  --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
+       procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
+  --md results/evaluation_orient_direction.md --json results/evaluation_orient_direction.json
+python experiments/orient_files.py --checkpoint runs/orient_direction/best --refine assets/models/orient_tilted \
+  --signals --out results/orient_files_direction   # the tool's default of 2026-12-16
+# 512 points against 256, the first 4,000 updates of the same schedule and seed (about 25 min)
+python experiments/ablate_orient.py --config configs/orient_direction.py --reference runs/orient_direction --stop 4000 \
+  --only points_512 --workdir runs/ablate_direction --out ablation_direction
+# 512 points, fine-tuned from the plain classifier (91 min), and ensembles, chosen on validation (not shipped)
+python -m upright_jax.train --config configs/orient_direction_512.py --workdir runs/orient_direction_512
+python experiments/ensemble_direction.py --members runs/orient_direction/best runs/orient_direction_512/best runs/orient_direction_512/checkpoints \
+  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_val.md --json results/ensemble_direction_val.json
+python experiments/ensemble_direction.py --members runs/orient_direction/best runs/orient_direction_512/checkpoints \
+  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_pair_val.md --json results/ensemble_direction_pair_val.json
+python experiments/tiebreak_direction.py --checkpoint runs/orient_direction/best   # the resting pose as the up-or-down tie-breaker
+# the shipped first stage since 2026-12-17: local surface features (issue 8). The ablation (two 4,000-update
+# runs, about 30 min), the full run (52 min), the choice on validation, the export, the test splits
+python experiments/ablate_orient.py --config configs/orient_direction.py --reference runs/orient_direction --stop 4000 \
+  --only local_shape local_two_scales --workdir runs/ablate_direction --out ablation_direction_local
+python -m upright_jax.train --config configs/orient_local.py --workdir runs/orient_local
+python experiments/cascade.py --first runs/orient_local/best --on sh3d:val sh3d_partial:val --rotations sphere --tta 1 4 \
+  --md results/cascade_local_val.md --json results/cascade_local_val.json
+for m in runs/orient_direction/best runs/orient_local/best; do   # a second draw of the validation samples, and the procedural ones
+  python experiments/cascade.py --first $m --on procedural:val procedural_partial:val sh3d:val sh3d_partial:val --rotations sphere \
+    --seed 1 --tta 1 --md results/cascade_$(basename $(dirname $m))_val_seed1.md --json results/cascade_$(basename $(dirname $m))_val_seed1.json
+done
+python experiments/ensemble_direction.py --members runs/orient_direction/best runs/orient_local/best --on sh3d:val sh3d_partial:val \
+  --md results/ensemble_local_val.md --json results/ensemble_local_val.json
+python experiments/tiebreak_direction.py --checkpoint runs/orient_local/best --weights 0 --stem tiebreak_local_val
+python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_local/best', 'assets/models/orient')"
+python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'on the validation splits the classifier alone scored at least the cascade: results/cascade_local_val.md, results/cascade_orient_local_val_seed1.md'}, 'assets/models/orient/defaults.json')"
+python experiments/cascade.py --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all \
+  procedural:test procedural_partial:test --rotations sphere hemisphere --tta 1 --md results/cascade_local.md --json results/cascade_local.json
 python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
   --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
        procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
   --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
-python experiments/orient_files.py --signals --out results/orient_files_direction   # the tool's default
-# 512 points against 256, the first 4,000 updates of the same schedule and seed (about 25 min)
-python experiments/ablate_orient.py --config configs/orient_direction.py --reference runs/orient_direction --stop 4000 \
-  --only points_512 --workdir runs/ablate_direction --out ablation_direction
-# 512 points, fine-tuned from the shipped classifier (91 min), and ensembles, chosen on validation (not shipped)
-python -m upright_jax.train --config configs/orient_direction_512.py --workdir runs/orient_direction_512
-python experiments/ensemble_direction.py --members assets/models/orient runs/orient_direction_512/best runs/orient_direction_512/checkpoints \
-  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_val.md --json results/ensemble_direction_val.json
-python experiments/ensemble_direction.py --members assets/models/orient runs/orient_direction_512/checkpoints \
-  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_pair_val.md --json results/ensemble_direction_pair_val.json
-python experiments/tiebreak_direction.py   # the resting pose as the up-or-down tie-breaker (validation)
+python experiments/orient_files.py --refine assets/models/orient_tilted --signals --out results/orient_files_local_cascade
+python experiments/orient_files.py --signals --out results/orient_files_local   # the tool's default since 2026-12-17
+python experiments/error_curves.py --on sh3d:test procedural:test sh3d_partial:test --rotations hemisphere sphere --tag orient_local
+# time to accuracy of quick_local (issue 12: quick's warm start with local features, ten minutes)
+python experiments/time_to_accuracy.py --configs quick_local --out results/time_to_accuracy_quick_local --also-val
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 python experiments/paper_recipe.py --compare results/paper_recipe_quick.json   # 120 min of configs/paper.py (issue 11)

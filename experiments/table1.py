@@ -3,6 +3,7 @@ clouds, each tested on every scan type (its own, and cross-tested), within 15° 
 the do-nothing baseline and the greedy-oracle ceiling on the same samples.
 
     python experiments/table1.py --quick [--source procedural|sh3d] [--scans complete partial single]
+           [--models agent basenet] [-o KEY=VALUE ... --tag TAG]
 
 ``--source procedural`` trains on the procedural library's train split of each scan type and tests on
 its test splits (and, when the files exist, on the Sweet Home 3D test splits: real shapes never
@@ -11,7 +12,9 @@ trained on); ``--source sh3d`` trains on ``data/sh3d.npz``, ``data/sh3d_partial.
 get the paper's hemisphere rotations; single scans are tested in the pose they were scanned in.
 Every run is ``upright_jax.train.train`` into ``runs/table1_SOURCE[_quick]/MODEL_SCAN`` and is reused
 when it finished; ``--quick`` runs are about 10 minutes each on 2 CPU cores (the agent) and 3
-minutes (BaseNet).  Writes ``results/table1_SOURCE[_quick].{md,json,png}``.
+minutes (BaseNet).  Writes ``results/table1_SOURCE[_quick].{md,json,png}``.  ``-o`` overrides the
+config of every model it trains (a variant, e.g. ``-o model.local_scales=[0.08]``); ``--tag`` names
+its runs and results (``table1_SOURCE_TAG[_quick]``).
 """
 
 from __future__ import annotations
@@ -66,10 +69,13 @@ def main(argv=None):
     ap.add_argument("--also-test", nargs="*", default=None, metavar="SOURCE",
                     help="more test sets (default for --source procedural: sh3d sh3d_partial sh3d_single, "
                          "where the files exist)")
-    ap.add_argument("--runs", default=None, help="workdirs (default runs/table1_SOURCE[_quick])")
+    ap.add_argument("--runs", default=None, help="workdirs (default runs/table1_SOURCE[_TAG][_quick])")
+    ap.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config override for every model trained (e.g. model.local_scales=[0.08]); repeatable")
+    ap.add_argument("--tag", default="", help="names the results and runs of a variant: table1_SOURCE_TAG[_quick]")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
-    size, stem, runs = C.sized(args, f"table1_{args.source}")
+    size, stem, runs = C.sized(args, f"table1_{args.source}" + (f"_{args.tag}" if args.tag else ""))
     also = args.also_test if args.also_test is not None else (
         ["sh3d", "sh3d_partial", "sh3d_single"] if args.source == "procedural" else [])
     sets = [t for t in test_sets(args.source, args.scans, also) if available(t[1])]
@@ -79,7 +85,7 @@ def main(argv=None):
     for scan in args.scans:
         for model in args.models:
             cfg, over = (C.AGENT if model == "agent" else C.BASENET)[size]
-            trained[(model, scan)] = C.run_training(cfg, C.data_overrides(args.source, scan) + over,
+            trained[(model, scan)] = C.run_training(cfg, C.data_overrides(args.source, scan) + over + args.override,
                                                     os.path.join(runs, f"{model}_{scan}"), args.retrain,
                                                     progress=not args.no_progress)
 
@@ -104,7 +110,8 @@ def main(argv=None):
     cmd = C.command_line(__file__, argv)
     md = [C.header(f"Table 1 ({size} setting): each model trained on the **{args.source}** train split of one scan "
                    "type and tested on test splits (complete and partial: hemisphere rotations; single scans: as "
-                   f"scanned); within 15° / 10° / 5°, evaluation seed {args.seed}"), "",
+                   f"scanned); within 15° / 10° / 5°, evaluation seed {args.seed}"
+                   + (f"; every model trained with {', '.join(f'`{o}`' for o in args.override)}" if args.override else "")), "",
           "### Trained and tested on the same scan type", "",
           "| scan type | n | BaseNet | agent | do nothing | oracle | paper BaseNet | paper agent |",
           "|---|---|---|---|---|---|---|---|"]

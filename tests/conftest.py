@@ -7,6 +7,19 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
 
+# One persistent compilation cache for the whole run, shared by the xdist workers (children of the
+# controller: its pid names the folder) and the subprocesses the CLI tests start: a program that several tests,
+# or a test and the command it runs, compile is compiled once.  XLA keys each entry by the program,
+# its compile options and the jax/jaxlib versions, so a hit is the same executable; a fresh
+# directory per run keeps one run's timing independent of the last.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    _run = str(os.getppid() if os.environ.get("PYTEST_XDIST_WORKER") else os.getpid())
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), "upright_jax_test_jit", _run)
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+
 import numpy as np
 import pytest
 
@@ -36,3 +49,13 @@ def tiny_data_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("data") / "synthetic.npz"
     save_dataset(synthetic_dataset(), str(path))
     return str(path)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """The controller (not an xdist worker) removes the run's compilation cache."""
+    import shutil
+
+    if not hasattr(session.config, "workerinput"):
+        d = os.environ.get("JAX_COMPILATION_CACHE_DIR", "")
+        if os.path.basename(os.path.dirname(d)) == "upright_jax_test_jit" and os.path.basename(d) == str(os.getpid()):
+            shutil.rmtree(d, ignore_errors=True)

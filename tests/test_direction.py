@@ -251,3 +251,66 @@ def test_exported_ensemble_loads_as_one_model(tmp_path):
     with pytest.raises(CheckpointError, match="odd.*settings differ"):
         export_ensemble([dirs[0], str(tmp_path / "odd")], str(tmp_path / "bad"))
     assert not (tmp_path / "bad").exists()
+
+
+def _rotation(seed):
+    q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def test_local_shape_turns_with_the_cloud_and_finds_a_planes_normal():
+    """``networks.local_shape``: moving the cloud leaves it unchanged, turning the cloud turns each
+    point's offset and covariance with it (R o, R C Rᵀ), and on a flat patch the window's least
+    spread is along the patch's normal; two scales give the features of each, side by side."""
+    from upright_jax.networks import local_shape
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-0.5, 0.5, (2, 200, 3)).astype(np.float32)
+    pts[1, :, 2] = 0.002 * rng.normal(size=200)  # cloud 1: a flat patch in the xy plane
+    f = np.asarray(local_shape(jnp.asarray(pts), (0.1,)), np.float64)
+    assert f.shape == (2, 200, 9) and np.all(np.isfinite(f))
+    np.testing.assert_allclose(np.asarray(local_shape(jnp.asarray(pts + 0.3), (0.1,))), f, atol=2e-4)
+    r = _rotation(1)
+    g = np.asarray(local_shape(jnp.asarray(pts @ r.T), (0.1,)), np.float64)
+    np.testing.assert_allclose(g[..., :3], f[..., :3] @ r.T, atol=2e-4)
+    iu = np.triu_indices(3)
+
+    def full(c):
+        m = np.zeros(c.shape[:-1] + (3, 3))
+        m[..., iu[0], iu[1]] = c
+        m[..., iu[1], iu[0]] = c
+        return m
+
+    np.testing.assert_allclose(full(g[..., 3:]), r @ full(f[..., 3:]) @ r.T, atol=2e-4)
+    cov = full(f[1, :, 3:])
+    w, v = np.linalg.eigh(cov)
+    assert np.all(np.abs(v[:, 2, 0]) > 0.99)  # least spread along z, the patch's normal
+    assert np.all(w[:, 0] < 0.01 * w[:, 2])
+    two = np.asarray(local_shape(jnp.asarray(pts), (0.1, 0.3)))
+    assert two.shape == (2, 200, 18)
+    np.testing.assert_allclose(two[..., :9], f, atol=1e-5)
+
+
+def test_local_scales_reach_the_network_and_leave_old_fingerprints_alone(tmp_path):
+    """``model.local_scales``: the direction classifier's first layer (and the agent's) then takes
+    3 + 9·S inputs, it trains, an ensemble member keeps its own setting, and a config without it
+    has the same fingerprint as before the key existed (old runs still resume)."""
+    from upright_jax.checkpoint import MEMBER_KEYS
+    from upright_jax.config import fingerprint
+
+    c = _tiny_direction(local_scales=[0.1, 0.2])
+    tr = make_trainer(c)
+    ts = tr.init(jax.random.PRNGKey(0))
+    assert ts.params["params"]["encoder"]["Dense_0"]["kernel"].shape[0] == 3 + 18
+    pts = jnp.asarray(np.random.default_rng(2).normal(size=(8, 64, 3)), jnp.float32)
+    up = jnp.tile(jnp.array([[0.0, 0.0, 1.0]]), (8, 1))
+    ts2, m = jax.jit(tr.update)(ts, pts, up)
+    assert np.isfinite(float(m["loss"])) and not np.allclose(
+        np.asarray(ts2.params["params"]["encoder"]["Dense_0"]["kernel"]),
+        np.asarray(ts.params["params"]["encoder"]["Dense_0"]["kernel"]))
+    assert "local_scales" in MEMBER_KEYS
+    agent = make_trainer(load_config("tiny", ["model.local_scales=[0.1]"])).init(jax.random.PRNGKey(0))
+    assert agent.params["params"]["encoder"]["Dense_0"]["kernel"].shape[0] == 3 + 9
+    plain = _tiny_direction()
+    old = {**plain, "model": {k: v for k, v in plain["model"].items() if k != "local_scales"}}
+    assert fingerprint(plain) == fingerprint(old) != fingerprint(c)

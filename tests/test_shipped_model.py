@@ -1,5 +1,6 @@
-"""The shipped models (assets/models/orient, the full-sphere direction classifier, refined by
-default by the hemisphere agent assets/models/orient_tilted; assets/models/orient_agent, the
+"""The shipped models (assets/models/orient, the full-sphere direction classifier, served alone
+as its defaults.json says; assets/models/orient_tilted, the hemisphere agent that refines it on
+request and serves roughly upright inputs; assets/models/orient_agent, the
 full-sphere agent the experiments of 2026-12-13/14 ran): they load offline, within their size
 budget, and the tool's default stands known shapes upright from upside down and from on their
 side."""
@@ -43,10 +44,34 @@ KNOWN = [("table", 15), ("chair", 3), ("bottle", 1)]
 def orienter():
     from upright_jax.orient import Orienter
 
+    from upright_jax.config import shipped_defaults
+
     o = Orienter(tta=4)  # what the tool runs by default; loaded and compiled once for the module
     assert os.path.realpath(o.checkpoint) == os.path.realpath(MODEL)
-    assert o.refine and os.path.basename(os.path.realpath(o.refine)) == "orient_tilted"
+    assert shipped_defaults()["refine"] == "none" and o.refine is None  # chosen on validation, 2026-12-17
     return o
+
+
+def test_auto_refine_follows_the_shipped_models_defaults(tmp_path, monkeypatch):
+    """``refine="auto"``: the refinement the shipped model's ``defaults.json`` names; without the
+    file, the hemisphere model (the models shipped before it existed); never with a checkpoint
+    given or for roughly upright inputs."""
+    from upright_jax import config as cfg
+
+    (tmp_path / "orient").mkdir()
+    (tmp_path / "orient_tilted").mkdir()
+    monkeypatch.setattr(cfg, "default_checkpoint", lambda roughly_upright=False: str(
+        tmp_path / ("orient_tilted" if roughly_upright else "orient")))
+    assert cfg.resolve_refine("auto", None) == str(tmp_path / "orient_tilted")
+    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "none"}')
+    assert cfg.resolve_refine("auto", None) is None
+    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "orient_tilted"}')
+    assert cfg.resolve_refine("auto", None) == str(tmp_path / "orient_tilted")
+    assert cfg.resolve_refine("auto", "some/run") is None and cfg.resolve_refine("auto", None, "yes") is None
+    assert cfg.resolve_refine("none", None) is None and cfg.resolve_refine("x/y", None) == "x/y"
+    (tmp_path / "orient" / "defaults.json").write_text('["none"]')
+    with pytest.raises(cfg.ConfigError, match="defaults.json.*JSON object"):
+        cfg.resolve_refine("auto", None)
 
 
 @pytest.mark.parametrize("category,k", KNOWN)

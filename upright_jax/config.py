@@ -143,7 +143,7 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
     """Hash of the settings that define a run (its length, and the devices it trains on, may change
     on resume)."""
     flat = {k: v for k, v in flatten(cfg).items() if k not in ignore}
-    for k in ("train.init_from", "model.members"):  # unset: the fingerprint of runs made before they existed
+    for k in ("train.init_from", "model.members", "model.local_scales"):  # unset: the fingerprint of runs made before they existed
         if not flat.get(k):
             flat.pop(k, None)
     return hashlib.sha1(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]
@@ -182,11 +182,31 @@ def default_checkpoint(roughly_upright: bool = False) -> str:
     return str(models / "orient")
 
 
+def shipped_defaults() -> dict:
+    """How the shipped full-sphere model is served: ``assets/models/orient/defaults.json``, written
+    when it was chosen (``{"refine": "none" | "orient_tilted", "why": ...}``); ``{}`` where there is
+    none (the models shipped before it existed were refined by ``orient_tilted``)."""
+    path = Path(default_checkpoint()) / "defaults.json"
+    if not path.exists():
+        return {}
+    try:
+        with open(path) as f:
+            out = json.load(f)
+    except (OSError, json.JSONDecodeError) as e:
+        raise ConfigError(f"{path}: unreadable ({e})") from None
+    if not isinstance(out, dict):
+        raise ConfigError(f"{path}: expected a JSON object, got {type(out).__name__}")
+    return out
+
+
 def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str | None:
-    """What ``refine="auto"`` resolves to: the shipped hemisphere model ``assets/models/orient_tilted``
-    when the shipped full-sphere model is used (no ``checkpoint``) without ``roughly_upright`` and the
-    hemisphere model is in this checkout; otherwise None."""
+    """What ``refine="auto"`` resolves to: when the shipped full-sphere model is used (no
+    ``checkpoint``) without ``roughly_upright``, the refinement its ``defaults.json`` names (the
+    shipped hemisphere model ``assets/models/orient_tilted``, where it is in this checkout, unless it
+    says ``"none"``); otherwise None."""
     if checkpoint or roughly_upright:
+        return None
+    if shipped_defaults().get("refine", "orient_tilted") == "none":
         return None
     d = default_checkpoint(roughly_upright=True)
     return d if os.path.basename(d) == "orient_tilted" else None

@@ -534,8 +534,9 @@ def main(argv=None) -> int:
                         "the nearest principal axis (snap), then let the agent refine it")
     p.add_argument("--refine", default="auto", metavar="auto|none|CKPT",
                    help="a hemisphere agent that refines the model's answer (the cascade, as the orient tool runs "
-                        "it): 'auto' (default) is the shipped assets/models/orient_tilted when no --checkpoint is "
-                        "given, 'none' scores the model alone")
+                        "it): 'auto' (default) is what the shipped model's defaults.json names when no --checkpoint "
+                        "is given (since 2026-12-17: none), 'none' scores the model alone, "
+                        "assets/models/orient_tilted is the shipped hemisphere agent")
     p.add_argument("--baselines", action="store_true",
                    help="also the classical baselines on the same samples: the four PCA-axis variants and the "
                         "convex hull's most probable resting pose")

@@ -154,6 +154,34 @@ class DenseParams(nn.Module):
         return kernel, bias
 
 
+def local_shape(points: jax.Array, scales: Sequence[float]) -> jax.Array:
+    """(B, N, 3) → (B, N, 9 S): what the surface looks like around each point, from a Gaussian
+    window of width ``sigma`` for each of the S ``scales`` (in the cloud's units; clouds have unit
+    radius): the point's offset from the window's weighted centroid, divided by ``sigma`` (3), and
+    the window's covariance divided by ``sigma²`` (its six distinct entries).  The covariance holds the local normal (its
+    least eigenvector) and whether the surface there is flat, an edge or a blob (its spread), the
+    cues that a flat base, a leg or a rim give; a PointNet's per-point layers see one point at a
+    time and miss them.  Fixed features (no parameters), computed on the observed cloud and
+    without gradient: (B, N, N) weights, then one product with the points and their squares."""
+    chex.assert_rank(points, 3)
+    p = jax.lax.stop_gradient(points)
+    sq = jnp.sum(p * p, axis=-1)
+    d2 = jnp.maximum(sq[:, :, None] + sq[:, None, :] - 2.0 * jnp.einsum("bnd,bmd->bnm", p, p), 0.0)
+    outer = (p[..., :, None] * p[..., None, :]).reshape(p.shape[:2] + (9,))
+    iu = np.triu_indices(3)
+    out = []
+    for sigma in scales:
+        w = jnp.exp(-0.5 * d2 / sigma**2)
+        w = w / w.sum(-1, keepdims=True)  # each row includes its own point: never empty
+        mu = jnp.einsum("bnm,bmi->bni", w, p)
+        m2 = jnp.einsum("bnm,bmk->bnk", w, outer).reshape(p.shape[:2] + (3, 3))
+        cov = (m2 - mu[..., :, None] * mu[..., None, :]) / sigma**2
+        out += [(p - mu) / sigma, cov[..., iu[0], iu[1]]]
+    out = jnp.concatenate(out, axis=-1)
+    chex.assert_shape(out, p.shape[:2] + (9 * len(scales),))
+    return out
+
+
 class PointNetEncoder(nn.Module):
     """Shared per-point MLP (e.g. 3→64→128→1024) with ReLU, then a max-pool over points.
 
@@ -165,10 +193,13 @@ class PointNetEncoder(nn.Module):
     features: Sequence[int] = (64, 128, 1024)
     sparse_grad: bool = True
     pool: str = "max"  # max | max_mean: the mean over points of the last layer concatenated to its max
+    local_scales: Sequence[float] = ()  # local_shape's features at these scales beside each point's coordinates
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
         chex.assert_rank(points, 3)  # (B, N, 3)
+        if self.local_scales:
+            points = jnp.concatenate([points, local_shape(points, self.local_scales)], axis=-1)
         if self.pool == "max" and self.sparse_grad:
             widths = (points.shape[-1],) + tuple(self.features)
             layers = tuple(DenseParams(f, name=f"Dense_{i}")(w) for i, (w, f) in enumerate(zip(widths, self.features)))
@@ -207,6 +238,7 @@ class ActorCritic(nn.Module):
     remat: bool = False
     sparse_grad: bool = True
     axis_head: bool = False  # sow "axis_logits" (B, 6): which signed axis of the observed frame is up
+    local_scales: Sequence[float] = ()  # model.local_scales: local_shape's features per point
 
     def initial_carry(self, batch: int):
         z = jnp.zeros((batch, self.lstm), jnp.float32)
@@ -222,7 +254,7 @@ class ActorCritic(nn.Module):
         chex.assert_rank(points, 3)
         chex.assert_type(points, jnp.float32)
         enc_cls = nn.remat(PointNetEncoder) if self.remat else PointNetEncoder
-        feat = enc_cls(self.encoder, self.sparse_grad, name="encoder")(points)
+        feat = enc_cls(self.encoder, self.sparse_grad, local_scales=tuple(self.local_scales), name="encoder")(points)
         feat = FCStack(self.fc, self.norm, name="fc")(feat)
         if self.axis_head:  # read with apply(..., mutable=["intermediates"]); see a2c.axis_targets
             self.sow("intermediates", "axis_logits", nn.Dense(6, name="axis_head")(feat))
@@ -248,11 +280,13 @@ class OnePassNet(nn.Module):
     norm: str = "layer"
     sparse_grad: bool = True
     pool: str = "max"
+    local_scales: Sequence[float] = ()  # model.local_scales: local_shape's features per point (PointNetEncoder)
 
     def trunk(self, points: jax.Array) -> jax.Array:
         """(B, N, 3) → (B, fc[-1]); called from a subclass's compact ``__call__``."""
         chex.assert_rank(points, 3)
-        feat = PointNetEncoder(self.encoder, self.sparse_grad, self.pool, name="encoder")(points)
+        feat = PointNetEncoder(self.encoder, self.sparse_grad, self.pool, tuple(self.local_scales),
+                               name="encoder")(points)
         return FCStack(self.fc, self.norm, name="fc")(feat)
 
 
@@ -359,6 +393,7 @@ def make_network(model_cfg: dict, num_actions: int):
     kind = model_cfg["kind"]
     common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"],
                   sparse_grad=bool(model_cfg.get("sparse_grad", True)))
+    common["local_scales"] = tuple(float(x) for x in model_cfg.get("local_scales") or ())
     if kind == "actor_critic":
         return ActorCritic(num_actions=num_actions, lstm=int(model_cfg["lstm"]),
                            remat=bool(model_cfg.get("remat", False)),
@@ -369,7 +404,7 @@ def make_network(model_cfg: dict, num_actions: int):
         return TiltScorer(pool=model_cfg.get("pool", "max"), **common)
     if kind == "direction" and model_cfg.get("members"):
         members = model_cfg["members"]
-        nets = tuple(make_network({**model_cfg, **{k: v for k, v in m.items() if k != "n_points"}, "members": []},
+        nets = tuple(make_network({**model_cfg, "local_scales": [], **{k: v for k, v in m.items() if k != "n_points"}, "members": []},
                                   num_actions) for m in members)
         return DirectionEnsemble(members=nets, n_points=tuple(int(m["n_points"]) for m in members))
     if kind == "direction":

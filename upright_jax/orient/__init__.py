@@ -1,6 +1,6 @@
 """Stand a folder of meshes and scans upright with the shipped models: the full-sphere model
 (``assets/models/orient``), whose answer the hemisphere model (``assets/models/orient_tilted``)
-refines (``--refine``, default ``auto``).
+refines on request (``--refine``; the default ``auto`` follows the shipped model's ``defaults.json``).
 
     python -m upright_jax.orient INPUT... --out DIR [--checkpoint CKPT] [--refine auto|none|CKPT] [--up z|y]
            [--roughly-upright z|y] [--tta K] [--report report.json] [--suffix S] [--split] [--rest-on-ground]

@@ -27,9 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "model assets/models/orient_tilted (a --checkpoint must be a hemisphere model or have an "
                         "axis head as its first guess, whose guess is then kept to that half)")
     p.add_argument("--refine", default="auto", metavar="DIR",
-                   help="a hemisphere model that refines the model's answer (the cascade): 'auto' (default) is the "
-                        "shipped assets/models/orient_tilted when the shipped full-sphere model is used without "
-                        "--roughly-upright, and none otherwise; 'none' turns it off")
+                   help="a hemisphere model that refines the model's answer (the cascade): 'auto' (default) is what "
+                        "the shipped full-sphere model's defaults.json names when it is used without "
+                        "--roughly-upright (since 2026-12-17: none), and none otherwise; 'none' turns it off; "
+                        "assets/models/orient_tilted is the shipped hemisphere model")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input (the sign variants of its principal "
                    "frame, or spins about z, as the model was trained; default 4)")
     p.add_argument("--report", default=None, help="report JSON (default: DIR/orient_report.json; with --shard, "

@@ -1,0 +1,23 @@
+"""``quick`` sized for ten minutes on 2 CPU cores (issue 12, time to accuracy), with local surface
+features (``model.local_scales``, ``networks.local_shape``): each point enters the PointNet with the
+shape of the surface around it, which lifted the direction classifier by 0.10-0.14 within 15° at
+equal updates (``results/ablation_direction_local.md``).
+
+The warm start alone: imitation of the greedy oracle on single random states for the whole run
+(``quick``'s best checkpoint came from its warm start; its rollout phase bought nothing,
+``results/time_to_accuracy.md``), on a cosine schedule over 1,800 updates, stopped at ten minutes
+of wall time whatever the count.  Everything else is ``quick``'s.
+"""
+
+from quick import get_config as quick_config
+
+
+def get_config():
+    c = quick_config()
+    c["name"] = "quick_local"
+    c["model"]["local_scales"] = [0.08]
+    c["train"].update(num_updates=1800, time_limit_minutes=10.0)
+    c["oracle"].update(pretrain_updates=1800)
+    c["eval"].update(every=300)
+    c["checkpoint"]["every"] = 300
+    return c
