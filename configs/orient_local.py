@@ -7,7 +7,7 @@ its offset from the centroid of a Gaussian window and the window's covariance
 (``networks.local_shape``; 9 numbers a scale).  The plain PointNet sees one point at a time, so a
 flat base, a leg or a rim are only visible to it through the pooled envelope.  In the ablation
 (``results/ablation_direction_local.md``, 4,000 updates of this schedule, same seed) the window of
-0.08 led the plain classifier by 0.10-0.14 within 15° on the Sweet Home 3D validation split at
+0.08 led the plain classifier by 0.09-0.14 within 15° on the Sweet Home 3D validation split at
 every validation, for 1.25× the cost of an update.
 """
 

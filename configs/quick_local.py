@@ -1,12 +1,15 @@
-"""``quick`` sized for ten minutes on 2 CPU cores (issue 12, time to accuracy), with local surface
+"""``quick`` cut to its warm start (issue 12, time to accuracy), with local surface
 features (``model.local_scales``, ``networks.local_shape``): each point enters the PointNet with the
-shape of the surface around it, which lifted the direction classifier by 0.10-0.14 within 15° at
+shape of the surface around it, which lifted the direction classifier by 0.09-0.14 within 15° at
 equal updates (``results/ablation_direction_local.md``).
 
 The warm start alone: imitation of the greedy oracle on single random states for the whole run
 (``quick``'s best checkpoint came from its warm start; its rollout phase bought nothing,
-``results/time_to_accuracy.md``), on a cosine schedule over 1,800 updates, stopped at ten minutes
-of wall time whatever the count.  Everything else is ``quick``'s.
+``results/time_to_accuracy.md``), on a cosine schedule over 1,800 updates (about 6 minutes on 2
+CPU cores), stopped at ten minutes of wall time whatever the count; ``-o train.num_updates=2900 -o
+oracle.pretrain_updates=2900`` fills the ten minutes.  Everything else is ``quick``'s.  Measured
+on 2026-12-17 (README, issue 12): 0.911 / 0.885 / 0.733 on the procedural test split after 6.2
+minutes, 0.929 / 0.903 / 0.763 after ten.
 """
 
 from quick import get_config as quick_config

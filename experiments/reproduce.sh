@@ -163,6 +163,10 @@ python experiments/orient_files.py --signals --out results/orient_files_local   
 python experiments/error_curves.py --on sh3d:test procedural:test sh3d_partial:test --rotations hemisphere sphere --tag orient_local
 # time to accuracy of quick_local (issue 12: quick's warm start with local features, ten minutes)
 python experiments/time_to_accuracy.py --configs quick_local --out results/time_to_accuracy_quick_local --also-val
+python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_local --split test --json results/quick_local_test.json
+python experiments/time_to_accuracy.py --configs quick_local -o train.num_updates=2900 -o oracle.pretrain_updates=2900 \
+  --workdir runs/time_to_accuracy_10min --out results/time_to_accuracy_quick_local_10min --also-val
+python -m upright_jax.eval --checkpoint runs/time_to_accuracy_10min/quick_local --split test --json results/quick_local_10min_test.json
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 python experiments/paper_recipe.py --compare results/paper_recipe_quick.json   # 120 min of configs/paper.py (issue 11)
