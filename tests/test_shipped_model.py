@@ -67,6 +67,11 @@ def test_auto_refine_follows_the_shipped_models_defaults(tmp_path, monkeypatch):
     assert cfg.resolve_refine("auto", None) is None
     (tmp_path / "orient" / "defaults.json").write_text('{"refine": "orient_tilted"}')
     assert cfg.resolve_refine("auto", None) == str(tmp_path / "orient_tilted")
+    (tmp_path / "other").mkdir()  # any model shipped beside it; one not in the checkout: none
+    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "other"}')
+    assert cfg.resolve_refine("auto", None) == str(tmp_path / "other")
+    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "missing"}')
+    assert cfg.resolve_refine("auto", None) is None
     assert cfg.resolve_refine("auto", "some/run") is None and cfg.resolve_refine("auto", None, "yes") is None
     assert cfg.resolve_refine("none", None) is None and cfg.resolve_refine("x/y", None) == "x/y"
     (tmp_path / "orient" / "defaults.json").write_text('["none"]')

@@ -201,15 +201,16 @@ def shipped_defaults() -> dict:
 
 def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str | None:
     """What ``refine="auto"`` resolves to: when the shipped full-sphere model is used (no
-    ``checkpoint``) without ``roughly_upright``, the refinement its ``defaults.json`` names (the
-    shipped hemisphere model ``assets/models/orient_tilted``, where it is in this checkout, unless it
-    says ``"none"``); otherwise None."""
+    ``checkpoint``) without ``roughly_upright``, the model its ``defaults.json`` names beside it in
+    ``assets/models`` (``"orient_tilted"`` where the file is missing or says nothing), where that
+    model is in this checkout, or nothing if it says ``"none"``; otherwise None."""
     if checkpoint or roughly_upright:
         return None
-    if shipped_defaults().get("refine", "orient_tilted") == "none":
+    name = shipped_defaults().get("refine", "orient_tilted")
+    if name == "none":
         return None
-    d = default_checkpoint(roughly_upright=True)
-    return d if os.path.basename(d) == "orient_tilted" else None
+    d = Path(default_checkpoint()).parent / str(name)  # a model shipped beside it
+    return str(d) if d.is_dir() else None
 
 
 def resolve_refine(refine: str | None, checkpoint: str | None, roughly_upright: str | None = None) -> str | None:

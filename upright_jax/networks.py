@@ -158,10 +158,10 @@ def local_shape(points: jax.Array, scales: Sequence[float]) -> jax.Array:
     """(B, N, 3) → (B, N, 9 S): what the surface looks like around each point, from a Gaussian
     window of width ``sigma`` for each of the S ``scales`` (in the cloud's units; clouds have unit
     radius): the point's offset from the window's weighted centroid, divided by ``sigma`` (3), and
-    the window's covariance divided by ``sigma²`` (its six distinct entries).  The covariance holds the local normal (its
-    least eigenvector) and whether the surface there is flat, an edge or a blob (its spread), the
-    cues that a flat base, a leg or a rim give; a PointNet's per-point layers see one point at a
-    time and miss them.  Fixed features (no parameters), computed on the observed cloud and
+    the window's covariance divided by ``sigma²`` (its six distinct entries).  The covariance holds
+    the local normal (its least eigenvector) and whether the surface there is flat, an edge or a
+    blob (its spread), the cues that a flat base, a leg or a rim give; a PointNet's per-point
+    layers see one point at a time and miss them.  Fixed features (no parameters), computed on the observed cloud and
     without gradient: (B, N, N) weights, then one product with the points and their squares."""
     chex.assert_rank(points, 3)
     p = jax.lax.stop_gradient(points)

@@ -99,7 +99,8 @@ class Orienter:
     ``ModelPredictor(refine=)``): ``"auto"`` (the default) is what the shipped full-sphere model's
     ``defaults.json`` names when it is used without ``roughly_upright`` (``config.default_refine``;
     since 2026-12-17 nothing: the classifier alone was as good on the validation splits), and
-    nothing otherwise; ``None`` or ``"none"``: no refinement; a path: that checkpoint.  It cannot be combined with ``roughly_upright``.
+    nothing otherwise; ``None`` or ``"none"``: no refinement; a path: that checkpoint.  It cannot
+    be combined with ``roughly_upright``.
     """
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
