@@ -42,6 +42,9 @@ def main(argv=None) -> int:
     ap.add_argument("--tta", nargs="+", type=int, default=[1])
     ap.add_argument("--tta-second", type=int, default=None,
                     help="copies for the second model (default: each --tta value; the orient tool uses 1)")
+    ap.add_argument("--first-coarse", default=None, choices=["none", "axis_upper"],
+                    help="the first model's first guess (default its config's eval.coarse); axis_upper keeps a "
+                         "direction classifier's answer to the upper half (orient --roughly-upright)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--md", default=None)
     ap.add_argument("--json", default=None)
@@ -59,6 +62,8 @@ def main(argv=None) -> int:
         c1, net1, env1, p1, d1 = load_model(args.first)
         c2, net2, env2, p2, d2 = load_model(args.second)
         check_refiner(c1, c2, d2)
+        if args.first_coarse:
+            c1["eval"]["coarse"] = args.first_coarse
     except CheckpointError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -16,6 +16,9 @@ for rot in hemisphere sphere; do sfx=$([ $rot = sphere ] && echo _sphere || true
   python -m upright_jax.data build --source sweethome3d --root "$PKGS/sweethome3d-furniture" --scan single --rotation $rot --n-points 1024 --out data/sh3d_single$sfx.npz
   python -m upright_jax.data build --source flightgear --root "$PKGS/flightgear-data-models" --root "$PKGS/flightgear-data-ai" --scan single --rotation $rot --n-points 1024 --out data/flightgear_single$sfx.npz
 done
+# 0 A.D.'s objects (apt-get download 0ad-data && dpkg -x 0ad-data_*.deb $PKGS/0ad-data)
+python -m upright_jax.data build --source zeroad --root "$PKGS/0ad-data" --out data/zeroad.npz
+python -m upright_jax.data build --source zeroad --root "$PKGS/0ad-data" --scan partial --n-points 1024 --scans-per-mesh 4 --out data/zeroad_partial.npz
 python -m upright_jax.data build --source procedural --n-shapes 10000 --n-points 2048 --out data/procedural10k.npz
 python -m upright_jax.data build --source procedural --scan partial --n-shapes 4000 --n-points 1024 --out data/procedural_partial.npz
 python -m upright_jax.data build --source procedural --scan single --n-shapes 4000 --n-points 1024 --out data/procedural_single.npz
@@ -151,7 +154,22 @@ python experiments/ensemble_direction.py --members runs/orient_direction/best ru
   --md results/ensemble_local_val.md --json results/ensemble_local_val.json
 python experiments/tiebreak_direction.py --checkpoint runs/orient_local/best --weights 0 --stem tiebreak_local_val
 python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_local/best', 'assets/models/orient')"
-python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'on the validation splits the classifier alone scored at least the cascade: results/cascade_local_val.md, results/cascade_orient_local_val_seed1.md'}, 'assets/models/orient/defaults.json')"
+# roughly upright inputs (orient --roughly-upright): the classifier kept to the upper half against the hemisphere agent
+python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val sh3d_partial:val procedural:val flightgear:val \
+  --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_val.md --json results/roughly_upright_val.json
+python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on sh3d:val sh3d_partial:val procedural:val flightgear:val \
+  --rotations hemisphere --tta 1 --md results/roughly_upright_val_tilted.md --json results/roughly_upright_val_tilted.json
+python experiments/cascade.py --first assets/models/orient --first-coarse axis_upper --on sh3d:val sh3d_partial:val procedural:val flightgear:val \
+  --rotations hemisphere --tta 1 --md results/roughly_upright_val_cascade.md --json results/roughly_upright_val_cascade.json
+python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'on the validation splits the classifier alone scored at least the cascade: results/cascade_local_val.md, results/cascade_orient_local_val_seed1.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md'}, 'assets/models/orient/defaults.json')"
+TESTS="sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test"
+python experiments/eval_suite.py --checkpoint assets/models/orient --on $TESTS --rotations hemisphere --tta 1 --coarse none axis_upper \
+  --md results/roughly_upright_test.md --json results/roughly_upright_test.json
+python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $TESTS --rotations hemisphere --tta 1 \
+  --md results/roughly_upright_test_tilted.md --json results/roughly_upright_test_tilted.json
+# 0 A.D., a real collection the model of 2026-12-17 never saw
+python experiments/eval_suite.py --checkpoint assets/models/orient --on zeroad:all zeroad_partial:all zeroad:test zeroad_partial:test \
+  --rotations sphere --tta 1 --per-category --md results/zeroad_unseen_orient_local.md --json results/zeroad_unseen_orient_local.json
 python experiments/cascade.py --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all \
   procedural:test procedural_partial:test --rotations sphere hemisphere --tta 1 --md results/cascade_local.md --json results/cascade_local.json
 python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \

@@ -314,3 +314,43 @@ def test_local_scales_reach_the_network_and_leave_old_fingerprints_alone(tmp_pat
     plain = _tiny_direction()
     old = {**plain, "model": {k: v for k, v in plain["model"].items() if k != "local_scales"}}
     assert fingerprint(plain) == fingerprint(old) != fingerprint(c)
+
+
+def test_upper_half_keeps_the_answer_above_the_horizon_and_leaves_upper_answers_alone():
+    """``direction_ups(upper=True)`` (``eval.coarse = "axis_upper"``, ``orient --roughly-upright``):
+    every answer points into the input frame's upper half; an answer that was already well above
+    the horizon (so its whole refinement window is) is unchanged, one below it is moved."""
+    c = _tiny_direction()
+    tr = make_trainer(c)
+    ts = tr.init(jax.random.PRNGKey(0))
+    rng = np.random.default_rng(7)
+    base = rng.normal(size=(64, 3)) * [1.0, 0.6, 0.3]
+    pts = jnp.asarray(np.stack([base @ _rotation(s).T for s in range(32)]), jnp.float32)
+    flips = jnp.broadcast_to(jnp.asarray(E.SIGN_FLIPS)[0], (32, 3, 3))
+    settings = kind_settings(c)
+    up, _ = direction_ups(tr.network, ts.params, settings, pts, flips)
+    up_u, check_u = direction_ups(tr.network, ts.params, settings, pts, flips, upper=True)
+    up, up_u = np.asarray(up), np.asarray(up_u)
+    np.testing.assert_allclose(np.linalg.norm(up_u, axis=-1), 1.0, atol=1e-5)
+    assert np.all(np.isfinite(np.asarray(check_u)))
+    assert np.all(up_u[:, 2] >= -1e-6), up_u[:, 2].min()
+    high, low = up[:, 2] > np.sin(np.radians(40.0)), up[:, 2] < 0.0
+    assert high.any() and low.any()  # both cases occur among these 32 turns
+    np.testing.assert_allclose(up_u[high], up[high], atol=1e-5)
+    assert np.all(np.abs(up_u[low] - up[low]).max(-1) > 1e-2)
+
+
+def test_roughly_upright_keeps_a_direction_classifier_to_the_upper_half(tmp_path):
+    """The orient tool's ``roughly_upright`` switches a direction classifier to ``axis_upper``: its
+    answers lie in the half that the prior axis points into."""
+    from upright_jax.orient import Orienter
+    from upright_jax.orient.predict import ModelPredictor
+
+    pred = ModelPredictor(_save_untrained(_tiny_direction(), str(tmp_path / "d")), tta=2)
+    assert pred.coarse == "none"
+    o = Orienter(pred, batch_size=4, roughly_upright="y")
+    assert pred.coarse == "axis_upper"
+    rng = np.random.default_rng(3)
+    base = rng.normal(size=(200, 3)) * [1.0, 0.6, 0.3]
+    ups = np.array([o.orient_points(base @ _rotation(s).T).up for s in range(6)])
+    assert np.all(ups @ [0.0, 1.0, 0.0] >= -1e-5), ups

@@ -686,6 +686,7 @@ def test_cli_subprocess_exit_code(tmp_path):
 
 SH3D_REAL = "/tmp/pkgs/sweethome3d-furniture"
 FG_REAL = ["/tmp/pkgs/flightgear-data-models", "/tmp/pkgs/flightgear-data-ai"]
+ZA_REAL = "/tmp/pkgs/0ad-data"
 
 
 @pytest.mark.skipif(not os.path.isdir(SH3D_REAL), reason="sweethome3d-furniture not unpacked")
@@ -700,6 +701,16 @@ def test_real_flightgear_smoke():
     assert len(ds) >= 3
 
 
+@pytest.mark.skipif(not os.path.isdir(ZA_REAL), reason="0ad-data not unpacked")
+def test_real_zeroad_smoke():
+    """The package's own archive, where dpkg -x puts it: objects of several categories, labelled +Z up."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", loaders.SkippedMeshWarning)
+        ds = loaders.load_zeroad(ZA_REAL, max_shapes=40, **build_kw())
+    assert len(ds) >= 10 and {"building", "prop"} <= set(ds.category_names)
+    np.testing.assert_allclose(ds.up, np.broadcast_to([0.0, 0.0, 1.0], ds.up.shape))
+
+
 def test_load_mesh_glb_scene_applies_transforms(tmp_path):
     s = trimesh.Scene()
     s.add_geometry(tall_box(1), transform=trimesh.transformations.translation_matrix([5, 0, 0]))
@@ -707,3 +718,106 @@ def test_load_mesh_glb_scene_applies_transforms(tmp_path):
     s.export(tmp_path / "t.glb")
     m = loaders.load_mesh(tmp_path / "t.glb")
     assert isinstance(m, trimesh.Trimesh) and m.bounds[1, 0] == pytest.approx(5.1)
+
+
+# ----------------------------------------------------------------------------- 0 A.D.
+
+
+def pmd_bytes(mesh: trimesh.Trimesh, mirror: bool = True) -> bytes:
+    """A PSMD version-4 file as the 0 A.D. engine writes it (one UV set, no bones), the geometry
+    mirrored in x as the engine stores it."""
+    import struct
+
+    v = np.asarray(mesh.vertices, np.float32) * ([-1.0, 1.0, 1.0] if mirror else 1.0)
+    rec = b"".join(struct.pack("<3f3f2f4B4f", *p, 0.0, 1.0, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0.0, 0.0, 0.0, 0.0)
+                   for p in v)
+    body = struct.pack("<II", len(v), 1) + rec + struct.pack("<I", len(mesh.faces))
+    body += np.asarray(mesh.faces, "<u2").tobytes() + struct.pack("<II", 0, 0)
+    return b"PSMD" + struct.pack("<II", 4, len(body)) + body
+
+
+def zeroad_tree(mesh_dir):
+    """A small art/meshes tree: a building, two variants of a prop, a helmet (a part), a tree in
+    two parts, a floating prop and a flat one."""
+    shift = trimesh.transformations.translation_matrix
+    files = {
+        "structural/brit_house_01.dae.cached.pmd": tall_box(1).apply_transform(shift([0, 0.3, 0])),
+        "props/amphora_a.dae.cached.pmd": cone_up("+y"),
+        "props/amphora_b.dae.cached.pmd": cone_up("+y").apply_scale([1.0, 1.5, 1.0]),
+        "props/helmet/helmet_a.dae.cached.pmd": cone_up("+y"),
+        "gaia/oak_trunk.dae.cached.pmd": tall_box(1, width=0.1).apply_transform(shift([0, 0.5, 0])),
+        "gaia/oak_leaves.dae.cached.pmd": trimesh.creation.icosphere(1, 0.5).apply_transform(shift([0, 1.3, 0])),
+        "props/floating_pot.dae.cached.pmd": cone_up("+y").apply_transform(shift([0, 3.0, 0])),
+        "props/plank.dae.cached.pmd": trimesh.creation.box([1.0, 0.01, 1.0]).apply_transform(shift([0, 0.005, 0])),
+    }
+    for rel, m in files.items():
+        p = mesh_dir / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(pmd_bytes(m))
+    return files
+
+
+def test_read_pmd_undoes_the_mirror_and_names_the_file_on_bad_input(tmp_path):
+    m = trimesh.Trimesh(cone_up("+y").vertices + [0.3, 0.0, 0.1], cone_up("+y").faces)  # off-centre in x
+    v, f = loaders.read_pmd(pmd_bytes(m), "a.pmd")
+    np.testing.assert_allclose(v, m.vertices, atol=1e-6)  # the engine's mirror undone
+    np.testing.assert_array_equal(f, m.faces)
+    assert trimesh.Trimesh(v, f).volume > 0  # triangles wound outward
+    with pytest.raises(DatasetError, match=r"bad\.pmd: not a 0 A\.D\. PMD mesh"):
+        loaders.read_pmd(b"GLTF" + bytes(40), "bad.pmd")
+    with pytest.raises(DatasetError, match=r"cut\.pmd: truncated"):
+        loaders.read_pmd(pmd_bytes(m)[:200], "cut.pmd")
+
+
+def test_zeroad_categories_and_variant_groups():
+    assert loaders.category_of("structural/brit_house_01") == "building"
+    assert loaders.category_of("structural/celt_merchant") == "vehicle"
+    assert loaders.category_of("skeletal/m_naked") == "person"
+    assert loaders.category_of("skeletal/horse") == "animal"
+    assert loaders.category_of("gaia/rock_desert_a") == "rock"
+    for part in ("props/helmet/helmet_a", "structural/brit_house_01_roof", "props/decal_ground", "test/box"):
+        assert loaders.category_of(part) is None, part
+    assert loaders.variant_group("props/amphora_b") == loaders.variant_group("props/amphora_a") == "0ad:props/amphora"
+    assert loaders.variant_group("structural/brit_house_02") == "0ad:structural/brit_house"
+
+
+@pytest.mark.parametrize("packed", [False, True])
+def test_zeroad_loader_reads_the_folder_or_the_packages_archive(tmp_path, packed):
+    """+Y-up objects come out +Z up; parts, floating and flat meshes are left out (the last two
+    with a reason); a tree's parts make one shape; variants share a split.  The same from an
+    unpacked art/meshes folder and from the archive where ``dpkg -x`` puts it."""
+    files = zeroad_tree(tmp_path / "src" / "art" / "meshes")
+    if packed:
+        arc = tmp_path / "pkg" / loaders.zeroad.ZA_ARCHIVE
+        arc.parent.mkdir(parents=True)
+        with zipfile.ZipFile(arc, "w") as z:
+            for rel in files:
+                z.write(tmp_path / "src" / "art" / "meshes" / rel, "art/meshes/" + rel)
+        root = tmp_path / "pkg"
+    else:
+        root = tmp_path / "src"
+    rep = loaders.BuildReport()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", loaders.SkippedMeshWarning)
+        ds = loaders.load_zeroad(str(root), min_faces=1, report=rep, **build_kw())
+    names = list(ds.name)
+    assert sorted(names) == ["0ad/gaia/oak", "0ad/props/amphora_a", "0ad/props/amphora_b",
+                             "0ad/structural/brit_house_01"]
+    cats = {n: ds.category_names[c] for n, c in zip(names, ds.category)}
+    assert cats == {"0ad/gaia/oak": "plant", "0ad/props/amphora_a": "prop", "0ad/props/amphora_b": "prop",
+                    "0ad/structural/brit_house_01": "building"}
+    reasons = {os.path.basename(p.split(":")[-1]): r for p, r in rep.skipped}
+    assert "off the ground" in reasons["floating_pot.dae.cached.pmd"]
+    assert reasons["plank.dae.cached.pmd"].startswith("flat")
+    assert apex_is_up(ds.points[names.index("0ad/props/amphora_a")])
+    assert tall_axis(ds.points[names.index("0ad/structural/brit_house_01")]) == 2
+    oak = ds.points[names.index("0ad/gaia/oak")]
+    assert np.ptp(oak[:, 2]) > 1.5 * max(np.ptp(oak[:, 0]), np.ptp(oak[:, 1]))  # trunk and crown, one shape
+    split = dict(zip(names, ds.split))
+    assert split["0ad/props/amphora_a"] == split["0ad/props/amphora_b"]
+
+
+def test_zeroad_missing_package_says_what_to_run(tmp_path, monkeypatch):
+    monkeypatch.delenv(loaders.ZA_ENV, raising=False)
+    with pytest.raises(DatasetError, match="apt-get download 0ad-data"):
+        loaders.load_zeroad(str(tmp_path), **build_kw())

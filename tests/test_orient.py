@@ -577,7 +577,7 @@ def test_roughly_upright_keeps_the_axis_heads_guess_to_the_upper_half(tiny_check
     from upright_jax.config import load_config
     from upright_jax.orient.predict import ModelPredictor
 
-    with pytest.raises(OrientError, match="roughly-upright needs a model"):
+    with pytest.raises(OrientError, match="roughly-upright needs a direction classifier"):
         Orienter(ModelPredictor(tiny_checkpoints["pca"]), roughly_upright="z")
     cfg = load_config("tiny", ["env.rotations=sphere", "env.start=pca", "model.axis_head=True",
                                "train.axis_coef=1.0", "eval.coarse=axis"])

@@ -1,6 +1,6 @@
 """The shipped models (assets/models/orient, the full-sphere direction classifier, served alone
-as its defaults.json says; assets/models/orient_tilted, the hemisphere agent that refines it on
-request and serves roughly upright inputs; assets/models/orient_agent, the
+as its defaults.json says, for roughly upright inputs too; assets/models/orient_tilted, the
+hemisphere agent that refines it on request; assets/models/orient_agent, the
 full-sphere agent the experiments of 2026-12-13/14 ran): they load offline, within their size
 budget, and the tool's default stands known shapes upright from upside down and from on their
 side."""
@@ -60,11 +60,13 @@ def test_auto_refine_follows_the_shipped_models_defaults(tmp_path, monkeypatch):
 
     (tmp_path / "orient").mkdir()
     (tmp_path / "orient_tilted").mkdir()
-    monkeypatch.setattr(cfg, "default_checkpoint", lambda roughly_upright=False: str(
-        tmp_path / ("orient_tilted" if roughly_upright else "orient")))
+    monkeypatch.setattr(cfg, "shipped_models_dir", lambda: tmp_path)
     assert cfg.resolve_refine("auto", None) == str(tmp_path / "orient_tilted")
-    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "none"}')
+    # roughly upright inputs: the hemisphere model without the file, else what the file names
+    assert cfg.default_checkpoint(roughly_upright=True) == str(tmp_path / "orient_tilted")
+    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "none", "roughly_upright": "orient"}')
     assert cfg.resolve_refine("auto", None) is None
+    assert cfg.default_checkpoint(roughly_upright=True) == str(tmp_path / "orient")
     (tmp_path / "orient" / "defaults.json").write_text('{"refine": "orient_tilted"}')
     assert cfg.resolve_refine("auto", None) == str(tmp_path / "orient_tilted")
     (tmp_path / "other").mkdir()  # any model shipped beside it; one not in the checkout: none
@@ -96,19 +98,25 @@ def test_shipped_model_stands_a_known_shape_upright(orienter, category, k):
         assert 0.0 <= r.confidence <= 1.0
 
 
-def test_shipped_tilted_model_serves_roughly_upright_inputs():
-    """``assets/models/orient_tilted``: the hemisphere model that ``orient --roughly-upright`` uses
-    when no checkpoint is given; within its size budget, trained under hemisphere rotations."""
+def test_shipped_tilted_model_refines_on_request_and_roughly_upright_inputs_use_the_classifier():
+    """``assets/models/orient_tilted``: the hemisphere agent that refines the classifier on request
+    (``--refine``), within its size budget, trained under hemisphere rotations without FlightGear.
+    ``orient --roughly-upright`` without a checkpoint uses what ``defaults.json`` names: since
+    2026-12-17 the shipped classifier itself, its answer kept to the upper half."""
+    import json
+
     from upright_jax.orient import Orienter
     from upright_jax.orient.core import default_checkpoint as tool_default
 
-    tilted = tool_default(roughly_upright=True)
-    assert tilted.endswith(os.path.join("assets", "models", "orient_tilted")) and os.path.isdir(tilted)
-    assert os.path.realpath(tool_default()) == os.path.realpath(MODEL)
-    assert _size(tilted) < 25e6
+    tilted = os.path.join(os.path.dirname(MODEL), "orient_tilted")
+    assert os.path.isdir(tilted) and _size(tilted) < 25e6
     config, network, env_params, params, d = load_model(tilted)
     assert config["env"]["rotations"] == "hemisphere"
     assert {e.get("scan", "complete") for e in config["data"]["mixture"]} >= {"complete", "partial"}
     assert "flightgear" not in {e["source"] for e in config["data"]["mixture"]}  # the held-out collection
+    with open(os.path.join(MODEL, "defaults.json")) as f:
+        assert json.load(f)["roughly_upright"] == "orient"
+    assert os.path.realpath(tool_default(roughly_upright=True)) == os.path.realpath(MODEL)
     o = Orienter(roughly_upright="y")
-    assert os.path.realpath(o.checkpoint) == os.path.realpath(d) and o.predictor.rotations == "hemisphere"
+    assert os.path.realpath(o.checkpoint) == os.path.realpath(MODEL)
+    assert o.predictor.kind == "direction" and o.predictor.coarse == "axis_upper" and o.refine is None

@@ -172,21 +172,31 @@ def memo(cache: dict, key, make, keep: int = 16):
 # ----------------------------------------------------------------------------- the shipped models
 
 
+def shipped_models_dir() -> Path:
+    """``assets/models`` of the repository: where the shipped models are."""
+    return Path(__file__).resolve().parent.parent / "assets" / "models"
+
+
 def default_checkpoint(roughly_upright: bool = False) -> str:
-    """The shipped full-sphere model, ``assets/models/orient`` in the repository; for inputs known
-    to be roughly upright, the shipped hemisphere model ``assets/models/orient_tilted`` where it is
-    there."""
-    models = Path(__file__).resolve().parent.parent / "assets" / "models"
-    if roughly_upright and (models / "orient_tilted").is_dir():
-        return str(models / "orient_tilted")
+    """The shipped full-sphere model, ``assets/models/orient`` in the repository.  For inputs known
+    to be roughly upright: the model its ``defaults.json`` names under ``"roughly_upright"``
+    beside it in ``assets/models`` where that is in this checkout, ``orient`` itself (its answer
+    then kept to the upper half) where the file says ``"orient"``, and the shipped hemisphere
+    model ``orient_tilted`` where the file says nothing (the models shipped before 2026-12-17)."""
+    models = shipped_models_dir()
+    if roughly_upright:
+        name = str(shipped_defaults().get("roughly_upright", "orient_tilted"))
+        if name != "orient" and (models / name).is_dir():
+            return str(models / name)
     return str(models / "orient")
 
 
 def shipped_defaults() -> dict:
     """How the shipped full-sphere model is served: ``assets/models/orient/defaults.json``, written
-    when it was chosen (``{"refine": "none" | "orient_tilted", "why": ...}``); ``{}`` where there is
-    none (the models shipped before it existed were refined by ``orient_tilted``)."""
-    path = Path(default_checkpoint()) / "defaults.json"
+    when it was chosen (``{"refine": "none" | "orient_tilted", "roughly_upright": "orient" |
+    "orient_tilted", "why": ...}``); ``{}`` where there is none (the models shipped before it existed
+    were refined by ``orient_tilted``, which also served roughly upright inputs)."""
+    path = shipped_models_dir() / "orient" / "defaults.json"
     if not path.exists():
         return {}
     try:
@@ -209,7 +219,7 @@ def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str |
     name = shipped_defaults().get("refine", "orient_tilted")
     if name == "none":
         return None
-    d = Path(default_checkpoint()).parent / str(name)  # a model shipped beside it
+    d = shipped_models_dir() / str(name)  # a model shipped beside it
     return str(d) if d.is_dir() else None
 
 

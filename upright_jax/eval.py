@@ -179,7 +179,7 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
         ups, check, moves = search(network, params, pts, env_params, directions, sc.get("top_k", 3))
     elif kind == "direction":
         copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3)
-        ups, check = direction_ups(network, params, scorer or {}, pts, copy_flips)
+        ups, check = direction_ups(network, params, scorer or {}, pts, copy_flips, upper=coarse == "axis_upper")
     else:
         copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3) if pca else None
         rot0 = episode_start(network, params, env_params, coarse, pts, copy_flips)
@@ -189,17 +189,26 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
     return {"up": robust_mean(ups), "ups": ups, "check_deg": check.reshape(b, k), "moves": moves.reshape(b, k)}
 
 
-def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array):
+def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array, upper: bool = False):
     """The direction classifier (``model.kind = "direction"``) on clouds (M, n, 3), each seen in
     its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, check (M,))``.
     The up is the distribution's most probable direction, refined (``decode_direction``) and
     turned back into the input frame.  ``check``: its own check, in degrees, on the scale of the
     agent's (the orient tool's confidence is ``exp(-check² / 2σ²)``, σ = ``SELF_CHECK_SIGMA_DEG``):
     the check whose confidence is the probability mass within ``radius`` (20°) of the answer, so 1
-    when all of it is there and near 0.5 when it hesitates between up and down."""
+    when all of it is there and near 0.5 when it hesitates between up and down.
+
+    ``upper``: the answer is kept to the input frame's upper half (for inputs known to be tilted
+    by less than 90°, the paper's hemisphere protocol; ``eval.coarse = "axis_upper"``, the orient
+    tool's ``--roughly-upright``): the directions whose up points below the horizon get no
+    probability, and the rest is renormalised."""
     from .networks import decode_direction
 
     rot0, logp, grid = direction_distribution(network, params, settings, points, flips)
+    if upper:  # direction d is rot0 @ grid[d] in the input frame
+        above = jnp.einsum("mij,dj->mdi", rot0, grid)[..., 2] >= 0.0
+        logp = jnp.where(above, logp, -jnp.inf)
+        logp = logp - jax.scipy.special.logsumexp(logp, axis=-1, keepdims=True)
     radius = 20.0
     up_obs = decode_direction(logp, grid, radius)
     mass = (jnp.exp(logp) * ((up_obs @ grid.T) >= jnp.cos(jnp.radians(radius)))).sum(-1)

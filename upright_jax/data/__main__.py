@@ -4,6 +4,7 @@
         --root /tmp/pkgs/flightgear-data-ai --scan complete --n-points 2048 --out data/flightgear.npz
     python -m upright_jax.data build --source modelnet-resampled --root /tmp/modelnet40_normal_resampled \\
         --n-points 2048 --out data/modelnet40.npz
+    python -m upright_jax.data build --source zeroad --root /tmp/pkgs/0ad-data --out data/zeroad.npz
     python -m upright_jax.data info data/flightgear.npz
 
 Errors (a missing folder, an unreadable file, an empty result) print one line on stderr naming the
@@ -21,7 +22,7 @@ import warnings
 from .dataset import DatasetError, load_dataset, save_dataset
 
 SOURCES = ("procedural", "modelnet", "modelnet-resampled", "modelnet-h5", "shapenet", "uprightrl-h5", "folder",
-           "sweethome3d", "flightgear")
+           "sweethome3d", "flightgear", "zeroad")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -89,7 +90,7 @@ def _build(a) -> int:
         if a.source in ("modelnet", "modelnet-resampled", "modelnet-h5", "shapenet", "folder", "uprightrl-h5") \
                 and not root:
             raise DatasetError(f"--source {a.source} needs --root")
-        if isinstance(root, list) and a.source not in ("flightgear", "sweethome3d"):
+        if isinstance(root, list) and a.source not in ("flightgear", "sweethome3d", "zeroad"):
             raise DatasetError(f"--source {a.source} takes one --root")
         try:
             if a.source == "folder":

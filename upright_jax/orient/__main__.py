@@ -23,9 +23,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "viewers and game engines)")
     p.add_argument("--roughly-upright", default=None, choices=["z", "y"], metavar="AXIS",
                    help="the inputs are tilted by less than 90 degrees from this axis of their own frame (z, or y "
-                        "for OBJ/glTF), never upside down; the default model is then the shipped hemisphere "
-                        "model assets/models/orient_tilted (a --checkpoint must be a hemisphere model or have an "
-                        "axis head as its first guess, whose guess is then kept to that half)")
+                        "for OBJ/glTF), never upside down; the model's answer is then kept to that half (the "
+                        "default model's defaults.json names the model used: since 2026-12-17 the shipped "
+                        "classifier itself; a --checkpoint must be a direction classifier, have an axis head as "
+                        "its first guess, or be a hemisphere model)")
     p.add_argument("--refine", default="auto", metavar="DIR",
                    help="a hemisphere model that refines the model's answer (the cascade): 'auto' (default) is what "
                         "the shipped full-sphere model's defaults.json names when it is used without "

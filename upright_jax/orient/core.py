@@ -91,9 +91,12 @@ class Orienter:
     axis of their own frame (scans and models that are tilted, never upside down).  The clouds are
     turned so that this axis is +z before the model sees them, and the model's first guess is kept
     to the upper half (``eval.coarse = "axis_upper"``); the answers are turned back.  Without a
-    ``checkpoint`` it loads the shipped hemisphere model ``assets/models/orient_tilted``.  The model
-    must have its axis head as first guess (as ``assets/models/orient``), or have been trained under
-    the paper's hemisphere rotations, for which +z is already the prior.
+    ``checkpoint`` it loads what the shipped model's ``defaults.json`` names
+    (``config.default_checkpoint``; since 2026-12-17 the shipped classifier itself, its
+    distribution kept to the upper half, which beat the hemisphere agent ``orient_tilted`` on the
+    validation splits).  The model must be a direction classifier, have its axis head as first
+    guess, or have been trained under the paper's hemisphere rotations, for which +z is already
+    the prior.
 
     ``refine``: a hemisphere model that refines the model's answer (the cascade,
     ``ModelPredictor(refine=)``): ``"auto"`` (the default) is what the shipped full-sphere model's
@@ -112,8 +115,8 @@ class Orienter:
             raise OrientError(f"--roughly-upright must be 'z' or 'y', got {roughly_upright!r}")
         refine = resolve_refine(refine, checkpoint, roughly_upright)
         if refine and roughly_upright:
-            raise OrientError("--refine cannot be combined with --roughly-upright (which already uses a hemisphere "
-                              "model; pass --refine none)")
+            raise OrientError("--refine cannot be combined with --roughly-upright (which already keeps the answer "
+                              "to the upper half; pass --refine none)")
         if predictor is None:
             ckpt = checkpoint or default_checkpoint(roughly_upright is not None)
             for d in (ckpt, refine):
@@ -244,15 +247,16 @@ class Orienter:
 
 
 def keep_to_upper_half(predictor) -> None:
-    """For ``roughly_upright``: a ``ModelPredictor`` whose first guess is its axis head starts from
-    that guess kept to the upper half; one trained under hemisphere rotations already assumes it.
-    Any other model is refused."""
-    if predictor.coarse in ("axis", "axis_upper"):
+    """For ``roughly_upright``: a ``ModelPredictor`` whose answer can be kept to the upper half
+    (``eval.coarse = "axis_upper"``) is switched to it: a direction classifier's distribution (the
+    shipped ``assets/models/orient``), or an agent's first guess by its axis head.  One trained
+    under hemisphere rotations already assumes it.  Any other model is refused."""
+    if predictor.kind == "direction" or predictor.coarse in ("axis", "axis_upper"):
         predictor.set_coarse("axis_upper")
     elif predictor.rotations != "hemisphere":
-        raise OrientError(f"{predictor.checkpoint}: --roughly-upright needs a model whose first guess is its axis "
-                          f"head (eval.coarse = axis) or one trained under hemisphere rotations; this one starts "
-                          f"from {predictor.coarse!r} under {predictor.rotations!r} rotations")
+        raise OrientError(f"{predictor.checkpoint}: --roughly-upright needs a direction classifier, a model whose "
+                          f"first guess is its axis head (eval.coarse = axis) or one trained under hemisphere "
+                          f"rotations; this one starts from {predictor.coarse!r} under {predictor.rotations!r} rotations")
 
 
 def _extra(p: dict) -> dict:

@@ -6,6 +6,7 @@
                  ShapeNet, and the UprightRL release's HDF5 clouds
 ``sweethome3d``  the Sweet Home 3D furniture catalogs
 ``flightgear``   FlightGear's vehicle models (through ``upright_jax.data.ac3d``)
+``zeroad``       0 A.D.'s buildings, vehicles, people, animals, plants and props (PMD meshes)
 
 Axis conventions, as checked on the data (see each loader):
 
@@ -19,12 +20,14 @@ UprightRL HDF5                 y-up     swap the y and z columns (complete / par
 folder of meshes               declared rotate the declared axis to +Z
 Sweet Home 3D                  +Y up    after ``modelRotation`` and the catalog size; rotate
 FlightGear ``.ac``             +Y up    X along the fuselage, Z the wing span; rotate
+0 A.D. PMD                     +Y up    mirrored by the engine: x negated; rotate
 =============================  =======  ==================================================
 
 Everything is importable from here (``from upright_jax.data.loaders import load_modelnet``);
 ``LOADERS`` maps the data CLI's ``--source`` names to the loaders.
 """
 
+from .zeroad import ZA_DEFAULT, ZA_ENV, ZA_HELP, category_of, load_zeroad, read_pmd, variant_group, zeroad_sources
 from .flightgear import FG_DEFAULT, FG_ENV, FG_EXCLUDE_OBJECTS, FG_HELP, flightgear_roots, load_flightgear
 from .meshes import (
     MESH_EXTENSIONS,
@@ -66,6 +69,7 @@ __all__ = [
     "SHAPENET_SYNSETS", "PAPER_SPLIT_N", "parse_properties", "sweethome3d_model", "sweethome3d_roots",
     "flightgear_roots", "mesh_rng", "MESH_EXTENSIONS", "SH3D_ENV", "SH3D_DEFAULT", "SH3D_HELP", "FG_ENV",
     "FG_DEFAULT", "FG_HELP", "FG_EXCLUDE_OBJECTS", "LOADERS",
+    "ZA_DEFAULT", "ZA_ENV", "ZA_HELP", "category_of", "load_zeroad", "read_pmd", "variant_group", "zeroad_sources",
 ]
 
 #: the CLI's sources (procedural is handled by the CLI itself)
@@ -78,4 +82,5 @@ LOADERS = {
     "folder": load_folder,
     "sweethome3d": load_sweethome3d,
     "flightgear": load_flightgear,
+    "zeroad": load_zeroad,
 }
