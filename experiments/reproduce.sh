@@ -185,6 +185,8 @@ python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_local --spli
 python experiments/time_to_accuracy.py --configs quick_local -o train.num_updates=2900 -o oracle.pretrain_updates=2900 \
   --workdir runs/time_to_accuracy_10min --out results/time_to_accuracy_quick_local_10min --also-val
 python -m upright_jax.eval --checkpoint runs/time_to_accuracy_10min/quick_local --split test --json results/quick_local_10min_test.json
+# Table 1's partial-scan agent with local surface features (issue 11, goal 3; 2,000 updates, not time-limited)
+python experiments/table1.py --quick --scans partial --models agent -o 'model.local_scales=[0.08]' -o train.time_limit_minutes=60 --tag local
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 python experiments/paper_recipe.py --compare results/paper_recipe_quick.json   # 120 min of configs/paper.py (issue 11)
@@ -196,4 +198,29 @@ for scan in complete partial single; do
   python experiments/qualitative.py --checkpoint runs/table1_procedural_quick/agent_$scan \
     --basenet runs/table1_procedural_quick/basenet_$scan --on $src:test --rotations hemisphere --tag table1_$scan
 done
+# 0 A.D. in the mixture (issue 8): the same recipe as orient_local (55 min), then the shipped ensemble of the two
+python -m upright_jax.train --config configs/orient_0ad.py --workdir runs/orient_0ad
+for m in runs/orient_0ad/best runs/orient_local/best; do
+  python experiments/eval_suite.py --checkpoint $m --on sh3d:val sh3d_partial:val flightgear:val flightgear_partial:val zeroad:val \
+    zeroad_partial:val procedural:val procedural_partial:val --rotations sphere --tta 1 \
+    --md results/select_0ad_val_$(basename $(dirname $m)).md --json results/select_0ad_val_$(basename $(dirname $m)).json
+done
+python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad/best --on sh3d:val sh3d_partial:val \
+  flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_0ad_val.md --json results/ensemble_0ad_val.json
+python -c "from upright_jax.checkpoint import export_ensemble; export_ensemble(['runs/orient_local/best', 'runs/orient_0ad/best'], 'assets/models/orient')"
+python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see results/ensemble_0ad_val.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md, results/roughly_upright_ens_val.md'}, 'assets/models/orient/defaults.json')"
+python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val sh3d_partial:val procedural:val flightgear:val zeroad:val \
+  --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_ens_val.md --json results/roughly_upright_ens_val.json
+python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
+  --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
+       procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all zeroad:test zeroad_partial:test \
+  --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
+python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
+  --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ens_test.md --json results/roughly_upright_ens_test.json
+python experiments/orient_files.py --signals --out results/orient_files_ens
+python experiments/grasp_place.py --no-progress
+# time to accuracy with the direction classifier (issue 12; the README's main command)
+python experiments/time_to_accuracy.py --configs quick_direction --out results/time_to_accuracy_quick_direction
+python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_direction --split test --json results/quick_direction_test.json
+python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_direction --split test --rotations sphere --coarse none --json results/quick_direction_test_sphere.json
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes

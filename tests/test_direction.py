@@ -216,7 +216,8 @@ def test_ensemble_averages_the_members_distributions_on_their_own_points():
 
 def test_exported_ensemble_loads_as_one_model(tmp_path):
     """``checkpoint.export_ensemble``: two classifiers that see 32 and 64 points ship as one model
-    whose answers are the ensemble's; a member of other settings is refused by name."""
+    whose answers are the ensemble's and whose config names what its members trained on; a member
+    of other settings is refused by name."""
     from upright_jax.checkpoint import Checkpointer, CheckpointError, export_ensemble
     from upright_jax.eval import load_model
     from upright_jax.networks import DirectionEnsemble, ensemble_params
@@ -226,6 +227,9 @@ def test_exported_ensemble_loads_as_one_model(tmp_path):
         c = _tiny_direction()
         c["env"]["n_points"] = n
         c["name"] = f"m{n}"
+        if k == 1:  # trained on a mixture: the ensemble names every source its members saw, once
+            c["data"]["mixture"] = [{"source": "procedural", "scan": "complete", "weight": 1.0},
+                                    {"source": "sh3d", "weight": 1.0}]
         ts = make_trainer(c).init(jax.random.PRNGKey(k))
         ck = Checkpointer(str(tmp_path / f"m{n}"))
         ck.save(ts, c, best=True)
@@ -236,6 +240,9 @@ def test_exported_ensemble_loads_as_one_model(tmp_path):
     config, network, env_params, p, _ = load_model(out)
     assert config["env"]["n_points"] == 64 and [m["n_points"] for m in config["model"]["members"]] == [32, 64]
     assert (tmp_path / "ens" / "config.json").exists()
+    assert config["data"]["source"] == "procedural" and config["data"]["scan"] == "complete"
+    assert [(e["source"], e.get("scan")) for e in config["data"]["mixture"]] == [("procedural", "complete"),
+                                                                                ("sh3d", None)]
     pts = jnp.asarray(np.random.default_rng(4).normal(size=(2, 64, 3)), jnp.float32)
     one = make_trainer(_tiny_direction()).network
     want = DirectionEnsemble(members=(one, one), n_points=(32, 64)).apply(ensemble_params(params), pts)

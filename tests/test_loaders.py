@@ -765,6 +765,8 @@ def test_read_pmd_undoes_the_mirror_and_names_the_file_on_bad_input(tmp_path):
     assert trimesh.Trimesh(v, f).volume > 0  # triangles wound outward
     with pytest.raises(DatasetError, match=r"bad\.pmd: not a 0 A\.D\. PMD mesh"):
         loaders.read_pmd(b"GLTF" + bytes(40), "bad.pmd")
+    with pytest.raises(DatasetError, match=r"^v9\.pmd: PMD version 9, expected 3 or 4$"):
+        loaders.read_pmd(b"PSMD" + (9).to_bytes(4, "little") + bytes(40), "v9.pmd")
     with pytest.raises(DatasetError, match=r"cut\.pmd: truncated"):
         loaders.read_pmd(pmd_bytes(m)[:200], "cut.pmd")
 

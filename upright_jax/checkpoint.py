@@ -107,11 +107,27 @@ def export_ensemble(model_dirs: list[str], out_dir: str, extra_meta: dict | None
     members = [{**{k: c["model"][k] for k in MEMBER_KEYS if k in c["model"]}, "n_points": int(c["env"]["n_points"])}
                for c, *_ in loaded]
     config = {**big, "name": "+".join(c["name"] for c, *_ in loaded),
-              "model": {**big["model"], "members": members}}
+              "model": {**big["model"], "members": members},
+              "data": {**big["data"], "mixture": _union_of_mixtures([c["data"] for c, *_ in loaded])}}
     meta = {"config": config, "step": 0, "metrics": {}, "members": [os.path.relpath(d) for *_, d in loaded],
             **(extra_meta or {})}
     params = ensemble_params([p for _, _, _, p, _ in loaded])
     return _write_model(params, np.zeros((), np.int32), meta, out_dir)
+
+
+def _union_of_mixtures(datas: list[dict]) -> list[dict]:
+    """The sources an ensemble's members trained on, each once (by source and scan type, in the
+    members' order; the first member's entry kept): what the ensemble as a whole has seen, so
+    that every report's "trained on" names them all.  A member without a mixture trained on its
+    ``data.source``."""
+    out, seen = [], set()
+    for d in datas:
+        for e in d.get("mixture") or [{"source": d["source"], "scan": d.get("scan", "complete")}]:
+            key = (e["source"], e.get("scan", d.get("scan", "complete")) if e["source"] == "procedural" else "")
+            if key not in seen:
+                seen.add(key)
+                out.append(dict(e))
+    return out
 
 
 def _write_model(params, step, meta: dict, out_dir: str) -> str:

@@ -83,6 +83,8 @@ def read_pmd(data: bytes, where: str) -> tuple[np.ndarray, np.ndarray]:
         o += nv * stride
         nf, = struct.unpack_from("<I", data, o)
         faces = np.frombuffer(data, "<u2", nf * 3, o + 4).reshape(nf, 3).astype(np.int64)
+    except DatasetError:
+        raise
     except (struct.error, ValueError) as e:
         raise DatasetError(f"{where}: truncated or malformed PMD mesh ({e})") from None
     if len(faces) and faces.max() >= nv:
