@@ -223,4 +223,6 @@ python experiments/grasp_place.py --no-progress
 python experiments/time_to_accuracy.py --configs quick_direction --out results/time_to_accuracy_quick_direction
 python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_direction --split test --json results/quick_direction_test.json
 python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_direction --split test --rotations sphere --coarse none --json results/quick_direction_test_sphere.json
+python experiments/eval_suite.py --checkpoint runs/time_to_accuracy/quick_direction --on sh3d:val sh3d:test sh3d_partial:test flightgear:all \
+  --rotations hemisphere --tta 1 --md results/quick_direction_real.md --json results/quick_direction_real.json
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes
