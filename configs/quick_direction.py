@@ -6,7 +6,9 @@ data, the procedural library's complete clouds, for ten minutes on 2 CPU cores.
 Evaluated under the paper's hemisphere protocol with its prior: the answer is kept to the upper
 half (``eval.coarse = "axis_upper"``; up is within 90° of +z under hemisphere rotations), in
 validation as in ``python -m upright_jax.eval``.  The network itself is full-sphere: it sees the
-cloud in its principal frame, so the training rotations do not change what it learns.
+cloud in its principal frame, so the training rotations do not change what it learns.  For inputs
+in any orientation, upside down included, score it with ``eval --rotations sphere --coarse none``
+(the prior would be wrong for them; the orient tool reads ``eval.coarse`` from the config too).
 
 Not an agent: no rollout, no action space.  It is the fastest route found here to the issue's
 target; the agent recipes (``quick``, ``quick_local``) stay for the paper's method.
