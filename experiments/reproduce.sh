@@ -187,6 +187,7 @@ python experiments/time_to_accuracy.py --configs quick_local -o train.num_update
 python -m upright_jax.eval --checkpoint runs/time_to_accuracy_10min/quick_local --split test --json results/quick_local_10min_test.json
 # Table 1's partial-scan agent with local surface features (issue 11, goal 3; 2,000 updates, not time-limited)
 python experiments/table1.py --quick --scans partial --models agent -o 'model.local_scales=[0.08]' -o train.time_limit_minutes=60 --tag local
+python experiments/table1.py --scans partial --models agent -o 'model.local_scales=[0.08]' --tag local   # the full setting, 29 min
 python experiments/fig3_omega.py --quick                   # 10 omegas x 2 seeds x ~3 min, error bars
 python experiments/paper_recipe.py --quick --compare runs/time_to_accuracy/quick/metrics.jsonl   # 10 min of configs/paper.py
 python experiments/paper_recipe.py --compare results/paper_recipe_quick.json   # 120 min of configs/paper.py (issue 11)
