@@ -116,17 +116,19 @@ def export_ensemble(model_dirs: list[str], out_dir: str, extra_meta: dict | None
 
 
 def _union_of_mixtures(datas: list[dict]) -> list[dict]:
-    """The sources an ensemble's members trained on, each once (by source and scan type, in the
-    members' order; the first member's entry kept): what the ensemble as a whole has seen, so
-    that every report's "trained on" names them all.  A member without a mixture trained on its
-    ``data.source``."""
+    """The sources an ensemble's members trained on, each once (by its mixture label,
+    ``data.sources.mixture_entries``; in the members' order, the first member's entry kept): what
+    the ensemble as a whole has seen, so that every report's "trained on" names them all.  A member
+    without a mixture trained on its ``data.source``."""
+    from .data.sources import mixture_entries
+
     out, seen = [], set()
     for d in datas:
-        for e in d.get("mixture") or [{"source": d["source"], "scan": d.get("scan", "complete")}]:
-            key = (e["source"], e.get("scan", d.get("scan", "complete")) if e["source"] == "procedural" else "")
-            if key not in seen:
-                seen.add(key)
-                out.append(dict(e))
+        raw = d.get("mixture") or [{"source": d["source"], "scan": d.get("scan", "complete")}]
+        for item, entry in zip(raw, mixture_entries(d)):
+            if entry["label"] not in seen:
+                seen.add(entry["label"])
+                out.append(dict(item))
     return out
 
 
