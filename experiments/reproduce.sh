@@ -220,10 +220,13 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:tes
   --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ens_test.md --json results/roughly_upright_ens_test.json
 python experiments/orient_files.py --signals --out results/orient_files_ens
 python experiments/grasp_place.py --no-progress
+# geometric ambiguity of each collection, beside the shipped model (issue 8)
+python experiments/ambiguity.py --on sh3d flightgear:all zeroad procedural:test --out results/ambiguity
 # time to accuracy with the direction classifier (issue 12; the README's main command)
-python experiments/time_to_accuracy.py --configs quick_direction --out results/time_to_accuracy_quick_direction
-python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_direction --split test --json results/quick_direction_test.json
-python -m upright_jax.eval --checkpoint runs/time_to_accuracy/quick_direction --split test --rotations sphere --coarse none --json results/quick_direction_test_sphere.json
-python experiments/eval_suite.py --checkpoint runs/time_to_accuracy/quick_direction --on sh3d:val sh3d:test sh3d_partial:test flightgear:all \
+python experiments/time_to_accuracy.py --configs quick_direction --workdir runs/time_to_accuracy_direction \
+  --out results/time_to_accuracy_quick_direction   # its Sweet Home 3D validation curve: --also-val's default
+python -m upright_jax.eval --checkpoint runs/time_to_accuracy_direction/quick_direction --split test --json results/quick_direction_test.json
+python -m upright_jax.eval --checkpoint runs/time_to_accuracy_direction/quick_direction --split test --rotations sphere --coarse none --json results/quick_direction_test_sphere.json
+python experiments/eval_suite.py --checkpoint runs/time_to_accuracy_direction/quick_direction --on sh3d:val sh3d:test sh3d_partial:test flightgear:all \
   --rotations hemisphere --tta 1 --md results/quick_direction_real.md --json results/quick_direction_real.json
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes

@@ -177,3 +177,37 @@ def test_tiebreak_modes_start_at_the_classifiers_answer_and_stay_apart():
     z[top] = z[bottom] = 0.5
     (u0, p0, _), (u1, p1, _) = T.modes(z, grid, 2, 45.0)
     assert p0 == p1 == 0.5 and abs(u0[2]) > 0.999 and abs(u1[2]) > 0.999 and u0[2] * u1[2] < 0
+
+
+def test_self_symmetries_find_a_disc_turned_over_and_nothing_moving_a_cones_up():
+    """experiments/ambiguity.py's self_symmetries and pose_count:
+    a flat disc looks the same upside down (two poses); a cone standing on its base has only
+    symmetries about its up (one pose); a cube has six."""
+    import trimesh
+
+    import ambiguity
+
+    def cloud(mesh, seed):
+        pts, _ = trimesh.sample.sample_surface(mesh, 2048, seed=seed)
+        return pts - pts.mean(0)
+
+    z = [0.0, 0.0, 1.0]
+    disc = ambiguity.self_symmetries(cloud(trimesh.creation.cylinder(radius=1.0, height=0.1, sections=64), 1))
+    cone = ambiguity.self_symmetries(cloud(trimesh.creation.cone(radius=0.5, height=1.5, sections=64), 2))
+    cube = ambiguity.self_symmetries(cloud(trimesh.creation.box(extents=(1.0, 1.0, 1.0)), 3))
+    for s in (disc, cone, cube):
+        assert s["floor"] > 0 and all(np.allclose(r @ r.T, np.eye(3), atol=1e-6) and np.linalg.det(r) > 0
+                                      for _, r in s["found"])
+    assert ambiguity.pose_count(disc["found"], z) == 2
+    assert ambiguity.pose_count(cone["found"], z) == 1
+    assert ambiguity.pose_count(cube["found"], z) == 6
+    # the cone's symmetries all keep its up (spins about z); any up of the disc has its opposite
+    assert all((r @ z)[2] > np.cos(np.radians(15)) for ratio, r in cone["found"] if ratio <= ambiguity.SYMMETRY_TAU)
+    assert ambiguity.pose_count(disc["found"], [0.0, 0.0, -1.0]) == 2
+    with pytest.raises(ValueError, match="fewer than"):
+        ambiguity.self_symmetries(np.zeros((100, 3)), n=64 * 2)
+    # the experiment first turns a tilted input upright by its true up
+    up = np.array([1.0, 2.0, 2.0]) / 3.0
+    pts = np.random.default_rng(0).normal(size=(10, 3))
+    rot = trimesh.geometry.align_vectors([0, 0, 1.0], up)[:3, :3]
+    assert np.allclose(ambiguity.upright(pts @ rot.T, up), pts, atol=1e-9)
