@@ -54,6 +54,9 @@ def main():
                     help="add the PCA-axis baseline (eval.pca_baselines) on the same samples")
     ap.add_argument("--pca-variant", default="pca_least_more", choices=list(PCA_BASELINES),
                     help="which PCA variant the table shows (all four go to the JSON)")
+    ap.add_argument("--tta-resample", action="store_true",
+                    help="TTA copies are other draws of the model's points from each stored cloud (as the orient tool "
+                         "samples a mesh K times), not copies of the same points (eval.make_batch_eval(resample=))")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--per-category", action="store_true")
     ap.add_argument("--json", default=None)
@@ -85,7 +88,7 @@ def main():
                 if ck not in runs:  # one compiled function per setting (and per cloud size)
                     runs[ck] = make_batch_eval(network, env_params.replace(rotations=ck[0]), config["model"]["kind"],
                                                config["env"]["n_points"], tta, coarse, args.baselines,
-                                               scorer=kind_settings(config))
+                                               scorer=kind_settings(config), resample=args.tta_resample)
                 run = runs[ck]
                 errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
                 rep = report(errors, ds.category, ds.category_names)

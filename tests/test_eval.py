@@ -177,3 +177,24 @@ def test_cascade_eval_scores_each_stage_on_the_same_samples():
     for k in ("identity", "oracle"):  # the samples are make_batch_eval's
         np.testing.assert_array_equal(err[k], one[k])
     assert err["identity"].max() > 20.0
+
+
+def test_tta_resamples_draw_other_points_of_the_same_cloud_under_the_same_rotation():
+    from upright_jax.eval import draw_sample, tta_resamples
+
+    rng = np.random.default_rng(0)
+    pts = jnp.asarray(rng.normal(size=(300, 3)), jnp.float32)
+    up = jnp.asarray([0.0, 0.0, 1.0])
+    params = E.make_params(rotations="sphere")
+    key = jax.random.PRNGKey(3)
+    _, state = draw_sample(key, pts, up, params, 64)
+    more = tta_resamples(key, pts, params, 64, 3)
+    assert more.shape == (3, 64, 3)
+    rot = E.sample_rotation(jax.random.split(key)[0], "sphere")
+    np.testing.assert_allclose(np.asarray(rot @ up), np.asarray(state.up_true), atol=1e-6)  # the same rotation
+    turned = np.asarray(pts @ rot.T)
+    for cloud in [np.asarray(state.points)] + list(np.asarray(more)):
+        d = np.linalg.norm(cloud[:, None] - turned[None], axis=-1).min(1)
+        assert d.max() < 1e-5  # every point is a point of the turned cloud
+    sets = [set(map(tuple, np.round(c, 5))) for c in [np.asarray(state.points)] + list(np.asarray(more))]
+    assert all(sets[i] != sets[j] for i in range(4) for j in range(i))  # other draws

@@ -327,12 +327,32 @@ def make_cascade_eval(first: tuple, second: tuple, n_points: int, tta: tuple[int
     return run
 
 
+def tta_resamples(key, pts: jax.Array, env_params: E.EnvParams, n_points: int, k: int) -> jax.Array:
+    """(k, n_points, 3): ``k`` further independent draws of ``n_points`` of the cloud ``pts`` (M, 3),
+    turned by the same rotation as ``draw_sample(key, ...)``'s sample (the orient tool's TTA: K
+    samples of the same surface)."""
+    k_rot, k_pts = jax.random.split(key)
+    rot = E.sample_rotation(k_rot, env_params.rotations)
+
+    def one(i):
+        idx = jax.random.choice(jax.random.fold_in(k_pts, i), pts.shape[0], (n_points,),
+                                replace=pts.shape[0] < n_points)
+        return pts[idx] @ rot.T
+
+    return jax.vmap(one)(jnp.arange(1, k + 1))
+
+
 def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, tta: int = 1,
-                    coarse: bool | str = False, with_points: bool = False, scorer: dict | None = None):
+                    coarse: bool | str = False, with_points: bool = False, scorer: dict | None = None,
+                    resample: bool = False):
     """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
 
     Each sample's rotation and points come from its key (``draw_sample``); the model orients it
-    exactly as the orient tool does (``orient_copies``, with ``tta`` copies of the same points).
+    as the orient tool does (``orient_copies``, with ``tta`` copies of the same points).
+    ``resample``: copies 2…K are other draws of ``n_points`` from the stored cloud under the same
+    rotation (``tta_resamples``), as the orient tool samples a mesh K times; copy 1 is the TTA-1
+    sample.  (A direction classifier is blind to the copies' sign flips, so for it only
+    ``resample`` makes TTA differ from TTA 1.)
     ``coarse``: the first guess an episode starts from (``coarse_start``; True or ``"head"``,
     ``"snap"``, ``"axis"``).  ``scorer``: the config's ``scorer`` section (``kind = "scorer"``).
     ``with_points``: also return the PCA baselines' errors (``pca_baselines``), the rotated clouds
@@ -346,6 +366,9 @@ def make_batch_eval(network, env_params: E.EnvParams, kind: str, n_points: int, 
     def run(params, pts, up, keys):
         _, state = jax.vmap(draw)(keys, pts, up)
         copies = jnp.broadcast_to(state.points[:, None], (pts.shape[0], tta) + state.points.shape[1:])
+        if resample and tta > 1:
+            more = jax.vmap(lambda k_, p_: tta_resamples(k_, p_, env_params, n_points, tta - 1))(keys, pts)
+            copies = jnp.concatenate([state.points[:, None], more], axis=1)
         o = orient(params, copies)
         pred, stack = o["up"], o["ups"]
         oracle = jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, env_params).up_pred
