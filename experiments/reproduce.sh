@@ -220,6 +220,10 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:tes
   --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ens_test.md --json results/roughly_upright_ens_test.json
 python experiments/orient_files.py --signals --out results/orient_files_ens
 python experiments/grasp_place.py --no-progress
+# a third ensemble member (issue 8; tried, not shipped: results/ensemble3_rule.md, results/ensemble3_val.md)
+python -m upright_jax.train --config configs/orient_0ad.py --workdir runs/orient_0ad_s1 -o seed=1
+python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad/best runs/orient_0ad_s1/best --on sh3d:val \
+  sh3d_partial:val flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble3_val.md --json results/ensemble3_val.json
 # geometric ambiguity of each collection, beside the shipped model (issue 8)
 python experiments/ambiguity.py --on sh3d flightgear:all zeroad procedural:test --out results/ambiguity
 # time to accuracy with the direction classifier (issue 12; the README's main command)
