@@ -32,8 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the shipped full-sphere model's defaults.json names when it is used without "
                         "--roughly-upright (since 2026-12-17: none), and none otherwise; 'none' turns it off; "
                         "assets/models/orient_tilted is the shipped hemisphere model")
-    p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input (the sign variants of its principal "
-                   "frame, or spins about z, as the model was trained; default 4)")
+    p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input, each its own sample of the "
+                   "surface (and, for an agent, another sign variant of its principal frame or spin about z, as "
+                   "it was trained), their answers combined; default 4")
     p.add_argument("--report", default=None, help="report JSON (default: DIR/orient_report.json; with --shard, "
                    "the shard is added to the name)")
     p.add_argument("--suffix", default=None, help="name outputs STEM+S+EXT (needed when --out is an input folder)")
