@@ -215,17 +215,37 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val
 python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
   --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
        procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all zeroad:test zeroad_partial:test \
-  --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
+  --md results/evaluation_orient_ens2.md --json results/evaluation_orient_ens2.json   # shipped until the fine-tune below
 python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
   --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ens_test.md --json results/roughly_upright_ens_test.json
 python experiments/orient_files.py --signals --out results/orient_files_ens
 python experiments/grasp_place.py --no-progress
+# geometric ambiguity of each collection, beside the shipped model (then orient_local + orient_0ad; issue 8)
+python experiments/ambiguity.py --on sh3d flightgear:all zeroad procedural:test --out results/ambiguity
+python -m upright_jax.eval --data sh3d --split train --rotations sphere --max-samples 600   # its fit on training furniture (README)
+# TTA with each copy drawn afresh, as the orient tool does (same model)
+python experiments/eval_suite.py --on sh3d:val sh3d_partial:val flightgear:val flightgear_partial:val --rotations sphere --tta 1 4 8 \
+  --tta-resample --md results/tta_resample_val.md --json results/tta_resample_val.json
 # a third ensemble member (issue 8; tried, not shipped: results/ensemble3_rule.md, results/ensemble3_val.md)
 python -m upright_jax.train --config configs/orient_0ad.py --workdir runs/orient_0ad_s1 -o seed=1
 python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad/best runs/orient_0ad_s1/best --on sh3d:val \
   sh3d_partial:val flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble3_val.md --json results/ensemble3_val.json
-# geometric ambiguity of each collection, beside the shipped model (issue 8)
-python experiments/ambiguity.py --on sh3d flightgear:all zeroad procedural:test --out results/ambiguity
+# Sweet Home 3D's mixture weight raised, a fine-tune of orient_0ad (issue 8): the shipped ensemble since 2026-12-17 evening
+python -m upright_jax.train --config configs/orient_0ad_ft.py --workdir runs/orient_0ad_ft
+python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad_ft/best --on sh3d:val sh3d_partial:val \
+  flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_ft_val.md --json results/ensemble_ft_val.json
+python -c "from upright_jax.checkpoint import export_ensemble; export_ensemble(['runs/orient_local/best', 'runs/orient_0ad_ft/best'], 'assets/models/orient')"
+python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see results/ensemble_ft_val.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md, results/roughly_upright_ft_val.md'}, 'assets/models/orient/defaults.json')"
+python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val sh3d_partial:val procedural:val flightgear:val zeroad:val \
+  --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_ft_val.md --json results/roughly_upright_ft_val.json
+python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
+  --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
+       procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all zeroad:test zeroad_partial:test \
+  --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
+python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
+  --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ft_test.md --json results/roughly_upright_ft_test.json
+python experiments/orient_files.py --signals --out results/orient_files_ft
+python experiments/grasp_place.py --no-progress
 # time to accuracy with the direction classifier (issue 12; the README's main command)
 python experiments/time_to_accuracy.py --configs quick_direction --workdir runs/time_to_accuracy_direction \
   --out results/time_to_accuracy_quick_direction   # its Sweet Home 3D validation curve: --also-val's default
