@@ -246,6 +246,10 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:tes
   --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ft_test.md --json results/roughly_upright_ft_test.json
 python experiments/orient_files.py --signals --out results/orient_files_ft
 python experiments/grasp_place.py --no-progress
+# the same fine-tune of the first member (issue 8; tried, not shipped)
+python -m upright_jax.train --config configs/orient_local_ft.py --workdir runs/orient_local_ft
+python experiments/ensemble_direction.py --members runs/orient_local_ft/best runs/orient_0ad_ft/best --on sh3d:val sh3d_partial:val \
+  flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_ft2_val.md --json results/ensemble_ft2_val.json
 # time to accuracy with the direction classifier (issue 12; the README's main command)
 python experiments/time_to_accuracy.py --configs quick_direction --workdir runs/time_to_accuracy_direction \
   --out results/time_to_accuracy_quick_direction   # its Sweet Home 3D validation curve: --also-val's default
