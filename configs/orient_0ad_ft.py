@@ -13,11 +13,17 @@ its own cosine schedule, for 5,000 updates (about 14 minutes on 2 CPU cores).
 from orient_0ad import get_config as zeroad_config
 
 
-def get_config():
-    c = zeroad_config()
-    c["name"] = "orient_0ad_ft"
+def furniture_finetune(c: dict, name: str, init_from: str) -> dict:
+    """``c`` fine-tuned from ``init_from`` with Sweet Home 3D's weight (complete and partial) at 4.0:
+    a fresh optimiser, lr 3e-4 on its own cosine schedule, 5,000 updates.  Shared with
+    ``configs/orient_local_ft.py``."""
+    c["name"] = name
     for e in c["data"]["mixture"]:
         if e["source"] in ("sh3d", "sh3d_partial"):
             e["weight"] = 4.0
-    c["train"].update(init_from="runs/orient_0ad/best", num_updates=5000, lr=3e-4, time_limit_minutes=25.0)
+    c["train"].update(init_from=init_from, num_updates=5000, lr=3e-4, time_limit_minutes=25.0)
     return c
+
+
+def get_config():
+    return furniture_finetune(zeroad_config(), "orient_0ad_ft", "runs/orient_0ad/best")

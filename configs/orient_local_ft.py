@@ -4,14 +4,9 @@ weight raised from 1.5 to 4.0 (complete and partial), lr 3e-4 on its own cosine 
 updates; everything else as ``orient_local`` (no 0 A.D. in its mixture).
 """
 
+from orient_0ad_ft import furniture_finetune
 from orient_local import get_config as local_config
 
 
 def get_config():
-    c = local_config()
-    c["name"] = "orient_local_ft"
-    for e in c["data"]["mixture"]:
-        if e["source"] in ("sh3d", "sh3d_partial"):
-            e["weight"] = 4.0
-    c["train"].update(init_from="runs/orient_local/best", num_updates=5000, lr=3e-4, time_limit_minutes=25.0)
-    return c
+    return furniture_finetune(local_config(), "orient_local_ft", "runs/orient_local/best")
