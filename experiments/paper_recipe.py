@@ -56,6 +56,42 @@ def at_time(rows: list[dict], seconds: float):
     return done[-1] if done else None
 
 
+def plot_curves(paper: list, quick: list, machine: str):
+    """Validation within 15° and 5° against wall time: the paper's recipe beside ``quick``."""
+    plt = C.pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    for ax, k in zip(axes, ("val_acc15", "val_acc5")):
+        for name, rows, c in (("paper recipe (A2C, 2048 points, batch 4)", paper, "C3"),
+                              ("quick (oracle-guided, 256 points)", quick, "C0")):
+            if rows:
+                ax.plot([r["wall_s"] / 60 for r in rows], [r[k] for r in rows], "o-", ms=3, color=c, label=name)
+        if paper:
+            ax.axhline(paper[-1]["val_identity_acc15"] if k == "val_acc15" else np.nan, color="0.5", ls=":",
+                       label="do nothing ≤15°")
+            ax.axhline(paper[-1]["val_oracle_acc15"] if k == "val_acc15" else np.nan, color="k", ls="--",
+                       label="oracle ≤15°")
+        ax.set_xlabel(f"wall time (minutes; {machine})")
+        ax.set_title(f"validation within {k[7:]}°", fontsize=9)
+        ax.set_ylim(0, 1.02)
+    axes[0].set_ylabel("fraction of validation clouds")
+    # between the do-nothing line and the curves' plateau, right of where quick's curve ends
+    axes[0].legend(fontsize=7, loc="center right", bbox_to_anchor=(1.0, 0.62))
+    fig.tight_layout()
+    return fig
+
+
+def replot(json_path: str) -> str:
+    """Redraw ``results/paper_recipe*.png`` from its committed JSON, without training."""
+    with open(json_path) as f:
+        rec = json.load(f)
+    png = os.path.splitext(json_path)[0] + ".png"
+    fig = plot_curves(rec["paper_val"], rec["quick_val"], rec["machine"])
+    from upright_jax.data.dataset import atomic_write
+
+    atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+    return png
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=None, help="wall-time budget (default: 120, --quick 10)")
@@ -64,8 +100,13 @@ def main(argv=None):
                          "results/paper_recipe*.json whose quick_val rows to reuse")
     ap.add_argument("--runs", default=None, help="workdir (default runs/paper_recipe[_quick])")
     ap.add_argument("--no-test", action="store_true", help="skip the test-split evaluation of the best checkpoint")
+    ap.add_argument("--replot", metavar="JSON", default=None,
+                    help="only redraw the PNG beside this results/paper_recipe*.json from its rows (no training)")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
+    if args.replot:
+        print("wrote " + replot(args.replot))
+        return None
     size, stem, workdir = C.sized(args, "paper_recipe")
     over, minutes = SIZES[size]
     minutes = args.minutes if args.minutes is not None else minutes
@@ -118,24 +159,7 @@ def main(argv=None):
     md += ["", f"`{cmd}`"]
     print("\n".join(md))
 
-    plt = C.pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
-    for ax, k in zip(axes, ("val_acc15", "val_acc5")):
-        for name, rows, c in (("paper recipe (A2C, 2048 points, batch 4)", paper, "C3"),
-                              ("quick (oracle-guided, 256 points)", quick, "C0")):
-            if rows:
-                ax.plot([r["wall_s"] / 60 for r in rows], [r[k] for r in rows], "o-", ms=3, color=c, label=name)
-        if paper:
-            ax.axhline(paper[-1]["val_identity_acc15"] if k == "val_acc15" else np.nan, color="0.5", ls=":",
-                       label="do nothing ≤15°")
-            ax.axhline(paper[-1]["val_oracle_acc15"] if k == "val_acc15" else np.nan, color="k", ls="--",
-                       label="oracle ≤15°")
-        ax.set_xlabel(f"wall time (minutes; {C.machine()})")
-        ax.set_title(f"validation within {k[7:]}°", fontsize=9)
-        ax.set_ylim(0, 1.02)
-    axes[0].set_ylabel("fraction of validation clouds")
-    axes[0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    fig = plot_curves(paper, quick, C.machine())
     paths = C.write_outputs(args.results, stem, md,
                             {"size": size, "minutes": minutes, "trained_on": "procedural complete, train split",
                              "train_seconds": rec["seconds"], "paper_val": paper, "quick_val": quick,

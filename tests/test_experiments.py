@@ -211,3 +211,21 @@ def test_self_symmetries_find_a_disc_turned_over_and_nothing_moving_a_cones_up()
     pts = np.random.default_rng(0).normal(size=(10, 3))
     rot = trimesh.geometry.align_vectors([0, 0, 1.0], up)[:3, :3]
     assert np.allclose(ambiguity.upright(pts @ rot.T, up), pts, atol=1e-9)
+
+
+def test_paper_recipe_replot_redraws_the_png_from_its_json_and_leaves_the_json_alone(tmp_path):
+    import paper_recipe
+
+    row = lambda t, a: {"wall_s": t, "update": int(t), "val_acc15": a, "val_acc10": a, "val_acc5": a / 2,
+                        "val_identity_acc15": 0.33, "val_oracle_acc15": 0.98}
+    rec = {"machine": "test machine", "paper_val": [row(60, 0.01), row(120, 0.02)],
+           "quick_val": [row(30, 0.6), row(90, 0.9)]}
+    src = tmp_path / "paper_recipe.json"
+    src.write_text(json.dumps(rec))
+    before = src.read_bytes()
+    png = paper_recipe.replot(str(src))
+    assert png == str(tmp_path / "paper_recipe.png")
+    with open(png, "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+    assert src.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper_recipe.json", "paper_recipe.png"]  # no temp left
