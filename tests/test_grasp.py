@@ -86,16 +86,29 @@ def test_gripper_holds_a_box_through_a_lift(box_scene, spec):
     assert out["reason"] == "not_upright"  # placed level, a lying box stays lying
 
 
-def test_box_stood_upright_by_the_full_pipeline(box_scene, spec):
-    # ground-truth up, upright-guided grasp and upright placement on the scanned box
+def _box_pipeline(box_scene, spec, seed=0):
+    """Drop, scan, sample, select with the ground-truth up, and run one upright-placing episode."""
     d, _ = S.dropped(box_scene, 60.0)
-    scan = scan_object(box_scene.world_mesh(d), true_up=box_scene.object_up(d), rng=np.random.default_rng(0))
-    cands = GR.sample_antipodal(scan.points, scan.normals, spec, rng=np.random.default_rng(0), eye=scan.eye)
+    scan = scan_object(box_scene.world_mesh(d), true_up=box_scene.object_up(d), rng=np.random.default_rng(seed))
+    cands = GR.sample_antipodal(scan.points, scan.normals, spec, rng=np.random.default_rng(seed), eye=scan.eye)
     up = TruthUp()([scan])[0]
     g, info = GR.select_grasp(cands, scan.points, up, spec)
     assert g is not None and info["n_valid"] > 0
-    out = RN.Episode(box_scene, RN._snapshot(d), RN.Plan(g, "upright", up, scan.true_up), scan.points, spec).run()
+    return RN.Episode(box_scene, RN._snapshot(d), RN.Plan(g, "upright", up, scan.true_up), scan.points, spec).run()
+
+
+def test_box_stood_upright_by_the_full_pipeline(box_scene, spec):
+    # ground-truth up, upright-guided grasp and upright placement on the scanned box
+    out = _box_pipeline(box_scene, spec)
     assert out["success"], out
+
+
+def test_the_same_seed_gives_the_same_episode(box_scene, spec):
+    # scan, sampler and physics are deterministic: the same case twice gives the same outcome and
+    # the same measurements (final tilt, lift drift, closed opening), not merely the same verdict
+    a, b = _box_pipeline(box_scene, spec, seed=3), _box_pipeline(box_scene, spec, seed=3)
+    assert {"final_tilt_deg", "closed_opening", "lift_drift_m"} <= set(a)
+    assert a == b
 
 
 def _box_cloud(extents, n=4000, seed=0):
