@@ -257,4 +257,29 @@ python -m upright_jax.eval --checkpoint runs/time_to_accuracy_direction/quick_di
 python -m upright_jax.eval --checkpoint runs/time_to_accuracy_direction/quick_direction --split test --rotations sphere --coarse none --json results/quick_direction_test_sphere.json
 python experiments/eval_suite.py --checkpoint runs/time_to_accuracy_direction/quick_direction --on sh3d:val sh3d:test sh3d_partial:test flightgear:all \
   --rotations hemisphere --tta 1 --md results/quick_direction_real.md --json results/quick_direction_real.json
+# the hemisphere agent retrained (issues 8 and 11): local features, 0 A.D., the warm start alone (53 min); its rule,
+# committed before it trained: results/tilted_local_rule.md. The agent it replaces is scored before the export.
+python -m upright_jax.train --config configs/orient_tilted_local.py --workdir runs/orient_tilted_local
+VAL5="sh3d:val sh3d_partial:val procedural:val flightgear:val zeroad:val"
+TESTH="sh3d:test sh3d_partial:test sh3d_single:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test"
+python experiments/eval_suite.py --checkpoint runs/orient_tilted_local --on $VAL5 --rotations hemisphere --tta 1 \
+  --md results/tilted_local_val.md --json results/tilted_local_val.json
+python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $VAL5 --rotations hemisphere --tta 1 \
+  --md results/tilted_local_val_old.md --json results/tilted_local_val_old.json
+python experiments/eval_suite.py --checkpoint assets/models/orient --on $VAL5 --rotations hemisphere --tta 1 --coarse axis_upper \
+  --md results/tilted_local_val_classifier.md --json results/tilted_local_val_classifier.json
+python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad_ft/best --second runs/orient_tilted_local/best \
+  --on sh3d:val sh3d_partial:val flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val \
+  --md results/ensemble_tilted_local_val.md --json results/ensemble_tilted_local_val.json
+python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $TESTH --rotations hemisphere --tta 1 \
+  --md results/evaluation_orient_tilted_old_same.md --json results/evaluation_orient_tilted_old_same.json
+python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_tilted_local/best', 'assets/models/orient_tilted')"
+python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see results/ensemble_ft_val.md, results/ensemble_tilted_local_val.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_ft_val.md, results/tilted_local_val.md, results/tilted_local_val_classifier.md'}, 'assets/models/orient/defaults.json')"
+python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $TESTH --rotations hemisphere --tta 1 4 \
+  --md assets/models/orient_tilted/evaluation.md --json assets/models/orient_tilted/evaluation.json
+# grasp determinism: two runs and one on a single worker give the same cases (compare the JSONs but for wall_s)
+python experiments/grasp_place.py --quick --no-frames --no-progress --out /tmp/g1
+python experiments/grasp_place.py --quick --no-frames --no-progress --out /tmp/g2
+python experiments/grasp_place.py --quick --no-frames --no-progress --workers 1 --out /tmp/g3
+python experiments/paper_recipe.py --replot results/paper_recipe.json   # the legend moved off the curves
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes
