@@ -282,4 +282,5 @@ python experiments/grasp_place.py --quick --no-frames --no-progress --out /tmp/g
 python experiments/grasp_place.py --quick --no-frames --no-progress --out /tmp/g2
 python experiments/grasp_place.py --quick --no-frames --no-progress --workers 1 --out /tmp/g3
 python experiments/paper_recipe.py --replot results/paper_recipe.json   # the legend moved off the curves
+python experiments/table1.py --source sh3d --scans partial --models agent -o model.local_scales=[0.08] --tag local   # issue 11's SH3D partial goal (26 min)
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes
