@@ -161,7 +161,8 @@ def main(argv=None):
     plt = C.pyplot()
     own = [(s, row("agent", s, f"{args.source} {C.SCAN_LABELS[s]}"), row("basenet", s, f"{args.source} {C.SCAN_LABELS[s]}"))
            for s in args.scans]
-    fig, axes = plt.subplots(1, len(own), figsize=(4.2 * len(own), 3.6), squeeze=False)
+    width = 4.2 * len(own) + 1.5  # 1.5 inches on the right for the legend, clear of the bars
+    fig, axes = plt.subplots(1, len(own), figsize=(width, 3.6), squeeze=False)
     for ax, (scan, a, b) in zip(axes[0], own):
         x = np.arange(3)
         for k, (r, name, c) in enumerate(((b, "BaseNet", "C1"), (a, "agent", "C0"))):
@@ -179,8 +180,8 @@ def main(argv=None):
         ax.set_ylim(0, 1.05)
         ax.set_title(f"trained and tested on {args.source} {C.SCAN_LABELS[scan]}", fontsize=9)
     axes[0][0].set_ylabel("fraction of test clouds")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.tight_layout()  # it makes room for the legend outside the axes
     paths = C.write_outputs(args.results, stem, md,
                             {"size": size, "source": args.source, "seconds": took, "results": results,
                              "train": {f"{m}_{s}": {k: v for k, v in rec.items() if k != "last_val"}
