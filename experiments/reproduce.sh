@@ -199,6 +199,24 @@ for scan in complete partial single; do
   python experiments/qualitative.py --checkpoint runs/table1_procedural_quick/agent_$scan \
     --basenet runs/table1_procedural_quick/basenet_$scan --on $src:test --rotations hemisphere --tag table1_$scan
 done
+# ship_ensemble A B WHY TAG EVAL: the direction classifiers A and B averaged as assets/models/orient, served alone
+# (WHY: the validation table that chose it) and kept to the upper half for roughly upright inputs; then its
+# roughly-upright validation and test figures (results/roughly_upright_TAG_{val,test}), its full evaluation
+# (EVAL.md, EVAL.json), the tool on real files (results/orient_files_TAG) and the grasp experiment
+ship_ensemble() {
+  python -c "from upright_jax.checkpoint import export_ensemble; export_ensemble(['$1', '$2'], 'assets/models/orient')"
+  python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see $3', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md, results/roughly_upright_$4_val.md'}, 'assets/models/orient/defaults.json')"
+  python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val sh3d_partial:val procedural:val flightgear:val zeroad:val \
+    --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_$4_val.md --json results/roughly_upright_$4_val.json
+  python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
+    --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
+         procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all zeroad:test zeroad_partial:test \
+    --md $5.md --json $5.json
+  python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
+    --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_$4_test.md --json results/roughly_upright_$4_test.json
+  python experiments/orient_files.py --signals --out results/orient_files_$4
+  python experiments/grasp_place.py --no-progress
+}
 # 0 A.D. in the mixture (issue 8): the same recipe as orient_local (55 min), then the shipped ensemble of the two
 python -m upright_jax.train --config configs/orient_0ad.py --workdir runs/orient_0ad
 for m in runs/orient_0ad/best runs/orient_local/best; do
@@ -208,18 +226,7 @@ for m in runs/orient_0ad/best runs/orient_local/best; do
 done
 python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad/best --on sh3d:val sh3d_partial:val \
   flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_0ad_val.md --json results/ensemble_0ad_val.json
-python -c "from upright_jax.checkpoint import export_ensemble; export_ensemble(['runs/orient_local/best', 'runs/orient_0ad/best'], 'assets/models/orient')"
-python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see results/ensemble_0ad_val.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md, results/roughly_upright_ens_val.md'}, 'assets/models/orient/defaults.json')"
-python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val sh3d_partial:val procedural:val flightgear:val zeroad:val \
-  --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_ens_val.md --json results/roughly_upright_ens_val.json
-python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
-  --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
-       procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all zeroad:test zeroad_partial:test \
-  --md results/evaluation_orient_ens2.md --json results/evaluation_orient_ens2.json   # shipped until the fine-tune below
-python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
-  --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ens_test.md --json results/roughly_upright_ens_test.json
-python experiments/orient_files.py --signals --out results/orient_files_ens
-python experiments/grasp_place.py --no-progress
+ship_ensemble runs/orient_local/best runs/orient_0ad/best results/ensemble_0ad_val.md ens results/evaluation_orient_ens2   # shipped until the fine-tune below
 # geometric ambiguity of each collection, beside the shipped model (then orient_local + orient_0ad; issue 8)
 python experiments/ambiguity.py --on sh3d flightgear:all zeroad procedural:test --out results/ambiguity
 python -m upright_jax.eval --data sh3d --split train --rotations sphere --max-samples 600   # its fit on training furniture (README)
@@ -234,18 +241,7 @@ python experiments/ensemble_direction.py --members runs/orient_local/best runs/o
 python -m upright_jax.train --config configs/orient_0ad_ft.py --workdir runs/orient_0ad_ft
 python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad_ft/best --on sh3d:val sh3d_partial:val \
   flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_ft_val.md --json results/ensemble_ft_val.json
-python -c "from upright_jax.checkpoint import export_ensemble; export_ensemble(['runs/orient_local/best', 'runs/orient_0ad_ft/best'], 'assets/models/orient')"
-python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see results/ensemble_ft_val.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md, results/roughly_upright_ft_val.md'}, 'assets/models/orient/defaults.json')"
-python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val sh3d_partial:val procedural:val flightgear:val zeroad:val \
-  --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_ft_val.md --json results/roughly_upright_ft_val.json
-python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
-  --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
-       procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all zeroad:test zeroad_partial:test \
-  --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
-python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
-  --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_ft_test.md --json results/roughly_upright_ft_test.json
-python experiments/orient_files.py --signals --out results/orient_files_ft
-python experiments/grasp_place.py --no-progress
+ship_ensemble runs/orient_local/best runs/orient_0ad_ft/best results/ensemble_ft_val.md ft assets/models/orient/evaluation
 # the same fine-tune of the first member (issue 8; tried, not shipped)
 python -m upright_jax.train --config configs/orient_local_ft.py --workdir runs/orient_local_ft
 python experiments/ensemble_direction.py --members runs/orient_local_ft/best runs/orient_0ad_ft/best --on sh3d:val sh3d_partial:val \
