@@ -73,6 +73,11 @@ def get_config():
             # (networks.local_shape: the offset from the window's centroid and its covariance;
             # 0.08 spans about ten of 256 points); [] = the coordinates alone
             "local_scales": [],
+            # an edge convolution (DGCNN's EdgeConv, networks.EdgeConv) of these widths on each
+            # point's edge_k nearest points, its output beside the point's input to the PointNet;
+            # [] = none
+            "edge": [],
+            "edge_k": 16,
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update

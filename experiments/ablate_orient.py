@@ -39,6 +39,9 @@ VARIANTS = {
                     "each point also sees the surface around it (networks.local_shape, a Gaussian window of 0.08)"),
     "local_two_scales": (["model.local_scales=[0.08, 0.2]"],
                          "local_shape at two scales: windows of 0.08 and 0.2"),
+    "edge_conv": (["model.edge=[64]"],
+                  "an edge convolution (DGCNN's EdgeConv, one layer of 64, on each point's 16 nearest) before the PointNet "
+                  "(networks.EdgeConv); on configs/orient_local.py, beside its local features"),
 }
 
 

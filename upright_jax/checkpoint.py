@@ -71,7 +71,7 @@ def export_model(ckpt_dir: str, out_dir: str, extra_meta: dict | None = None) ->
     return _write_model(raw["params"], raw["step"], {**meta, **(extra_meta or {})}, out_dir)
 
 
-MEMBER_KEYS = ("encoder", "fc", "pool", "norm", "sparse_grad", "local_scales")  # what model.members holds of each
+MEMBER_KEYS = ("encoder", "fc", "pool", "norm", "sparse_grad", "local_scales", "edge", "edge_k")  # what model.members holds of each
 
 
 def same_prediction_settings(a: dict, b: dict) -> bool:

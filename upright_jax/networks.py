@@ -182,6 +182,72 @@ def local_shape(points: jax.Array, scales: Sequence[float]) -> jax.Array:
     return out
 
 
+def knn_indices(points: jax.Array, k: int) -> jax.Array:
+    """(B, N, 3) → (B, N, k) int: each point's ``k`` nearest points of its own cloud, itself
+    first (distance 0), by Euclidean distance; no gradient flows through the choice."""
+    chex.assert_rank(points, 3)
+    if not 1 <= k <= points.shape[1]:
+        raise ValueError(f"model.edge_k = {k} must lie in [1, {points.shape[1]}] (the points per cloud)")
+    p = jax.lax.stop_gradient(points)
+    sq = jnp.sum(p * p, axis=-1)
+    d2 = sq[:, :, None] + sq[:, None, :] - 2.0 * jnp.einsum("bnd,bmd->bnm", p, p)
+    d2 = d2.at[:, jnp.arange(p.shape[1]), jnp.arange(p.shape[1])].set(-1.0)  # itself first, whatever the rounding
+    return jax.lax.top_k(-d2, k)[1]
+
+
+@jax.custom_vjp
+def neighbour_max(feat: jax.Array, idx: jax.Array) -> jax.Array:
+    """``out[b, i, c] = max_k feat[b, idx[b, i, k], c]``, (B, N, C) and (B, N, k) → (B, N, C).
+    Its gradient goes to the winning neighbour alone, a scatter of (B, N, C) values instead of
+    autodiff's (B, N, k, C) (the same gradient but for ties, where autodiff splits it): on 2 CPU
+    cores the plain gather's backward pass cost more than the PointNet's."""
+    return _nm_fwd(feat, idx)[0]
+
+
+def _nm_fwd(feat, idx):
+    g = jax.vmap(lambda t, i: t[i])(feat, idx)  # (B, N, k, C)
+    arg = jnp.argmax(g, axis=2)  # (B, N, C)
+    src = jnp.take_along_axis(idx, arg, axis=2)  # (B, N, C): the winner's index in the cloud
+    return g.max(axis=2), (src, feat.shape[1])
+
+
+def _nm_bwd(res, g):
+    src, n = res
+    b, _, c = src.shape
+    bi = jnp.broadcast_to(jnp.arange(b)[:, None, None], src.shape)
+    ci = jnp.broadcast_to(jnp.arange(c)[None, None, :], src.shape)
+    return jnp.zeros((b, n, c), g.dtype).at[bi, src, ci].add(g), None
+
+
+neighbour_max.defvjp(_nm_fwd, _nm_bwd)
+
+
+class EdgeConv(nn.Module):
+    """DGCNN's edge convolution (Wang et al. 2019) on a fixed kNN graph: for each point i,
+    ``max_j mlp([x_i, x_j - x_i])`` over its ``k`` nearest points j, (B, N, F) → (B, N, features[-1]).
+    The first layer of the MLP on the concatenation is computed as two products, one per point for
+    ``x_i`` and one for ``x_j`` gathered afterwards (``[x_i, x_j - x_i] W = x_i (W_a - W_b) + x_j W_b``,
+    the same function with the two halves as free parameters), so only the later layers run per
+    edge."""
+
+    features: Sequence[int] = (64, 64)
+
+    @nn.compact
+    def __call__(self, x: jax.Array, idx: jax.Array) -> jax.Array:
+        chex.assert_rank([x, idx], [3, 3])
+        chex.assert_equal_shape_prefix([x, idx], 2)
+        f0 = self.features[0]
+        centre = nn.Dense(f0, name="centre")(x)  # (B, N, f0)
+        nb = nn.Dense(f0, use_bias=False, name="neighbour")(x)
+        if len(self.features) == 1:  # relu is monotone: max_j relu(c_i + n_j) = relu(c_i + max_j n_j)
+            return nn.relu(centre + neighbour_max(nb, idx))
+        nb = jax.vmap(lambda t, i: t[i])(nb, idx)  # (B, N, k, f0)
+        h = nn.relu(centre[:, :, None, :] + nb)
+        for j, f in enumerate(self.features[1:]):
+            h = nn.relu(nn.Dense(f, name=f"Dense_{j}")(h))
+        return h.max(axis=2)
+
+
 class PointNetEncoder(nn.Module):
     """Shared per-point MLP (e.g. 3→64→128→1024) with ReLU, then a max-pool over points.
 
@@ -194,12 +260,18 @@ class PointNetEncoder(nn.Module):
     sparse_grad: bool = True
     pool: str = "max"  # max | max_mean: the mean over points of the last layer concatenated to its max
     local_scales: Sequence[float] = ()  # local_shape's features at these scales beside each point's coordinates
+    edge: Sequence[int] = ()  # an EdgeConv of these widths on the kNN graph, its output beside each point's input
+    edge_k: int = 16
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
         chex.assert_rank(points, 3)  # (B, N, 3)
+        xyz = points
         if self.local_scales:
-            points = jnp.concatenate([points, local_shape(points, self.local_scales)], axis=-1)
+            points = jnp.concatenate([points, local_shape(xyz, self.local_scales)], axis=-1)
+        if self.edge:
+            e = EdgeConv(tuple(self.edge), name="edge")(points, knn_indices(xyz, self.edge_k))
+            points = jnp.concatenate([points, e], axis=-1)
         if self.pool == "max" and self.sparse_grad:
             widths = (points.shape[-1],) + tuple(self.features)
             layers = tuple(DenseParams(f, name=f"Dense_{i}")(w) for i, (w, f) in enumerate(zip(widths, self.features)))
@@ -239,6 +311,8 @@ class ActorCritic(nn.Module):
     sparse_grad: bool = True
     axis_head: bool = False  # sow "axis_logits" (B, 6): which signed axis of the observed frame is up
     local_scales: Sequence[float] = ()  # model.local_scales: local_shape's features per point
+    edge: Sequence[int] = ()  # model.edge: an EdgeConv before the PointNet (PointNetEncoder)
+    edge_k: int = 16
 
     def initial_carry(self, batch: int):
         z = jnp.zeros((batch, self.lstm), jnp.float32)
@@ -254,7 +328,8 @@ class ActorCritic(nn.Module):
         chex.assert_rank(points, 3)
         chex.assert_type(points, jnp.float32)
         enc_cls = nn.remat(PointNetEncoder) if self.remat else PointNetEncoder
-        feat = enc_cls(self.encoder, self.sparse_grad, local_scales=tuple(self.local_scales), name="encoder")(points)
+        feat = enc_cls(self.encoder, self.sparse_grad, local_scales=tuple(self.local_scales), edge=tuple(self.edge),
+                       edge_k=self.edge_k, name="encoder")(points)
         feat = FCStack(self.fc, self.norm, name="fc")(feat)
         if self.axis_head:  # read with apply(..., mutable=["intermediates"]); see a2c.axis_targets
             self.sow("intermediates", "axis_logits", nn.Dense(6, name="axis_head")(feat))
@@ -281,12 +356,14 @@ class OnePassNet(nn.Module):
     sparse_grad: bool = True
     pool: str = "max"
     local_scales: Sequence[float] = ()  # model.local_scales: local_shape's features per point (PointNetEncoder)
+    edge: Sequence[int] = ()  # model.edge: an EdgeConv before the PointNet (PointNetEncoder)
+    edge_k: int = 16
 
     def trunk(self, points: jax.Array) -> jax.Array:
         """(B, N, 3) → (B, fc[-1]); called from a subclass's compact ``__call__``."""
         chex.assert_rank(points, 3)
         feat = PointNetEncoder(self.encoder, self.sparse_grad, self.pool, tuple(self.local_scales),
-                               name="encoder")(points)
+                               tuple(self.edge), self.edge_k, name="encoder")(points)
         return FCStack(self.fc, self.norm, name="fc")(feat)
 
 
@@ -394,6 +471,8 @@ def make_network(model_cfg: dict, num_actions: int):
     common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"],
                   sparse_grad=bool(model_cfg.get("sparse_grad", True)))
     common["local_scales"] = tuple(float(x) for x in model_cfg.get("local_scales") or ())
+    common["edge"] = tuple(int(x) for x in model_cfg.get("edge") or ())
+    common["edge_k"] = int(model_cfg.get("edge_k", 16))
     if kind == "actor_critic":
         return ActorCritic(num_actions=num_actions, lstm=int(model_cfg["lstm"]),
                            remat=bool(model_cfg.get("remat", False)),
@@ -404,7 +483,7 @@ def make_network(model_cfg: dict, num_actions: int):
         return TiltScorer(pool=model_cfg.get("pool", "max"), **common)
     if kind == "direction" and model_cfg.get("members"):
         members = model_cfg["members"]
-        nets = tuple(make_network({**model_cfg, "local_scales": [], **{k: v for k, v in m.items() if k != "n_points"}, "members": []},
+        nets = tuple(make_network({**model_cfg, "local_scales": [], "edge": [], **{k: v for k, v in m.items() if k != "n_points"}, "members": []},
                                   num_actions) for m in members)
         return DirectionEnsemble(members=nets, n_points=tuple(int(m["n_points"]) for m in members))
     if kind == "direction":
