@@ -43,7 +43,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
     ap.add_argument("--on", nargs="+", required=True, metavar="SOURCE:SPLIT")
-    ap.add_argument("--rotations", nargs="+", default=["hemisphere"], choices=["hemisphere", "sphere"])
+    ap.add_argument("--rotations", nargs="+", default=["hemisphere"], choices=["hemisphere", "sphere", "cube"])
     ap.add_argument("--tta", nargs="+", type=int, default=[1])
     ap.add_argument("--coarse", nargs="+", default=None, choices=list(COARSE_MODES),
                     help="start from the auxiliary head's one-shot guess (head), that guess snapped to a "

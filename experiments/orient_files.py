@@ -115,10 +115,16 @@ def test_meshes(loader, roots, max_files: int):
     return out
 
 
-def seeded_rotation(seed: int, name: str, salt: str = "") -> np.ndarray:
+def seeded_rotation(seed: int, name: str, salt: str = "", kind: str = "sphere") -> np.ndarray:
+    """A rotation seeded by ``seed`` and the file's name: uniform over SO(3) (``sphere``), or one of
+    the 24 turns between signed axes (``cube``: the file's up lands on an axis of its frame, as
+    for a model exported with another up convention or lying on a side)."""
     from upright_jax.data.scans import random_rotation
+    from upright_jax.env import CUBE_ROTATIONS
 
     rng = np.random.default_rng([seed, zlib.crc32((salt + name).encode())])
+    if kind == "cube":
+        return CUBE_ROTATIONS[int(rng.integers(len(CUBE_ROTATIONS)))].astype(np.float64)
     return random_rotation(rng, "sphere")
 
 
@@ -130,7 +136,7 @@ def surface_points(m: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:
     return np.asarray(trimesh.sample.sample_surface(m, n, seed=seed)[0])
 
 
-def write_sets(tmp: str, sets: dict, seed: int):
+def write_sets(tmp: str, sets: dict, seed: int, rotations: str = "sphere"):
     """Write every set's files; returns ``{set: [(path, truth up, points for the baselines)]}``."""
     from upright_jax.data.scans import partial
 
@@ -140,7 +146,7 @@ def write_sets(tmp: str, sets: dict, seed: int):
         d = os.path.join(tmp, "files", label)
         os.makedirs(d, exist_ok=True)
         for name, cat, m in meshes:
-            Q = seeded_rotation(seed, name, label)
+            Q = seeded_rotation(seed, name, label, rotations)
             if fmt == "ply_scan":
                 rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
                 try:
@@ -297,6 +303,9 @@ def to_markdown(res: dict) -> str:
          f"Checkpoint: `{res['checkpoint']}`"
          + (f", refined by `{res['refine']}` (the cascade)" if res.get("refine") else "")
          + f"; TTA K = {res['tta']}; seed {res['seed']}; "
+         + {"sphere": "files turned by uniform random rotations; ",
+            "cube": "files turned by random turns between signed axes (the 24 of the cube); "}[res.get("rotations", "sphere")]
+         + ("the tool run with `--axis-aligned`; " if res.get("axis_aligned") else "") +
          f"{res['machine']}.", "",
          "| files | format | n | tool ≤15 / ≤10 / ≤5 | tool mean / median | do nothing | PCA axis (best variant) |",
          "|---|---|---|---|---|---|---|"]
@@ -349,11 +358,16 @@ def main():
     ap.add_argument("--skip-speed", action="store_true")
     ap.add_argument("--speed-tta", default="4,1", help="TTA values to time the speed run with (default 4,1)")
     ap.add_argument("--note", default="", help="a note for the results (e.g. what else ran on the machine)")
+    ap.add_argument("--rotations", default="sphere", choices=["sphere", "cube"],
+                    help="how the files are turned: uniformly (sphere, default) or by one of the 24 turns between "
+                         "signed axes (cube)")
+    ap.add_argument("--axis-aligned", action="store_true", help="run the tool with --axis-aligned")
     ap.add_argument("--signals", action="store_true", help="also score the confidence's parts (in process)")
     ap.add_argument("--keep", default=None, help="keep the generated files in this folder (default: a temp folder)")
     ap.add_argument("--out", default=os.path.join(REPO, "results", "orient_files"), help="OUT.md and OUT.json")
     args = ap.parse_args()
     t_start = time.time()
+    tool_flags = ["--axis-aligned"] if args.axis_aligned else []
 
     from upright_jax.data.loaders import load_flightgear, load_sweethome3d
 
@@ -367,16 +381,16 @@ def main():
             "Sweet Home 3D test, partial scans": ("ply_scan", sh3d), "FlightGear test, partial scans": ("ply_scan", fg)}
     keys = {"Sweet Home 3D test, meshes": "sh3d_mesh", "FlightGear test, meshes": "fg_mesh",
             "Sweet Home 3D test, partial scans": "sh3d_scan", "FlightGear test, partial scans": "fg_scan"}
-    files = write_sets(tmp, {keys[k]: v for k, v in sets.items()}, args.seed)
+    files = write_sets(tmp, {keys[k]: v for k, v in sets.items()}, args.seed, args.rotations)
     folder = os.path.join(tmp, "files")
     print(f"wrote {sum(len(v) for v in files.values())} files to {folder}; running the tool ...", flush=True)
     rep, wall, line = run_cli(folder, os.path.join(tmp, "out"), args.checkpoint, args.tta,
-                              os.path.join(tmp, "report.json"), refine=args.refine)
+                              os.path.join(tmp, "report.json"), refine=args.refine, extra=tool_flags)
     print(f"  {line}  [{wall:.1f} s wall]", flush=True)
 
     res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"],
            "refine": rep["summary"].get("refine"), "tta": args.tta,
-           "seed": args.seed,
+           "seed": args.seed, "rotations": args.rotations, "axis_aligned": bool(args.axis_aligned),
            "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
            + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,
            "tool_wall_seconds": wall}
@@ -403,7 +417,7 @@ def main():
             print(f"speed: {args.speed_files} meshes of {faces:.0f} faces, TTA {k} ...", flush=True)
             out_k = os.path.join(d, f"out{k}")
             srep, swall, sline = run_cli(os.path.join(d, "in"), out_k, args.checkpoint, k,
-                                         os.path.join(d, f"report{k}.json"), refine=args.refine)
+                                         os.path.join(d, f"report{k}.json"), refine=args.refine, extra=tool_flags)
             res["speed"].append({"tta": k, "files": args.speed_files, "faces": faces, "seconds": swall,
                                  "files_per_s": args.speed_files / swall, "line": sline,
                                  "failed": srep["summary"]["failed"]})

@@ -154,6 +154,46 @@ def test_check_is_the_confidence_of_the_mass_near_the_answer():
     np.testing.assert_allclose(conf, 0.5, atol=1e-3)
 
 
+def test_input_axes_answer_exactly_the_signed_axis_with_the_most_mass():
+    """``direction_ups(axes=True)`` (``eval.coarse = "input_axes"``, ``orient --axis-aligned``): the
+    answer is exactly one of the input frame's six signed axes, the one nearest the classifier's
+    mass; turning the cloud by a rotation between axes turns the answer with it; and a trained
+    classifier's answers are signed axes whatever the cloud."""
+    from upright_jax.eval import INPUT_AXES
+
+    g = direction_grid(2)
+    j = int(np.argmax(g @ [0.0, 0.0, 1.0]))
+    rng = np.random.default_rng(6)
+    pts = rng.normal(size=(3, 2000, 3)) * [1.0, 0.6, 0.3]  # principal axes near the input axes
+    flips = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (3, 3, 3))
+    net, st = _OneHot(j, len(g)), {"directions": 2, "symmetrize": False}
+    for R in (np.eye(3), E.CUBE_ROTATIONS[7], E.CUBE_ROTATIONS[19]):
+        p = jnp.asarray(pts @ R.T, jnp.float32)
+        up, check = direction_ups(net, None, st, p, flips, axes=True)
+        frame_z = np.asarray(jax.vmap(E.pca_frame)(p))[:, :, 2]  # where the mass is, in the input frame
+        want = INPUT_AXES[np.argmax(frame_z @ INPUT_AXES.T, axis=1)]
+        np.testing.assert_array_equal(np.asarray(up), want)
+        np.testing.assert_allclose(np.asarray(check), 0.0, atol=1e-3)  # all the mass within 20° of it
+    c = _tiny_direction()
+    tr = make_trainer(c)
+    ts = tr.init(jax.random.PRNGKey(0))
+    up, _ = direction_ups(tr.network, ts.params, kind_settings(c), jnp.asarray(rng.normal(size=(4, 64, 3)), jnp.float32),
+                          jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (4, 3, 3)), axes=True)
+    assert all(any(np.array_equal(u, a) for a in INPUT_AXES) for u in np.asarray(up))
+
+
+def test_input_axes_is_refused_for_an_agent():
+    from upright_jax.eval import coarse_start
+
+    c = load_config("tiny")
+    tr = make_trainer(c)
+    ts = tr.init(jax.random.PRNGKey(0))
+    pts = jnp.asarray(np.random.default_rng(0).normal(size=(2, 32, 3)), jnp.float32)
+    st = jax.vmap(E.init_state)(pts, jnp.broadcast_to(E.Z, (2, 3)))
+    with pytest.raises(ValueError, match="input_axes.*direction classifier"):
+        coarse_start(tr.network, ts.params, st, "input_axes")
+
+
 def _save_untrained(config, wd):
     from upright_jax.checkpoint import Checkpointer
 
@@ -361,3 +401,76 @@ def test_roughly_upright_keeps_a_direction_classifier_to_the_upper_half(tmp_path
     base = rng.normal(size=(200, 3)) * [1.0, 0.6, 0.3]
     ups = np.array([o.orient_points(base @ _rotation(s).T).up for s in range(6)])
     assert np.all(ups @ [0.0, 1.0, 0.0] >= -1e-5), ups
+
+
+def test_knn_indices_are_the_nearest_points_and_start_with_each_point_itself():
+    """``networks.knn_indices`` against a brute-force sort, on a cloud with distinct distances; a
+    ``k`` beyond the cloud is an error that names the setting."""
+    from upright_jax.networks import knn_indices
+
+    pts = np.random.default_rng(3).normal(size=(2, 50, 3)).astype(np.float32)
+    idx = np.asarray(knn_indices(jnp.asarray(pts), 6))
+    assert idx.shape == (2, 50, 6)
+    d = np.linalg.norm(pts[:, :, None] - pts[:, None], axis=-1)
+    want = np.argsort(d, axis=-1)[..., :6]
+    np.testing.assert_array_equal(idx[..., 0], np.broadcast_to(np.arange(50), (2, 50)))
+    np.testing.assert_array_equal(np.sort(idx, -1), np.sort(want, -1))
+    with pytest.raises(ValueError, match="model.edge_k"):
+        knn_indices(jnp.asarray(pts), 51)
+
+
+def test_neighbour_max_matches_the_plain_gather_in_value_and_gradient():
+    """``networks.neighbour_max``'s winner-only gradient is autodiff's of the plain gather-then-max
+    (no ties in random features), and its value is the brute-force maximum."""
+    from upright_jax.networks import knn_indices, neighbour_max
+
+    rng = np.random.default_rng(4)
+    pts = jnp.asarray(rng.normal(size=(3, 40, 3)), jnp.float32)
+    feat = jnp.asarray(rng.normal(size=(3, 40, 5)), jnp.float32)
+    w = jnp.asarray(rng.normal(size=(3, 40, 5)), jnp.float32)
+    idx = knn_indices(pts, 7)
+
+    def plain(f):
+        return jax.vmap(lambda t, i: t[i])(f, idx).max(axis=2)
+
+    np.testing.assert_allclose(np.asarray(neighbour_max(feat, idx)), np.asarray(plain(feat)), rtol=0, atol=0)
+    brute = np.stack([[np.asarray(feat)[b][np.asarray(idx)[b, i]].max(0) for i in range(40)] for b in range(3)])
+    np.testing.assert_allclose(np.asarray(neighbour_max(feat, idx)), brute, atol=0)
+    g_custom = jax.grad(lambda f: jnp.sum(w * neighbour_max(f, idx)))(feat)
+    g_plain = jax.grad(lambda f: jnp.sum(w * plain(f)))(feat)
+    np.testing.assert_allclose(np.asarray(g_custom), np.asarray(g_plain), atol=1e-6)
+
+
+def test_edge_conv_reaches_the_encoder_trains_and_follows_the_points():
+    """``model.edge``: the encoder gets an ``edge`` submodule whose output widens the PointNet's
+    first layer, it trains, its per-point output moves with the points when they are permuted (a
+    function of the cloud, not of the order), an ensemble member keeps the setting, and a config
+    without it keeps its old fingerprint (old runs still resume)."""
+    from upright_jax.checkpoint import MEMBER_KEYS
+    from upright_jax.config import fingerprint
+    from upright_jax.networks import EdgeConv, knn_indices
+
+    c = _tiny_direction(local_scales=[0.1], edge=[8], edge_k=4)
+    tr = make_trainer(c)
+    ts = tr.init(jax.random.PRNGKey(0))
+    enc = ts.params["params"]["encoder"]
+    assert enc["Dense_0"]["kernel"].shape[0] == 3 + 9 + 8
+    assert set(enc["edge"]) == {"centre", "neighbour"}
+    pts = jnp.asarray(np.random.default_rng(2).normal(size=(8, 64, 3)), jnp.float32)
+    up = jnp.tile(jnp.array([[0.0, 0.0, 1.0]]), (8, 1))
+    ts2, m = jax.jit(tr.update)(ts, pts, up)
+    assert np.isfinite(float(m["loss"]))
+    assert not np.allclose(np.asarray(ts2.params["params"]["encoder"]["edge"]["neighbour"]["kernel"]),
+                           np.asarray(enc["edge"]["neighbour"]["kernel"]))
+    two = EdgeConv((8, 6))  # the per-edge path (more than one layer)
+    x = pts[:2, :30]
+    p2 = two.init(jax.random.PRNGKey(1), x, knn_indices(x, 5))
+    out = two.apply(p2, x, knn_indices(x, 5))
+    perm = np.random.default_rng(5).permutation(30)
+    out_p = two.apply(p2, x[:, perm], knn_indices(x[:, perm], 5))
+    assert out.shape == (2, 30, 6)
+    np.testing.assert_allclose(np.asarray(out_p), np.asarray(out)[:, perm], atol=1e-5)
+    assert {"edge", "edge_k"} <= set(MEMBER_KEYS)
+    plain = _tiny_direction()
+    old = {**plain, "model": {k: v for k, v in plain["model"].items() if k not in ("edge", "edge_k")}}
+    assert fingerprint(plain) == fingerprint(old) != fingerprint(c)

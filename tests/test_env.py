@@ -30,7 +30,7 @@ def test_move_rotations_orthonormal_and_axes():
     assert E.action_names((4.0,)) == ["+x4", "-x4", "+y4", "-y4", "stop"]
 
 
-@pytest.mark.parametrize("sampler", ["hemisphere", "sphere"])
+@pytest.mark.parametrize("sampler", ["hemisphere", "sphere", "cube"])
 def test_samplers_are_rotations(sampler):
     keys = jax.random.split(jax.random.PRNGKey(0), 500)
     rots = jax.vmap(lambda k: E.sample_rotation(k, sampler))(keys)
@@ -40,8 +40,28 @@ def test_samplers_are_rotations(sampler):
     ups = np.asarray(rots[:, :, 2])
     if sampler == "hemisphere":
         assert (ups[:, 2] >= -1e-6).all()  # the true up stays in the upper hemisphere
+    elif sampler == "cube":  # up lands on a signed axis, each about a sixth of the time
+        np.testing.assert_allclose(np.abs(ups).max(1), 1.0, atol=1e-6)
+        counts = np.array([(np.abs(ups - a).max(1) < 1e-6).sum() for a in np.concatenate([np.eye(3), -np.eye(3)])])
+        assert counts.sum() == 500 and counts.min() > 50 and counts.max() < 120
     else:
         assert (ups[:, 2] < 0).mean() > 0.4  # upside down happens about half the time
+
+
+def test_cube_rotations_are_the_24_turns_between_signed_axes():
+    """``E.CUBE_ROTATIONS``: 24 distinct proper rotations with entries in {-1, 0, 1}, the identity
+    first, closed under composition (a group), and every signed axis is the image of +z four times."""
+    c = E.CUBE_ROTATIONS
+    assert c.shape == (24, 3, 3)
+    np.testing.assert_array_equal(c[0], np.eye(3))
+    assert set(np.unique(c)) <= {-1.0, 0.0, 1.0}
+    np.testing.assert_allclose(np.linalg.det(c), 1.0)
+    keys = {m.tobytes() for m in c}
+    assert len(keys) == 24
+    assert all((a @ b).astype(np.float32).tobytes() in keys for a in c for b in c)
+    ups = c[:, :, 2]
+    for a in np.concatenate([np.eye(3), -np.eye(3)]):
+        assert (np.abs(ups - a).max(1) == 0).sum() == 4
 
 
 def test_hemisphere_do_nothing_matches_measured_figure():

@@ -120,3 +120,33 @@ def test_shipped_tilted_model_refines_on_request_and_roughly_upright_inputs_use_
     o = Orienter(roughly_upright="y")
     assert os.path.realpath(o.checkpoint) == os.path.realpath(MODEL)
     assert o.predictor.kind == "direction" and o.predictor.coarse == "axis_upper" and o.refine is None
+
+
+def test_axis_aligned_inputs_get_an_exact_quarter_or_half_turn():
+    """``orient --axis-aligned``: for a known shape whose up is a signed axis of its frame (on its
+    side, upside down, Y-up), the shipped classifier's answer is that axis exactly and the turn is
+    a signed permutation (a quarter or half turn, no stray degree). Models it cannot serve are
+    refused with a message that names them."""
+    from upright_jax.data.procedural.library import make_mesh, shape_seed
+    from upright_jax.orient import FixedUp, Orienter, OrientError
+
+    o = Orienter(tta=4, axis_aligned=True)
+    assert o.predictor.coarse == "input_axes" and o.refine is None
+    for category, k in KNOWN:
+        pts, _ = trimesh.sample.sample_surface(make_mesh(category, shape_seed(0, k)), 2048, seed=0)
+        for i in (0, 5, 10, 17, 22):  # the identity, then on a side, upside down and the like
+            R = E.CUBE_ROTATIONS[i].astype(np.float64)
+            r = o.orient_points(np.asarray(pts) @ R.T)
+            np.testing.assert_allclose(r.up, R @ [0.0, 0.0, 1.0], atol=1e-6, err_msg=f"{category} {i}")
+            rot = np.asarray(r.rotation)
+            np.testing.assert_allclose(np.abs(rot).max(1), 1.0, atol=1e-6)
+            np.testing.assert_allclose(np.abs(rot).sum(1), 1.0, atol=1e-6)
+            assert r.tilt_deg < 1e-3 or abs(r.tilt_deg - 90.0) < 1e-3 or abs(r.tilt_deg - 180.0) < 1e-3
+    with pytest.raises(OrientError, match="--roughly-upright"):
+        Orienter(axis_aligned=True, roughly_upright="z")
+    with pytest.raises(OrientError, match="--refine"):
+        Orienter(axis_aligned=True, refine=os.path.join(os.path.dirname(MODEL), "orient_tilted"))
+    with pytest.raises(OrientError, match="orient_tilted.*direction classifier"):
+        Orienter(checkpoint=os.path.join(os.path.dirname(MODEL), "orient_tilted"), axis_aligned=True)
+    with pytest.raises(OrientError, match="direction classifier"):
+        Orienter(FixedUp([0.0, 0.0, 1.0]), axis_aligned=True)

@@ -28,7 +28,7 @@ import numpy as np
 from flax import struct
 
 Z = jnp.array([0.0, 0.0, 1.0], jnp.float32)
-ROTATION_SAMPLERS = ("hemisphere", "sphere", "none")
+ROTATION_SAMPLERS = ("hemisphere", "sphere", "cube", "none")
 STARTS = ("identity", "pca")
 #: the four proper rotations that flip the signs of two principal axes
 SIGN_FLIPS = np.array([np.diag(d) for d in ((1, 1, 1), (-1, -1, 1), (-1, 1, -1), (1, -1, -1))], np.float32)
@@ -87,11 +87,38 @@ def sample_sphere_rotation(key: chex.PRNGKey) -> jax.Array:
     return quaternion_matrix(q / jnp.linalg.norm(q))
 
 
+def cube_rotations() -> np.ndarray:
+    """(24, 3, 3): the proper rotations that map the axes onto the signed axes (the cube's rotation
+    group: signed permutation matrices of determinant +1); the first is the identity.  They are
+    the turns between the up conventions of files (+Z up, +Y up, lying on a side, upside down)."""
+    import itertools
+
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            m = np.zeros((3, 3), np.float32)
+            m[np.arange(3), perm] = signs
+            if np.linalg.det(m) > 0:
+                out.append(m)
+    return np.stack(out)
+
+
+CUBE_ROTATIONS = cube_rotations()
+
+
+def sample_cube_rotation(key: chex.PRNGKey) -> jax.Array:
+    """Uniform over the 24 rotations of ``CUBE_ROTATIONS``: up lands on each signed axis with
+    probability 1/6 (so doing nothing is right for a sixth of the draws)."""
+    return jnp.asarray(CUBE_ROTATIONS)[jax.random.randint(key, (), 0, len(CUBE_ROTATIONS))]
+
+
 def sample_rotation(key: chex.PRNGKey, sampler: str) -> jax.Array:
     if sampler == "hemisphere":
         return sample_hemisphere_rotation(key)
     if sampler == "sphere":
         return sample_sphere_rotation(key)
+    if sampler == "cube":
+        return sample_cube_rotation(key)
     if sampler == "none":
         return jnp.eye(3, dtype=jnp.float32)
     raise ValueError(f"unknown rotation sampler {sampler!r}; expected one of {ROTATION_SAMPLERS}")

@@ -51,7 +51,7 @@ def draw_sample(key, pts, up, env_params: E.EnvParams, n_points: int):
     return E.reset(k_rot, pts[idx], up, env_params)
 
 
-COARSE_MODES = ("none", "head", "snap", "axis", "axis_upper")
+COARSE_MODES = ("none", "head", "snap", "axis", "axis_upper", "input_axes")
 
 
 def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.EnvState:
@@ -67,6 +67,9 @@ def coarse_start(network, params, state: E.EnvState, mode: str = "head") -> E.En
 
     if mode not in COARSE_MODES or mode == "none":
         raise ValueError(f"unknown coarse mode {mode!r}; expected one of {COARSE_MODES}")
+    if mode == "input_axes":
+        raise ValueError("coarse mode 'input_axes' needs a direction classifier (model.kind = direction), "
+                         "which scores every direction; an agent's episode has no such choice")
     obs = jax.vmap(E.observe)(state)
     if mode in ("axis", "axis_upper"):
         _, inter = network.apply(params, network.initial_carry(obs.shape[0]), obs, mutable=["intermediates"])
@@ -179,7 +182,8 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
         ups, check, moves = search(network, params, pts, env_params, directions, sc.get("top_k", 3))
     elif kind == "direction":
         copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3)
-        ups, check = direction_ups(network, params, scorer or {}, pts, copy_flips, upper=coarse == "axis_upper")
+        ups, check = direction_ups(network, params, scorer or {}, pts, copy_flips, upper=coarse == "axis_upper",
+                                   axes=coarse == "input_axes")
     else:
         copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3) if pca else None
         rot0 = episode_start(network, params, env_params, coarse, pts, copy_flips)
@@ -189,7 +193,12 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
     return {"up": robust_mean(ups), "ups": ups, "check_deg": check.reshape(b, k), "moves": moves.reshape(b, k)}
 
 
-def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array, upper: bool = False):
+#: the six signed axes of a frame, the candidates of ``direction_ups(axes=True)``
+INPUT_AXES = np.concatenate([np.eye(3), -np.eye(3)]).astype(np.float32)
+
+
+def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array, upper: bool = False,
+                  axes: bool = False):
     """The direction classifier (``model.kind = "direction"``) on clouds (M, n, 3), each seen in
     its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, check (M,))``.
     The up is the distribution's most probable direction, refined (``decode_direction``) and
@@ -201,15 +210,27 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
     ``upper``: the answer is kept to the input frame's upper half (for inputs known to be tilted
     by less than 90°, the paper's hemisphere protocol; ``eval.coarse = "axis_upper"``, the orient
     tool's ``--roughly-upright``): the directions whose up points below the horizon get no
-    probability, and the rest is renormalised."""
+    probability, and the rest is renormalised.
+
+    ``axes``: the answer is one of the six signed axes of the input frame (``INPUT_AXES``; for
+    files whose up is an axis of their own frame, such as models exported with another up
+    convention or lying on a side: ``eval.coarse = "input_axes"``, the orient tool's
+    ``--axis-aligned``), the one with the most probability within ``radius`` of it, exactly; its
+    check is that mass, as above."""
     from .networks import decode_direction
 
     rot0, logp, grid = direction_distribution(network, params, settings, points, flips)
+    radius = 20.0
+    if axes:  # axis a of the input frame is rot0ᵀ a in the observed one
+        near = jnp.einsum("mji,aj,di->mad", rot0, jnp.asarray(INPUT_AXES), grid) >= jnp.cos(jnp.radians(radius))
+        mass = jnp.einsum("md,mad->ma", jnp.exp(logp), near.astype(logp.dtype))  # (M, 6)
+        best = jnp.argmax(mass, axis=-1)
+        check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass.max(-1), 1e-6, 1.0)))
+        return jnp.asarray(INPUT_AXES)[best], check
     if upper:  # direction d is rot0 @ grid[d] in the input frame
         above = jnp.einsum("mij,dj->mdi", rot0, grid)[..., 2] >= 0.0
         logp = jnp.where(above, logp, -jnp.inf)
         logp = logp - jax.scipy.special.logsumexp(logp, axis=-1, keepdims=True)
-    radius = 20.0
     up_obs = decode_direction(logp, grid, radius)
     mass = (jnp.exp(logp) * ((up_obs @ grid.T) >= jnp.cos(jnp.radians(radius)))).sum(-1)
     check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass, 1e-6, 1.0)))

@@ -27,6 +27,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "default model's defaults.json names the model used: since 2026-12-17 the shipped "
                         "classifier itself; a --checkpoint must be a direction classifier, have an axis head as "
                         "its first guess, or be a hemisphere model)")
+    p.add_argument("--axis-aligned", action="store_true",
+                   help="each input's up is one of the six signed axes of its own frame (a model exported with "
+                        "another up convention, or lying on a side or upside down); the answer is chosen among "
+                        "them, so the turn is an exact quarter or half turn (needs a direction classifier, as the "
+                        "default model)")
     p.add_argument("--refine", default="auto", metavar="DIR",
                    help="a hemisphere model that refines the model's answer (the cascade): 'auto' (default) is what "
                         "the shipped full-sphere model's defaults.json names when it is used without "
@@ -69,7 +74,7 @@ def main(argv=None, orienter=None) -> int:
             raise OrientError(f"--tta must be at least 1, got {args.tta}")
         rep_path = report_path(args)
         rep = orient_files(args.inputs, args.out, orienter, checkpoint=args.checkpoint, up=args.up, tta=args.tta,
-                           roughly_upright=args.roughly_upright, refine=args.refine,
+                           roughly_upright=args.roughly_upright, refine=args.refine, axis_aligned=args.axis_aligned,
                            suffix=args.suffix, split=args.split, rest_on_ground=args.rest_on_ground,
                            dry_run=args.dry_run, shard=args.shard, report=rep_path,
                            progress=not args.no_progress, batch_size=args.batch)

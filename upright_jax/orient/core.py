@@ -108,12 +108,18 @@ class Orienter:
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
                  up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG,
-                 roughly_upright: str | None = None, refine: str | None = "auto"):
+                 roughly_upright: str | None = None, refine: str | None = "auto", axis_aligned: bool = False):
         if up not in ("z", "y"):
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
         if roughly_upright not in (None, "z", "y"):
             raise OrientError(f"--roughly-upright must be 'z' or 'y', got {roughly_upright!r}")
-        refine = resolve_refine(refine, checkpoint, roughly_upright)
+        if axis_aligned and roughly_upright:
+            raise OrientError("--axis-aligned cannot be combined with --roughly-upright (an input whose up is an axis "
+                              "of its frame and within 90 degrees of +z is already upright)")
+        if axis_aligned and refine not in ("auto", None, "none"):
+            raise OrientError("--axis-aligned cannot be combined with --refine (the refinement would turn the answer "
+                              "off the axis); pass --refine none")
+        refine = None if axis_aligned else resolve_refine(refine, checkpoint, roughly_upright)
         if refine and roughly_upright:
             raise OrientError("--refine cannot be combined with --roughly-upright (which already keeps the answer "
                               "to the upper half; pass --refine none)")
@@ -133,6 +139,9 @@ class Orienter:
                 raise OrientError(str(e)) from e
         if roughly_upright and hasattr(predictor, "set_coarse"):
             keep_to_upper_half(predictor)
+        if axis_aligned:
+            choose_among_axes(predictor)
+        self.axis_aligned = bool(axis_aligned)
         self.predictor = predictor
         self.checkpoint = getattr(predictor, "checkpoint", None)
         self.refine = getattr(predictor, "refine", None)
@@ -246,6 +255,18 @@ class Orienter:
         return out, r
 
 
+def choose_among_axes(predictor) -> None:
+    """For ``axis_aligned``: the model's answer is chosen among the six signed axes of each input's
+    own frame (``eval.coarse = "input_axes"``), so the turn is exactly a quarter or half turn.  Only
+    a direction classifier (the shipped ``assets/models/orient``) scores every direction; any other
+    model is refused."""
+    if getattr(predictor, "kind", None) != "direction" or not hasattr(predictor, "set_coarse"):
+        raise OrientError(f"{getattr(predictor, 'checkpoint', predictor)}: --axis-aligned needs a direction "
+                          f"classifier (model.kind = direction, as assets/models/orient), not "
+                          f"{getattr(predictor, 'kind', type(predictor).__name__)!r}")
+    predictor.set_coarse("input_axes")
+
+
 def keep_to_upper_half(predictor) -> None:
     """For ``roughly_upright``: a ``ModelPredictor`` whose answer can be kept to the upper half
     (``eval.coarse = "axis_upper"``) is switched to it: a direction classifier's distribution (the
@@ -330,7 +351,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                  up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
                  rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
                  progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None,
-                 refine: str | None = "auto") -> dict:
+                 refine: str | None = "auto", axis_aligned: bool = False) -> dict:
     """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
     (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
 
@@ -359,7 +380,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                           f"choose another --out, or give --suffix S to name the outputs STEM+S+EXT")
     if orienter is None:
         orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size,
-                            roughly_upright=roughly_upright, refine=refine)
+                            roughly_upright=roughly_upright, refine=refine, axis_aligned=axis_aligned)
 
     def protect(p):
         return os.path.realpath(p) in inputs_real
@@ -484,7 +505,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "seconds": round(seconds, 3), "files_per_s": round(len(plan) / seconds, 3) if seconds > 0 else None,
         "checkpoint": orienter.checkpoint, "refine": getattr(orienter, "refine", None), "tta": orienter.tta,
         "up_axis": orienter.up_axis,
-        "roughly_upright": getattr(orienter, "roughly_upright", None), "out": out,
+        "roughly_upright": getattr(orienter, "roughly_upright", None),
+        "axis_aligned": bool(getattr(orienter, "axis_aligned", False)), "out": out,
         "dry_run": bool(dry_run), "split": bool(split), "rest_on_ground": bool(rest_on_ground),
         "suffix": suffix, "shard": f"{shard[0]}/{shard[1]}" if shard else None, "errors": errors,
     }
