@@ -682,3 +682,59 @@ def test_outputs_inside_an_input_folder_are_not_taken_for_inputs(tmp_path):
         rep = orient_files([str(d)], str(d / "upright"), fixed(), progress=False)
         assert rep["summary"]["files"] == 2 and rep["summary"]["failed"] == 0
     assert not (d / "upright" / "upright").exists()
+
+
+def test_calibration_fit_is_monotone_recovers_a_known_curve_and_round_trips():
+    """``predict.Calibration``: an isotonic fit of outcomes drawn with P(right | c) = c² comes back
+    close to c² and never decreases; it survives ``to_dict``/``from_dict``; bad knots are refused."""
+    from upright_jax.orient.predict import Calibration
+
+    rng = np.random.default_rng(0)
+    c = rng.random(20000)
+    right = rng.random(20000) < c**2
+    cal = Calibration.fit(c, right)
+    grid = np.linspace(0.05, 0.95, 19)
+    p = cal(grid)
+    assert np.all(np.diff(p) >= 0) and p.min() >= 0 and p.max() <= 1
+    np.testing.assert_allclose(p, grid**2, atol=0.06)
+    again = Calibration.from_dict(json.loads(json.dumps(cal.to_dict())))
+    np.testing.assert_allclose(again(grid), p, atol=1e-5)
+    assert cal.n == 20000 and cal.threshold_deg == 15.0
+    tied = Calibration.fit([0.5, 0.5, 0.5, 0.9], [1, 0, 0, 1])  # ties are pooled: one knot at 0.5
+    np.testing.assert_allclose(tied([0.5, 0.9]), [1 / 3, 1.0])
+    with pytest.raises(ValueError, match="increasing knots"):
+        Calibration([0.5, 0.2], [0.1, 0.2])
+    with pytest.raises(ValueError, match="never decrease"):
+        Calibration([0.2, 0.5], [0.6, 0.2])
+
+
+def test_the_tool_reports_p_correct_from_the_models_calibration(tmp_path):
+    """A model folder's ``calibration.json`` gives every result and report entry ``p_correct`` for the
+    mode and TTA the tool runs with (None where it has no fit for them, or without the file), the
+    summary counts the answers to check by hand, and a broken file is an error that names it."""
+    from upright_jax.orient.predict import CALIBRATION_FILE, Calibration
+
+    model = tmp_path / "model"
+    model.mkdir()
+    cal = Calibration([0.2, 0.8], [0.1, 0.9])
+    (model / CALIBRATION_FILE).write_text(json.dumps({"calibrations": {"sphere/tta1": cal.to_dict()}}))
+
+    def orienter(conf, **kw):
+        pred = FixedUp(UP, confidence=conf)
+        pred.checkpoint = str(model)
+        return Orienter(pred, batch_size=4, **kw)
+
+    o = orienter(0.5)
+    r = o.orient_points(tilted_shape().vertices)
+    assert o.calibration is not None and np.isclose(r.p_correct, 0.5)  # halfway between the knots
+    assert orienter(0.5, axis_aligned=False, roughly_upright="z").orient_points(tilted_shape().vertices).p_correct is None
+    d = _folder(tmp_path, 3)
+    rep = orient_files([str(d)], str(tmp_path / "o"), orienter(0.3), progress=False)
+    assert all(np.isclose(e["p_correct"], 0.1 + 0.8 * (0.1 / 0.6), atol=1e-4) for e in rep["files"])  # rounded
+    assert rep["summary"]["calibrated"] is True and rep["summary"]["to_check"] == 3
+    assert "3 to check by hand" in __import__("upright_jax.orient.core", fromlist=["x"]).summary_line(rep)
+    rep = orient_files([str(d)], str(tmp_path / "o2"), fixed(), progress=False)  # no model folder: no calibration
+    assert all(e["p_correct"] is None for e in rep["files"]) and rep["summary"]["to_check"] == 0
+    (model / CALIBRATION_FILE).write_text("{not json")
+    with pytest.raises(OrientError, match="calibration.json: not a calibration file"):
+        orienter(0.5)

@@ -96,6 +96,26 @@ def test_shipped_model_stands_a_known_shape_upright(orienter, category, k):
         err = float(E.angle_deg(np.asarray(r.up, np.float32), np.asarray(truth, np.float32)))
         assert err < 15.0, (category, k, axis, deg, err)
         assert 0.0 <= r.confidence <= 1.0
+        assert 0.0 <= r.p_correct <= 1.0  # calibrated (results/calibration.md)
+
+
+def test_shipped_model_is_calibrated_for_every_way_the_tool_runs_it():
+    """``assets/models/orient/calibration.json`` (``experiments/calibrate_confidence.py --write``):
+    a fit for each mode at TTA 1 and 4, fitted on validation splits only, each non-decreasing."""
+    import json
+
+    from upright_jax.orient.predict import CALIBRATION_FILE, calibration_key, load_calibration
+
+    with open(os.path.join(MODEL, CALIBRATION_FILE)) as f:
+        meta = json.load(f)
+    assert all(item.endswith(":val") for item in meta["fitted_on"])
+    assert not any(item.startswith("flightgear") for item in meta["fitted_on"])  # held out, as in training
+    for mode in ("sphere", "roughly_upright", "axis_aligned"):
+        for tta in (1, 4):
+            assert calibration_key(mode, tta) in meta["calibrations"]
+            cal = load_calibration(MODEL, mode, tta)
+            p = cal(np.linspace(0.0, 1.0, 101))
+            assert np.all(np.diff(p) >= 0) and 0.0 <= p.min() and p.max() <= 1.0 and cal.n > 1000
 
 
 def test_shipped_tilted_model_refines_on_request_and_roughly_upright_inputs_use_the_classifier():

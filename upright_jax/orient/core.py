@@ -20,8 +20,10 @@ from .fileio import SUPPORTED, InputError, read_document
 UPRIGHT_DEG = 2.0
 #: the confidence of a planar cloud is multiplied by this (a plane has two candidate ups)
 PLANE_CONFIDENCE = 0.5
-REPORT_KEYS = ("input", "output", "up", "rotation", "tilt_deg", "confidence", "steps", "seconds",
+REPORT_KEYS = ("input", "output", "up", "rotation", "tilt_deg", "confidence", "p_correct", "steps", "seconds",
                "already_upright", "error")
+#: a calibrated answer below this probability of being right is counted as one to check by hand
+CHECK_BELOW = 0.5
 
 
 class OrientError(RuntimeError):
@@ -34,7 +36,10 @@ class OrientResult:
 
     ``up``: the predicted up, a unit vector in the input's own frame.  ``rotation``: the 3×3
     rotation applied (``p' = R p``; exactly the identity when ``already_upright``).  ``tilt_deg``:
-    the angle between ``up`` and the target axis.  ``confidence`` in [0, 1].  ``steps``: the turns
+    the angle between ``up`` and the target axis.  ``confidence`` in [0, 1].  ``p_correct``: the
+    probability that ``up`` is within 15° of the truth, from the model's calibration of this
+    confidence on validation clouds (``predict.Calibration``), or None where the model has none for
+    the way it is run.  ``steps``: the turns
     the agent took (on the unspun TTA copy).  ``translation``: added after the rotation (non-zero
     only with ``rest_on_ground``, or for a part under ``split``, which turns about its own centre).
     """
@@ -45,6 +50,7 @@ class OrientResult:
     confidence: float
     steps: int
     already_upright: bool
+    p_correct: float | None = None
     planar: bool = False
     translation: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     extra: dict = dataclasses.field(default_factory=dict)
@@ -155,6 +161,15 @@ class Orienter:
         self.roughly_upright = roughly_upright
         # the prior's frame: its rows turn input coordinates so that the prior axis is +z
         self.prior = None if roughly_upright is None else G.rotation_to(G.AXES[roughly_upright], "z")
+        self.mode = "roughly_upright" if roughly_upright else "axis_aligned" if axis_aligned else "sphere"
+        self.calibration = None  # a cascade's confidence is another quantity: not calibrated
+        if self.checkpoint and not self.refine:
+            from .predict import load_calibration
+
+            try:
+                self.calibration = load_calibration(self.checkpoint, self.mode, self.tta)
+            except ValueError as e:
+                raise OrientError(str(e)) from e
 
     # ------------------------------------------------------------------ clouds
 
@@ -192,7 +207,9 @@ class Orienter:
         tilt = G.angle_deg(up, self.target)
         upright = tilt < self.upright_deg
         R = np.eye(3) if upright else G.rotation_to(up, self.target)
-        return OrientResult(up=up, rotation=R, tilt_deg=tilt, confidence=float(np.clip(conf, 0.0, 1.0)),
+        conf = float(np.clip(conf, 0.0, 1.0))
+        p = None if self.calibration is None else float(self.calibration(conf))
+        return OrientResult(up=up, rotation=R, tilt_deg=tilt, confidence=conf, p_correct=p,
                             steps=int(steps), already_upright=bool(upright), planar=planar, extra=extra or {})
 
     def _batch_size_for(self, n: int) -> int:
@@ -463,7 +480,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                 entries.append(_entry(
                     name, output=None if err else it["out"], up=_round(r.up),
                     rotation=[_round(row, 9) for row in r.rotation],
-                    tilt_deg=round(r.tilt_deg, 3), confidence=round(r.confidence, 4), steps=r.steps,
+                    tilt_deg=round(r.tilt_deg, 3), confidence=round(r.confidence, 4),
+                    p_correct=None if r.p_correct is None else round(r.p_correct, 4), steps=r.steps,
                     seconds=secs, already_upright=r.already_upright, error=err))
             if bar is not None:
                 bar.update(1)
@@ -507,6 +525,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "up_axis": orienter.up_axis,
         "roughly_upright": getattr(orienter, "roughly_upright", None),
         "axis_aligned": bool(getattr(orienter, "axis_aligned", False)), "out": out,
+        "calibrated": getattr(orienter, "calibration", None) is not None,
+        "to_check": sum(1 for e in entries if e["p_correct"] is not None and e["p_correct"] < CHECK_BELOW),
         "dry_run": bool(dry_run), "split": bool(split), "rest_on_ground": bool(rest_on_ground),
         "suffix": suffix, "shard": f"{shard[0]}/{shard[1]}" if shard else None, "errors": errors,
     }
@@ -545,5 +565,6 @@ def summary_line(rep: dict) -> str:
     rate = f"{s['files_per_s']:.1f} files/s" if s["files_per_s"] else "-"
     extra = f", {len(s['errors'])} input error(s)" if s["errors"] else ""
     dry = " (dry run: nothing written)" if s["dry_run"] else ""
+    check = (f", {s['to_check']} to check by hand (p_correct < {CHECK_BELOW:g})" if s.get("calibrated") else "")
     return (f"oriented {s['done']} of {s['files']} file(s): {s['failed']} failed, {s['already_upright']} already "
-            f"upright{extra}, in {s['seconds']:.1f} s ({rate}){dry}")
+            f"upright{extra}{check}, in {s['seconds']:.1f} s ({rate}){dry}")

@@ -51,6 +51,81 @@ class FunctionPredictor:
         return {"up": ups, "confidence": np.full(b, 0.5), "steps": np.zeros(b, np.int32)}
 
 
+#: the file beside a shipped model that holds its calibrations (``Calibration``)
+CALIBRATION_FILE = "calibration.json"
+
+
+class Calibration:
+    """The probability that the tool's answer is within ``threshold_deg`` of the true up, as a
+    non-decreasing function of its confidence: an isotonic fit (``scipy.optimize.isotonic_regression``)
+    of right (1) or wrong (0) on the confidence of validation clouds, applied by linear
+    interpolation between the fit's knots (constant beyond them).  ``experiments/calibrate_confidence.py``
+    fits one per way of running the tool (``calibration_key``) and writes them beside the model."""
+
+    def __init__(self, x, y, threshold_deg: float = 15.0, n: int = 0):
+        self.x, self.y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+        if self.x.ndim != 1 or self.x.shape != self.y.shape or len(self.x) < 1 or np.any(np.diff(self.x) <= 0):
+            raise ValueError("a calibration needs increasing knots x and as many values y")
+        if np.any(np.diff(self.y) < -1e-12) or self.y.min() < 0 or self.y.max() > 1:
+            raise ValueError("a calibration's values must be probabilities that never decrease")
+        self.threshold_deg, self.n = float(threshold_deg), int(n)
+
+    @classmethod
+    def fit(cls, confidence, correct, threshold_deg: float = 15.0) -> "Calibration":
+        from scipy.optimize import isotonic_regression
+
+        c = np.asarray(confidence, np.float64)
+        r = np.asarray(correct, np.float64)
+        if c.shape != r.shape or c.ndim != 1 or len(c) < 2:
+            raise ValueError("fit needs one confidence and one outcome per cloud, at least two")
+        order = np.argsort(c, kind="stable")
+        c, r = c[order], r[order]
+        xs, inv = np.unique(c, return_inverse=True)  # tied confidences pooled first
+        w = np.bincount(inv).astype(np.float64)
+        ys = np.bincount(inv, weights=r) / w
+        fit = isotonic_regression(ys, weights=w, increasing=True)
+        y, blocks = fit.x, fit.blocks  # one knot per block: its weighted mean confidence
+        kx = np.array([np.average(xs[a:b], weights=w[a:b]) for a, b in zip(blocks[:-1], blocks[1:])])
+        ky = np.array([y[a] for a in blocks[:-1]])
+        return cls(kx, np.clip(ky, 0.0, 1.0), threshold_deg, len(c))
+
+    def __call__(self, confidence):
+        return np.interp(np.asarray(confidence, np.float64), self.x, self.y)
+
+    def to_dict(self) -> dict:
+        return {"x": [round(float(v), 6) for v in self.x], "y": [round(float(v), 6) for v in self.y],
+                "threshold_deg": self.threshold_deg, "n": self.n}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Calibration":
+        return cls(d["x"], d["y"], d.get("threshold_deg", 15.0), d.get("n", 0))
+
+
+def calibration_key(mode: str, tta: int) -> str:
+    """``mode`` (``sphere``: the default, ``roughly_upright`` or ``axis_aligned``) and the TTA copies:
+    each way of running the tool has its own distribution of confidences, so its own calibration."""
+    if mode not in ("sphere", "roughly_upright", "axis_aligned"):
+        raise ValueError(f"unknown calibration mode {mode!r}")
+    return f"{mode}/tta{int(tta)}"
+
+
+def load_calibration(model_dir: str | None, mode: str, tta: int) -> Calibration | None:
+    """The calibration of ``model_dir`` for this way of running it, or None (no file, or none fitted
+    for it).  A file that exists but cannot be read is an error that names it."""
+    import json
+    import os
+
+    path = os.path.join(model_dir, CALIBRATION_FILE) if model_dir else None
+    if not path or not os.path.isfile(path):
+        return None
+    try:
+        with open(path) as f:
+            d = json.load(f)["calibrations"].get(calibration_key(mode, tta))
+        return None if d is None else Calibration.from_dict(d)
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{path}: not a calibration file ({type(e).__name__}: {e})") from None
+
+
 def _confidence(o: dict) -> dict:
     """``orient_copies``'s outputs (B, K, ...) → the predictor's ``up``, ``ups``, ``confidence``,
     ``agreement`` and ``self_check`` (see ``ModelPredictor``)."""
