@@ -279,4 +279,20 @@ python experiments/grasp_place.py --quick --no-frames --no-progress --out /tmp/g
 python experiments/grasp_place.py --quick --no-frames --no-progress --workers 1 --out /tmp/g3
 python experiments/paper_recipe.py --replot results/paper_recipe.json   # the legend moved off the curves
 python experiments/table1.py --source sh3d --scans partial --models agent -o model.local_scales=[0.08] --tag local   # issue 11's SH3D partial goal (26 min)
+# 2026-12-17 late: an edge-convolution encoder (its rule first: results/edge_rule.md; it failed rule 1, so nothing more trained)
+python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 --only edge_conv \
+  --workdir runs/ablate_local --out ablation_local_edge
+# inputs whose up is an axis of their own frame: cube rotations, the classifier's answer kept to the six signed axes
+python experiments/eval_suite.py --checkpoint assets/models/orient --rotations cube --coarse none input_axes --tta 1 \
+  --on sh3d:val sh3d_partial:val flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val \
+  --md results/axis_aligned_val.md --json results/axis_aligned_val.json
+python experiments/eval_suite.py --checkpoint assets/models/orient --rotations cube --coarse none input_axes --tta 1 4 \
+  --on sh3d:test sh3d_partial:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
+  --md results/axis_aligned_test.md --json results/axis_aligned_test.json
+python experiments/orient_files.py --rotations cube --axis-aligned --skip-speed --out results/orient_files_axis_aligned
+python experiments/orient_files.py --rotations cube --skip-speed --out results/orient_files_cube
+# the confidence calibrated (fitted on validation splits, FlightGear held out; writes assets/models/orient/calibration.json)
+python experiments/calibrate_confidence.py --write --no-progress
+# Table 1's SH3D partial row with 512 points (its rule first: results/table1_sh3d_local512_rule.md)
+python experiments/table1.py --source sh3d --scans partial --models agent -o 'model.local_scales=[0.08]' -o env.n_points=512 --tag local512
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes

@@ -182,7 +182,7 @@ def test_multiscale_action_set_is_data():
 
 def test_bad_params():
     with pytest.raises(ValueError, match="rotation sampler"):
-        E.make_params(rotations="cube")
+        E.make_params(rotations="tetrahedron")
     with pytest.raises(ValueError, match="t_max"):
         E.make_params(t_max=0)
 
