@@ -204,6 +204,13 @@ def calibration(conf, err) -> list[dict]:
     return rows
 
 
+def expected_calibration_error(p, correct) -> float:
+    """The mean over the bins of ``BINS`` of |accuracy − mean probability|, weighted by each bin's share."""
+    idx = np.clip(np.digitize(p, BINS[1:-1]), 0, len(BINS) - 2)
+    return float(sum(abs(correct[idx == b].mean() - p[idx == b].mean()) * (idx == b).mean()
+                     for b in range(len(BINS) - 1) if (idx == b).any()))
+
+
 def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str, extra=(),
             refine: str | None = None) -> tuple[dict, float, str]:
     cmd = [sys.executable, "-m", "upright_jax.orient", folder, "--out", out, "--tta", str(tta), "--report", report,
@@ -223,7 +230,7 @@ def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str
 
 def score_set(rows, rep):
     by = {os.path.abspath(e["input"]): e for e in rep["files"]}
-    err, conf, nothing, failed = [], [], [], []
+    err, conf, pc, nothing, failed = [], [], [], [], []
     pca = {v: [] for v in PCA_VARIANTS}
     for r in rows:
         e = by.get(os.path.abspath(r["path"]))
@@ -232,13 +239,14 @@ def score_set(rows, rep):
             continue
         err.append(angle_deg(e["up"], r["truth"]))
         conf.append(e["confidence"])
+        pc.append(e.get("p_correct"))
         nothing.append(angle_deg([0, 0, 1], r["truth"]))
         for v in PCA_VARIANTS:
             pca[v].append(angle_deg(pca_up(r["base"], *v), r["truth"]))
     pca_s = {f"{a}/{s}": summarize(e) for (a, s), e in pca.items()}
     best = max(pca_s, key=lambda k: (pca_s[k].get("acc15", 0), pca_s[k].get("acc5", 0)))
     return dict(agent=summarize(err), do_nothing=summarize(nothing), pca_best=best, pca=pca_s,
-                failed=failed, err=err, conf=conf)
+                failed=failed, err=err, conf=conf, p_correct=pc)
 
 
 def signal_scores(files: dict, checkpoint, tta: int, refine: str | None = None) -> dict:
@@ -325,6 +333,14 @@ def to_markdown(res: dict) -> str:
         f = lambda x: "–" if x is None else f"{x:.3f}"  # noqa: E731
         L.append(f"| {row['bin']} | {row['n']} | {f(row['mean_conf'])} | {f(row['acc15'])} | {f(row['acc10'])} | "
                  f"{f(row['acc5'])} |")
+    if res.get("calibration_p"):
+        L += ["", "The same files by the reported `p_correct` (the confidence calibrated on validation splits, "
+              f"`assets/models/orient/calibration.json`): expected calibration error {res['ece_p']:.3f}, against "
+              f"{res['ece_raw']:.3f} for the raw confidence read as a probability.", "",
+              "| p_correct | n | mean p_correct | ≤15° |", "|---|---|---|---|"]
+        for row in res["calibration_p"]:
+            f = lambda x: "–" if x is None else f"{x:.3f}"  # noqa: E731
+            L.append(f"| {row['bin']} | {row['n']} | {f(row['mean_conf'])} | {f(row['acc15'])} |")
     if res.get("signals"):
         L += ["", "The confidence's parts, in process on the same files (AUROC for ≤15°): " + ", ".join(
             f"{k} {v['auroc15']:.3f}" if v["auroc15"] is not None else f"{k} –" for k, v in res["signals"].items())]
@@ -394,15 +410,21 @@ def main():
            "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
            + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,
            "tool_wall_seconds": wall}
-    all_err, all_conf = [], []
+    all_err, all_conf, all_p = [], [], []
     for label, (fmt, _) in sets.items():
         r = score_set(files[keys[label]], rep)
         all_err += r.pop("err")
         all_conf += r.pop("conf")
+        all_p += r.pop("p_correct")
         r["format"] = {"obj": "OBJ", "glb": "GLB (from AC3D)", "ply_scan": "PLY point cloud"}[fmt]
         res["sets"][label] = r
     res["calibration"] = calibration(all_conf, all_err)
     res["auroc15"] = auroc(all_conf, np.asarray(all_err) <= 15)
+    if all_p and all(p is not None for p in all_p):  # the tool's calibrated probability (p_correct)
+        ok = np.asarray(all_err) <= 15
+        res["calibration_p"] = calibration(all_p, all_err)
+        res["ece_p"] = expected_calibration_error(np.asarray(all_p), ok)
+        res["ece_raw"] = expected_calibration_error(np.asarray(all_conf), ok)
     res["per_file"] = {"err_deg": all_err, "confidence": all_conf}
 
     if args.signals:

@@ -293,6 +293,7 @@ python experiments/orient_files.py --rotations cube --axis-aligned --skip-speed 
 python experiments/orient_files.py --rotations cube --skip-speed --out results/orient_files_cube
 # the confidence calibrated (fitted on validation splits, FlightGear held out; writes assets/models/orient/calibration.json)
 python experiments/calibrate_confidence.py --write --no-progress
+python experiments/orient_files.py --skip-speed --out results/orient_files_calibrated   # p_correct through the tool
 # Table 1's SH3D partial row with 512 points (its rule first: results/table1_sh3d_local512_rule.md)
 python experiments/table1.py --source sh3d --scans partial --models agent -o 'model.local_scales=[0.08]' -o env.n_points=512 --tag local512
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes
