@@ -90,12 +90,6 @@ def outcomes(orienter, sets: dict, kind: str, seed: int, bar=None):
     return np.array(conf), np.array(err), np.array(label)
 
 
-def ece(p, correct) -> float:
-    idx = np.clip(np.digitize(p, BINS[1:-1]), 0, len(BINS) - 2)
-    return float(sum(abs(correct[idx == b].mean() - p[idx == b].mean()) * (idx == b).mean()
-                     for b in range(len(BINS) - 1) if (idx == b).any()))
-
-
 def reliability(p, correct) -> list[dict]:
     idx = np.clip(np.digitize(p, BINS[1:-1]), 0, len(BINS) - 2)
     return [{"bin": f"[{BINS[b]:.1f}, {BINS[b + 1]:.1f}{']' if b == len(BINS) - 2 else ')'}", "n": int((idx == b).sum()),
@@ -111,7 +105,9 @@ def auroc(score, correct):
 
 
 def scores(p, correct) -> dict:
-    return {"ece": ece(p, correct), "brier": float(np.mean((p - correct) ** 2)), "mean_p": float(p.mean()),
+    from upright_jax.orient.predict import expected_calibration_error
+
+    return {"ece": expected_calibration_error(p, correct), "brier": float(np.mean((p - correct) ** 2)), "mean_p": float(p.mean()),
             "acc15": float(correct.mean()), "reliability": reliability(p, correct)}
 
 
@@ -196,7 +192,7 @@ def main(argv=None):
                   f"{t['raw']['mean_p']:.3f} / {t['calibrated']['mean_p']:.3f} | {t['raw']['ece']:.3f} "
                   f"({r['fit_in_sample']['raw']['ece']:.3f}) | **{t['calibrated']['ece']:.3f}** "
                   f"({r['fit_in_sample']['calibrated']['ece']:.3f}) | {t['raw']['brier']:.3f} | **{t['calibrated']['brier']:.3f}** | "
-                  f"{r['auroc15_test']:.3f} |")
+                  f"{'–' if r['auroc15_test'] is None else format(r['auroc15_test'], '.3f')} |")
     first = next(iter(res))
     md += ["", f"Per test set ({first}): accuracy within 15° against the mean probability, raw and calibrated.", "",
            "| tested on | n | accuracy ≤15° | mean raw | mean calibrated |", "|---|---|---|---|---|"]

@@ -42,6 +42,7 @@ sys.path.insert(0, REPO)
 
 from upright_jax.data.dataset import atomic_write_text, split_by_name  # noqa: E402
 from upright_jax.orient.geometry import angle_deg, pca_up  # noqa: E402
+from upright_jax.orient.predict import expected_calibration_error  # noqa: E402
 
 THRESHOLDS = (15, 10, 5)
 PCA_VARIANTS = [(a, s) for a in ("least", "greatest") for s in ("below", "above")]
@@ -202,13 +203,6 @@ def calibration(conf, err) -> list[dict]:
             row[f"acc{t}"] = float((err[m] <= t).mean()) if m.any() else None
         rows.append(row)
     return rows
-
-
-def expected_calibration_error(p, correct) -> float:
-    """The mean over the bins of ``BINS`` of |accuracy − mean probability|, weighted by each bin's share."""
-    idx = np.clip(np.digitize(p, BINS[1:-1]), 0, len(BINS) - 2)
-    return float(sum(abs(correct[idx == b].mean() - p[idx == b].mean()) * (idx == b).mean()
-                     for b in range(len(BINS) - 1) if (idx == b).any()))
 
 
 def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str, extra=(),

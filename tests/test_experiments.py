@@ -229,3 +229,36 @@ def test_paper_recipe_replot_redraws_the_png_from_its_json_and_leaves_the_json_a
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     assert src.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["paper_recipe.json", "paper_recipe.png"]  # no temp left
+
+
+def test_calibrate_confidence_fits_on_validation_writes_beside_the_model_and_the_tool_reads_it(tmp_path, tiny_data_path):
+    """``experiments/calibrate_confidence.py`` on a copy of the shipped model: it refuses to fit on a
+    test split, fits on the validation split, scores the test split, writes ``calibration.json``
+    beside the model with the key of the way it ran, and the tool then reports ``p_correct``."""
+    import shutil
+
+    import calibrate_confidence
+
+    from upright_jax.eval import default_checkpoint
+    from upright_jax.orient import Orienter
+    from upright_jax.orient.predict import CALIBRATION_FILE
+
+    model = tmp_path / "model"
+    shutil.copytree(default_checkpoint(), model)
+    (model / CALIBRATION_FILE).unlink()
+    args = ["--checkpoint", str(model), "--test-on", f"{tiny_data_path}:test", "--modes", "axis_aligned", "--tta", "1",
+            "--results", str(tmp_path / "results"), "--no-progress"]
+    with pytest.raises(SystemExit, match="validation splits only"):
+        calibrate_confidence.main(args + ["--fit-on", f"{tiny_data_path}:test"])
+    assert Orienter(checkpoint=str(model), tta=1, axis_aligned=True).calibration is None
+    calibrate_confidence.main(args + ["--fit-on", f"{tiny_data_path}:val", "--write"])
+    saved = json.load(open(tmp_path / "results" / "calibration.json"))
+    r = saved["results"]["axis_aligned/tta1"]
+    assert r["n_test"] > 0 and r["n_fit"] > 0 and 0.0 <= r["test"]["calibrated"]["ece"] <= 1.0
+    assert (tmp_path / "results" / "calibration.png").exists()
+    cal = json.load(open(model / CALIBRATION_FILE))
+    assert list(cal["calibrations"]) == ["axis_aligned/tta1"] and cal["fitted_on"] == [f"{tiny_data_path}:val"]
+    o = Orienter(checkpoint=str(model), tta=1, axis_aligned=True)
+    pts = np.random.default_rng(0).normal(size=(200, 3)) * [1.0, 0.7, 0.4]
+    assert o.calibration is not None and 0.0 <= o.orient_points(pts).p_correct <= 1.0
+    assert Orienter(checkpoint=str(model), tta=4, axis_aligned=True).calibration is None  # no fit for TTA 4

@@ -702,6 +702,10 @@ def test_calibration_fit_is_monotone_recovers_a_known_curve_and_round_trips():
     assert cal.n == 20000 and cal.threshold_deg == 15.0
     tied = Calibration.fit([0.5, 0.5, 0.5, 0.9], [1, 0, 0, 1])  # ties are pooled: one knot at 0.5
     np.testing.assert_allclose(tied([0.5, 0.9]), [1 / 3, 1.0])
+    from upright_jax.orient.predict import expected_calibration_error as ece
+
+    assert ece(c, right) > 0.1 and ece(cal(c), right) < 0.02  # c is not a probability of c²; the fit is
+    assert ece(np.ones(10), np.r_[np.ones(5), np.zeros(5)]) == pytest.approx(0.5)
     with pytest.raises(ValueError, match="increasing knots"):
         Calibration([0.5, 0.2], [0.1, 0.2])
     with pytest.raises(ValueError, match="never decrease"):

@@ -101,6 +101,15 @@ class Calibration:
         return cls(d["x"], d["y"], d.get("threshold_deg", 15.0), d.get("n", 0))
 
 
+def expected_calibration_error(p, correct, bins: int = 10) -> float:
+    """The mean over ``bins`` equal-width bins of [0, 1] of |accuracy − mean probability|, weighted
+    by each bin's share of the samples (the last bin holds 1.0)."""
+    p, correct = np.asarray(p, np.float64), np.asarray(correct, np.float64)
+    idx = np.clip((p * bins).astype(int), 0, bins - 1)
+    return float(sum(abs(correct[idx == b].mean() - p[idx == b].mean()) * (idx == b).mean()
+                     for b in range(bins) if (idx == b).any()))
+
+
 def calibration_key(mode: str, tta: int) -> str:
     """``mode`` (``sphere``: the default, ``roughly_upright`` or ``axis_aligned``) and the TTA copies:
     each way of running the tool has its own distribution of confidences, so its own calibration."""
