@@ -110,6 +110,13 @@ class Orienter:
     since 2026-12-17 nothing: the classifier alone was as good on the validation splits), and
     nothing otherwise; ``None`` or ``"none"``: no refinement; a path: that checkpoint.  It cannot
     be combined with ``roughly_upright``.
+
+    ``axis_aligned``: every input's up is one of the six signed axes of its own frame; the answer is
+    chosen among them (``choose_among_axes``), so the turn is exact.  It needs a direction
+    classifier and excludes ``roughly_upright`` and a refinement.
+
+    ``calibration``: the model folder's fit for this mode and TTA (``predict.load_calibration``),
+    which turns each confidence into ``p_correct``; None without one, and for a cascade.
     """
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
