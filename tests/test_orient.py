@@ -742,3 +742,12 @@ def test_the_tool_reports_p_correct_from_the_models_calibration(tmp_path):
     (model / CALIBRATION_FILE).write_text("{not json")
     with pytest.raises(OrientError, match="calibration.json: not a calibration file"):
         orienter(0.5)
+
+
+def test_cli_refuses_axis_aligned_with_roughly_upright_or_a_refinement(tmp_path, capsys):
+    d = _folder(tmp_path, 1)
+    rc = cli_main([str(d), "--out", str(tmp_path / "o"), "--axis-aligned", "--roughly-upright", "z", "--no-progress"])
+    assert rc == 2 and "--axis-aligned cannot be combined with --roughly-upright" in capsys.readouterr().err
+    rc = cli_main([str(d), "--out", str(tmp_path / "o"), "--axis-aligned", "--refine", "some/model", "--no-progress"])
+    assert rc == 2 and "--axis-aligned cannot be combined with --refine" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # nothing written
