@@ -42,6 +42,7 @@ sys.path[:0] = [os.path.dirname(HERE), HERE]  # the package and paper_common, wi
 import numpy as np  # noqa: E402
 
 import paper_common as C  # noqa: E402
+from orient_files import auroc  # noqa: E402
 
 FIT_ON = ["sh3d:val", "sh3d_partial:val", "zeroad:val", "zeroad_partial:val", "procedural:val"]
 TEST_ON = ["sh3d:test", "sh3d_partial:test", "flightgear:all", "flightgear_partial:all", "zeroad:test",
@@ -53,12 +54,8 @@ THRESHOLD = 15.0
 
 def rotation(seed: int, item: str, i: int, kind: str) -> np.ndarray:
     from upright_jax.data.scans import random_rotation
-    from upright_jax.env import CUBE_ROTATIONS
 
-    rng = np.random.default_rng([seed, zlib.crc32(item.encode()), i])
-    if kind == "cube":
-        return CUBE_ROTATIONS[int(rng.integers(len(CUBE_ROTATIONS)))].astype(np.float64)
-    return random_rotation(rng, kind)
+    return random_rotation(np.random.default_rng([seed, zlib.crc32(item.encode()), i]), kind)
 
 
 def load_set(item: str, config: dict):
@@ -95,13 +92,6 @@ def reliability(p, correct) -> list[dict]:
     return [{"bin": f"[{BINS[b]:.1f}, {BINS[b + 1]:.1f}{']' if b == len(BINS) - 2 else ')'}", "n": int((idx == b).sum()),
              "mean_p": float(p[idx == b].mean()) if (idx == b).any() else None,
              "acc15": float(correct[idx == b].mean()) if (idx == b).any() else None} for b in range(len(BINS) - 1)]
-
-
-def auroc(score, correct):
-    pos, neg = score[correct], score[~correct]
-    if not len(pos) or not len(neg):
-        return None
-    return float((pos[:, None] > neg[None]).mean() + 0.5 * (pos[:, None] == neg[None]).mean())
 
 
 def scores(p, correct) -> dict:

@@ -121,12 +121,9 @@ def seeded_rotation(seed: int, name: str, salt: str = "", kind: str = "sphere") 
     the 24 turns between signed axes (``cube``: the file's up lands on an axis of its frame, as
     for a model exported with another up convention or lying on a side)."""
     from upright_jax.data.scans import random_rotation
-    from upright_jax.env import CUBE_ROTATIONS
 
     rng = np.random.default_rng([seed, zlib.crc32((salt + name).encode())])
-    if kind == "cube":
-        return CUBE_ROTATIONS[int(rng.integers(len(CUBE_ROTATIONS)))].astype(np.float64)
-    return random_rotation(rng, "sphere")
+    return random_rotation(rng, kind)
 
 
 def safe_name(name: str) -> str:

@@ -27,6 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from .data.scans import CUBE_ROTATIONS  # noqa: F401 - the 24 turns between signed axes, host-side too
+
 Z = jnp.array([0.0, 0.0, 1.0], jnp.float32)
 ROTATION_SAMPLERS = ("hemisphere", "sphere", "cube", "none")
 STARTS = ("identity", "pca")
@@ -87,23 +89,6 @@ def sample_sphere_rotation(key: chex.PRNGKey) -> jax.Array:
     return quaternion_matrix(q / jnp.linalg.norm(q))
 
 
-def cube_rotations() -> np.ndarray:
-    """(24, 3, 3): the proper rotations that map the axes onto the signed axes (the cube's rotation
-    group: signed permutation matrices of determinant +1); the first is the identity.  They are
-    the turns between the up conventions of files (+Z up, +Y up, lying on a side, upside down)."""
-    import itertools
-
-    out = []
-    for perm in itertools.permutations(range(3)):
-        for signs in itertools.product((1.0, -1.0), repeat=3):
-            m = np.zeros((3, 3), np.float32)
-            m[np.arange(3), perm] = signs
-            if np.linalg.det(m) > 0:
-                out.append(m)
-    return np.stack(out)
-
-
-CUBE_ROTATIONS = cube_rotations()
 
 
 def sample_cube_rotation(key: chex.PRNGKey) -> jax.Array:

@@ -31,7 +31,7 @@ import trimesh
 from .dataset import DatasetError, normalize_cloud, resample
 
 SCAN_TYPES = ("complete", "partial", "single")
-ROTATIONS = ("hemisphere", "sphere", "none")
+ROTATIONS = ("hemisphere", "sphere", "cube", "none")
 
 #: defaults of the partial scanner (viewpoint distance in bounding radii; fov None = fit the object)
 PARTIAL_DEFAULTS = dict(radius=2.5, width=160, height=120, fov=None, depth_noise=0.0)
@@ -68,13 +68,32 @@ def rotation_about(axis, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
 
 
+def cube_rotations() -> np.ndarray:
+    """(24, 3, 3): the proper rotations that map the axes onto the signed axes (the cube's rotation
+    group: signed permutation matrices of determinant +1); the first is the identity.  They are
+    the turns between the up conventions of files (+Z up, +Y up, lying on a side, upside down)."""
+    import itertools
+
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            m = np.zeros((3, 3), np.float32)
+            m[np.arange(3), perm] = signs
+            if np.linalg.det(m) > 0:
+                out.append(m)
+    return np.stack(out)
+
+
+CUBE_ROTATIONS = cube_rotations()
+
+
 def random_rotation(rng: np.random.Generator, kind="hemisphere") -> np.ndarray:
     """A random rotation matrix.
 
     ``hemisphere``: the paper's training distribution: the axis has polar angle uniform in
     [0, 90] degrees and azimuth uniform in [0, 360); the angle is uniform in [-90, 90] degrees, so
-    ``R @ +Z`` stays in the upper hemisphere.  ``sphere``: uniform on SO(3).  ``none``: identity.
-    A (3, 3) array is returned as it is.
+    ``R @ +Z`` stays in the upper hemisphere.  ``sphere``: uniform on SO(3).  ``cube``: one of the
+    24 ``CUBE_ROTATIONS``, uniformly.  ``none``: identity.  A (3, 3) array is returned as it is.
     """
     if not isinstance(kind, str):
         R = np.asarray(kind, np.float64)
@@ -83,6 +102,8 @@ def random_rotation(rng: np.random.Generator, kind="hemisphere") -> np.ndarray:
         return R
     if kind == "none":
         return np.eye(3)
+    if kind == "cube":
+        return CUBE_ROTATIONS[int(rng.integers(len(CUBE_ROTATIONS)))].astype(np.float64)
     if kind == "hemisphere":
         polar = rng.uniform(0.0, math.pi / 2)
         azim = rng.uniform(0.0, 2 * math.pi)
