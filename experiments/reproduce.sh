@@ -282,6 +282,7 @@ python experiments/table1.py --source sh3d --scans partial --models agent -o mod
 # 2026-12-17 late: an edge-convolution encoder (its rule first: results/edge_rule.md; it failed rule 1, so nothing more trained)
 python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 --only edge_conv \
   --workdir runs/ablate_local --out ablation_local_edge
+python experiments/bench_update.py --config configs/orient_local.py --variant "model.edge=[64]" --json results/bench_update_edge.json
 # inputs whose up is an axis of their own frame: cube rotations, the classifier's answer kept to the six signed axes
 python experiments/eval_suite.py --checkpoint assets/models/orient --rotations cube --coarse none input_axes --tta 1 \
   --on sh3d:val sh3d_partial:val flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val \
