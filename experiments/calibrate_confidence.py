@@ -69,8 +69,9 @@ def load_set(item: str, config: dict):
 
 
 def outcomes(orienter, sets: dict, kind: str, seed: int, bar=None):
-    """``(confidence, error in degrees, set label)`` of every cloud, as the tool reports them."""
-    conf, err, label = [], [], []
+    """``(confidence, error in degrees, set label, do nothing's error)`` of every cloud, as the tool
+    reports them; do nothing keeps the input's +z."""
+    conf, err, label, still = [], [], [], []
     for item, ds in sets.items():
         clouds, truth = [], []
         for i in range(len(ds)):
@@ -79,12 +80,14 @@ def outcomes(orienter, sets: dict, kind: str, seed: int, bar=None):
             truth.append(Q @ np.asarray(ds.up[i], np.float64))
         for s in range(0, len(clouds), 64):
             for r, t in zip(orienter.orient_clouds(clouds[s: s + 64]), truth[s: s + 64]):
+                t = t / np.linalg.norm(t)
                 conf.append(r.confidence)
-                err.append(float(np.degrees(np.arccos(np.clip(r.up @ t / np.linalg.norm(t), -1.0, 1.0)))))
+                err.append(float(np.degrees(np.arccos(np.clip(r.up @ t, -1.0, 1.0)))))
+                still.append(float(np.degrees(np.arccos(np.clip(t[2], -1.0, 1.0)))))
                 label.append(item)
             if bar is not None:
                 bar.update(len(clouds[s: s + 64]))
-    return np.array(conf), np.array(err), np.array(label)
+    return np.array(conf), np.array(err), np.array(label), np.array(still)
 
 
 def reliability(p, correct) -> list[dict]:
@@ -151,17 +154,19 @@ def main(argv=None):
             o = Orienter(checkpoint=ckpt, tta=tta, refine="none", roughly_upright="z" if mode == "roughly_upright" else None,
                          axis_aligned=mode == "axis_aligned")
             kind = ROTATIONS[mode]
-            c_fit, e_fit, _ = outcomes(o, fit_sets, kind, args.seed, bar)
+            c_fit, e_fit, _, _ = outcomes(o, fit_sets, kind, args.seed, bar)
             cal = Calibration.fit(c_fit, e_fit <= THRESHOLD, THRESHOLD)
             key = calibration_key(mode, tta)
             fits[key] = cal
-            c, e, lab = outcomes(o, test_sets, kind, args.seed, bar)
+            c, e, lab, still = outcomes(o, test_sets, kind, args.seed, bar)
             ok = e <= THRESHOLD
             res[key] = {"mode": mode, "tta": tta, "rotations": kind, "n_fit": len(c_fit), "n_test": len(c),
                         "fit_in_sample": {"raw": scores(c_fit, e_fit <= THRESHOLD), "calibrated": scores(cal(c_fit), e_fit <= THRESHOLD)},
                         "test": {"raw": scores(c, ok), "calibrated": scores(cal(c), ok)},
                         "auroc15_test": auroc(c, ok), "knots": cal.to_dict(),
+                        "do_nothing_acc15_test": float((still <= THRESHOLD).mean()),
                         "per_set": {item: {"n": int((lab == item).sum()), "acc15": float(ok[lab == item].mean()),
+                                           "do_nothing_acc15": float((still[lab == item] <= THRESHOLD).mean()),
                                            "mean_raw": float(c[lab == item].mean()),
                                            "mean_calibrated": float(cal(c[lab == item]).mean())}
                                     for item in test_sets},
@@ -173,21 +178,25 @@ def main(argv=None):
                     f"on {' + '.join(args.test_on)}; model {os.path.relpath(ckpt)} ({config['name']}); seed {args.seed}")
     md = [head, "", "Each way of running the tool under the rotations it is meant for; ECE and Brier score of the "
           "probability that the answer is within 15° (lower is better), the raw confidence read as that probability "
-          "against the calibrated `p_correct`, on the test sets pooled; the fit's own (in-sample) ECE in brackets.", "",
-          "| mode | rotations | TTA | fit n | test n | test accuracy ≤15° | mean raw / calibrated | ECE raw | ECE calibrated | Brier raw | Brier calibrated | AUROC |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "against the calibrated `p_correct`, on the test sets pooled; the fit's own (in-sample) ECE in brackets. "
+          "Do nothing (the input's +z) on the same rotated clouds; the greedy oracle of these models reaches 1.000 "
+          "under every protocol here (`results/axis_aligned_test.md`, `assets/models/orient/evaluation.md`).", "",
+          "| mode | rotations | TTA | fit n | test n | test accuracy ≤15° | do nothing | mean raw / calibrated | ECE raw | ECE calibrated | Brier raw | Brier calibrated | AUROC |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, r in res.items():
         t = r["test"]
         md.append(f"| {r['mode']} | {r['rotations']} | {r['tta']} | {r['n_fit']} | {r['n_test']} | {t['raw']['acc15']:.3f} | "
+                  f"{r['do_nothing_acc15_test']:.3f} | "
                   f"{t['raw']['mean_p']:.3f} / {t['calibrated']['mean_p']:.3f} | {t['raw']['ece']:.3f} "
                   f"({r['fit_in_sample']['raw']['ece']:.3f}) | **{t['calibrated']['ece']:.3f}** "
                   f"({r['fit_in_sample']['calibrated']['ece']:.3f}) | {t['raw']['brier']:.3f} | **{t['calibrated']['brier']:.3f}** | "
                   f"{'–' if r['auroc15_test'] is None else format(r['auroc15_test'], '.3f')} |")
     first = next(iter(res))
     md += ["", f"Per test set ({first}): accuracy within 15° against the mean probability, raw and calibrated.", "",
-           "| tested on | n | accuracy ≤15° | mean raw | mean calibrated |", "|---|---|---|---|---|"]
+           "| tested on | n | accuracy ≤15° | do nothing | mean raw | mean calibrated |", "|---|---|---|---|---|---|"]
     for item, s in res[first]["per_set"].items():
-        md.append(f"| {item} | {s['n']} | {s['acc15']:.3f} | {s['mean_raw']:.3f} | {s['mean_calibrated']:.3f} |")
+        md.append(f"| {item} | {s['n']} | {s['acc15']:.3f} | {s['do_nothing_acc15']:.3f} | {s['mean_raw']:.3f} | "
+                  f"{s['mean_calibrated']:.3f} |")
     md += ["", f"Reliability ({first}, test sets pooled): accuracy per bin of the probability.", "",
            "| bin | n raw | mean raw | accuracy | n calibrated | mean calibrated | accuracy |", "|---|---|---|---|---|---|---|"]
     f3 = lambda x: "–" if x is None else f"{x:.3f}"  # noqa: E731
