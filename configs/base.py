@@ -26,6 +26,8 @@ def get_config():
             "noise_std": 0.0,  # gaussian jitter, in unit radii
             "scale": 0.0,  # per-axis scale factor exp(U[-scale, scale])
             "density": 0.0,  # uneven density: points drawn with weight exp(k p·d), k ~ U[0, density]
+            # a missing part: the points within r ~ U[0, cutout] of a random point are left out
+            "cutout": 0.0,
         },
         "env": {
             "step_degrees": [4.0],  # ω; several values give a multi-scale action set

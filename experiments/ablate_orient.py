@@ -42,6 +42,11 @@ VARIANTS = {
     "edge_conv": (["model.edge=[64]"],
                   "an edge convolution (DGCNN's EdgeConv, one layer of 64, on each point's 16 nearest) before the PointNet "
                   "(networks.EdgeConv); on configs/orient_local.py, beside its local features"),
+    "weight_decay": (["train.weight_decay=0.05"], "decoupled weight decay of 0.05 (optax.adamw) instead of none"),
+    "strong_augment": (["augment.noise_std=0.02", "augment.scale=0.3", "augment.density=3.0"],
+                       "twice the jitter, scaling and uneven density (0.02, 0.3, 3.0 against 0.01, 0.15, 1.5)"),
+    "cutout": (["augment.cutout=0.3"],
+               "a missing part in each drawn cloud: no points within r ~ U[0, 0.3] of a random point (augment.cutout)"),
 }
 
 

@@ -101,30 +101,42 @@ def sample_batch(key: chex.PRNGKey, points: jax.Array, up: jax.Array, batch: int
         chex.assert_shape(weights, (points.shape[0],))
         idx = jax.random.choice(k1, points.shape[0], (batch,), p=weights)
     aug = augment or {}
-    pidx = draw_point_indices(k2, points[idx] if aug.get("density", 0.0) > 0 else points.shape[1],
-                              n_points, aug.get("density", 0.0), batch)
+    uneven = aug.get("density", 0.0) > 0 or aug.get("cutout", 0.0) > 0
+    pidx = draw_point_indices(k2, points[idx] if uneven else points.shape[1],
+                              n_points, aug.get("density", 0.0), batch, aug.get("cutout", 0.0))
     pts, u = points[idx[:, None], pidx], up[idx]
     if any(aug.get(k, 0.0) > 0 for k in AUGMENTATIONS):
         pts, u = augment_clouds(k3, pts, u, aug)
     return pts, u
 
 
-AUGMENTATIONS = ("noise_std", "scale", "density")
+AUGMENTATIONS = ("noise_std", "scale", "density")  # cutout acts in draw_point_indices only
 
 
-def draw_point_indices(key: chex.PRNGKey, clouds, n_points: int, density: float = 0.0, batch: int = 1):
-    """(batch, n_points) indices into stored clouds.  ``density`` 0: uniform with replacement
-    (``clouds`` may be just the number of stored points).  ``density`` > 0: uneven density, a
-    draw without replacement with weights ``exp(k p·d)`` for a random direction ``d`` and
-    ``k ~ U[0, density]`` per cloud (``clouds``: the (batch, M, 3) stored clouds)."""
-    if density <= 0:
+def draw_point_indices(key: chex.PRNGKey, clouds, n_points: int, density: float = 0.0, batch: int = 1,
+                       cutout: float = 0.0):
+    """(batch, n_points) indices into stored clouds.  ``density`` and ``cutout`` 0: uniform with
+    replacement (``clouds`` may be just the number of stored points).  Otherwise a draw without
+    replacement from the (batch, M, 3) stored ``clouds``: ``density`` > 0, uneven density, with
+    weights ``exp(k p·d)`` for a random direction ``d`` and ``k ~ U[0, density]`` per cloud;
+    ``cutout`` > 0, a missing part, the points within a radius ``r ~ U[0, cutout]`` (in unit radii)
+    of a random stored point come last (a hole, as a scan or an open mesh leaves one: they are drawn
+    only when fewer than ``n_points`` remain)."""
+    if density <= 0 and cutout <= 0:
         m = clouds if isinstance(clouds, int) else clouds.shape[1]
         return jax.random.randint(key, (batch, n_points), 0, m)
-    kd, kw, kg = jax.random.split(key, 3)
-    d = jax.random.normal(kd, (clouds.shape[0], 3))
+    kd, kw, kg = jax.random.split(key, 3)  # as before cutout existed: old runs draw the same points
+    kc, kr = jax.random.split(jax.random.fold_in(key, 2))
+    b, m = clouds.shape[0], clouds.shape[1]
+    d = jax.random.normal(kd, (b, 3))
     d = d / jnp.linalg.norm(d, axis=-1, keepdims=True)
-    strength = jax.random.uniform(kw, (clouds.shape[0], 1), maxval=density)
+    strength = jax.random.uniform(kw, (b, 1), maxval=max(density, 0.0))
     logits = strength * jnp.einsum("bmi,bi->bm", clouds, d)
+    if cutout > 0:
+        centre = clouds[jnp.arange(b), jax.random.randint(kc, (b,), 0, m)]
+        radius = jax.random.uniform(kr, (b, 1), maxval=cutout)
+        hole = jnp.linalg.norm(clouds - centre[:, None], axis=-1) < radius
+        logits = logits - 1e4 * hole
     return jax.lax.top_k(logits + jax.random.gumbel(kg, logits.shape), n_points)[1]
 
 
