@@ -73,9 +73,18 @@ def main(argv=None):
     ap.add_argument("-o", "--override", action="append", default=[], metavar="KEY=VALUE",
                     help="a config override for every model trained (e.g. model.local_scales=[0.08]); repeatable")
     ap.add_argument("--tag", default="", help="names the results and runs of a variant: table1_SOURCE_TAG[_quick]")
+    ap.add_argument("--tta", type=int, default=1,
+                    help="test-time augmentation, K spins about z averaged (default 1, the paper's Table 1); "
+                         "K > 1 adds _ttaK to the results' name, not to the runs'")
+    ap.add_argument("--split", default="test", choices=["test", "val"],
+                    help="the split every model is tested on: val to choose a setting (e.g. --tta) before a "
+                         "test split is looked at; adds _val to the results' name")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
+    if args.tta < 1:
+        ap.error(f"--tta must be at least 1, not {args.tta}")
     size, stem, runs = C.sized(args, f"table1_{args.source}" + (f"_{args.tag}" if args.tag else ""))
+    stem += (f"_tta{args.tta}" if args.tta > 1 else "") + ("_val" if args.split == "val" else "")
     also = args.also_test if args.also_test is not None else (
         ["sh3d", "sh3d_partial", "sh3d_single"] if args.source == "procedural" else [])
     sets = [t for t in test_sets(args.source, args.scans, also) if available(t[1])]
@@ -91,9 +100,9 @@ def main(argv=None):
 
     results = []  # one row per (model, trained on, tested on)
     for (model, scan), rec in trained.items():
-        m = C.Model(rec["workdir"])
+        m = C.Model(rec["workdir"], tta=args.tta)
         for label, name, test_scan in sets:
-            ds = m.dataset(name, "test", args.max_test)
+            ds = m.dataset(name, args.split, args.max_test)
             s = C.summaries(m.errors(ds, "hemisphere", args.seed))
             results.append({"model": model, "trained_on": scan, "train_source": args.source, "tested_on": label,
                             "test_source": name, "test_scan": test_scan, "n": s["agent"]["n"],
@@ -109,8 +118,9 @@ def main(argv=None):
 
     cmd = C.command_line(__file__, argv)
     md = [C.header(f"Table 1 ({size} setting): each model trained on the **{args.source}** train split of one scan "
-                   "type and tested on test splits (complete and partial: hemisphere rotations; single scans: as "
-                   f"scanned); within 15° / 10° / 5°, evaluation seed {args.seed}"
+                   f"type and tested on {'**validation** splits' if args.split == 'val' else 'test splits'} "
+                   "(complete and partial: hemisphere rotations; single scans: as "
+                   f"scanned); within 15° / 10° / 5°, evaluation seed {args.seed}, TTA {args.tta}"
                    + (f"; every model trained with {', '.join(f'`{o}`' for o in args.override)}" if args.override else "")), "",
           "### Trained and tested on the same scan type", "",
           "| scan type | n | BaseNet | agent | do nothing | oracle | paper BaseNet | paper agent |",
@@ -139,7 +149,7 @@ def main(argv=None):
     goals = [("partial", f"{args.source} partial", 0.85), ("partial", "sh3d_partial", 0.80)]
     if args.source == "sh3d":
         goals = [("partial", "sh3d partial", 0.80)]
-    for scan, label, target in goals:
+    for scan, label, target in goals if args.split == "test" else []:
         a = row("agent", scan, label)
         if a:
             v = a["agent"]["acc15"]
