@@ -105,6 +105,31 @@ def test_augmentation_keeps_up_true_and_clouds_normalised():
     assert np.linalg.norm(uniform.mean(1), axis=-1).mean() < 0.15
     d, _ = sample_batch(key, big, jnp.tile(E.Z, (64, 1)), 8, 128, None, {"density": 8.0})
     np.testing.assert_allclose(np.linalg.norm(np.asarray(d), axis=-1).max(1), 1.0, rtol=1e-5)
+    # adding cutout leaves a density draw as it was (old runs draw the same points)
+    np.testing.assert_array_equal(np.asarray(idx), np.asarray(draw_point_indices(key, big, 128, 8.0, 1, 0.0)))
+
+
+def test_cutout_leaves_a_hole_and_draws_distinct_points():
+    rng = np.random.default_rng(3)
+    key = jax.random.PRNGKey(4)
+    big = rng.normal(size=(32, 1024, 3))
+    big = jnp.asarray(big / np.linalg.norm(big, axis=-1, keepdims=True), jnp.float32)  # points on the unit sphere
+    idx = np.asarray(draw_point_indices(key, big, 256, 0.0, 32, 1.0))
+    assert all(len(np.unique(x)) == 256 for x in idx)  # without replacement
+
+    def widest_gap(b, chosen):  # how far the stored point farthest from every chosen one lies from them
+        stored = np.asarray(big[b])
+        return np.linalg.norm(stored[:, None] - stored[chosen][None], axis=-1).min(1).max()
+
+    holes = np.mean([widest_gap(b, idx[b]) for b in range(32)])
+    plain_idx = np.asarray(draw_point_indices(key, big, 256, 1e-6, 32, 0.0))  # the same draw without the hole
+    plain = np.mean([widest_gap(b, plain_idx[b]) for b in range(32)])
+    assert plain < 0.4  # 256 of 1024 points on the sphere leave gaps of about 0.3
+    assert holes > plain + 0.15  # r ~ U[0, 1]: a cap of mean radius 0.5 is left empty
+    # sample_batch applies it, and the clouds stay unit-radius and centred as stored
+    pts, u = sample_batch(key, big, jnp.tile(E.Z, (32, 1)), 8, 256, None, {"cutout": 0.5})
+    assert pts.shape == (8, 256, 3)
+    np.testing.assert_allclose(np.asarray(u), np.tile(np.asarray(E.Z), (8, 1)))
 
 
 def test_sphere_action_set_turns_an_upside_down_shape_over():
