@@ -296,5 +296,13 @@ python experiments/orient_files.py --rotations cube --skip-speed --out results/o
 python experiments/calibrate_confidence.py --write --no-progress
 python experiments/orient_files.py --skip-speed --out results/orient_files_calibrated   # p_correct through the tool
 # Table 1's SH3D partial row with 512 points (its rule first: results/table1_sh3d_local512_rule.md)
-python experiments/table1.py --source sh3d --scans partial --models agent -o 'model.local_scales=[0.08]' -o env.n_points=512 --tag local512
+# (train.time_limit_minutes=0: quick's 29-minute limit would stop it inside the warm start, as it did the first time)
+python experiments/table1.py --source sh3d --scans partial --models agent -o 'model.local_scales=[0.08]' -o env.n_points=512 \
+  -o train.time_limit_minutes=0 --tag local512
+# 2026-12-17 evening: TTA for that row, chosen on validation first (results/table1_sh3d_local512_tta_rule.md; it failed, so no test run)
+for k in 1 4; do python experiments/table1.py --source sh3d --scans partial --models agent -o 'model.local_scales=[0.08]' \
+  -o env.n_points=512 --tag local512 --split val --tta $k; done
+# regularisation of the local classifier (its rules first: results/regularize_rule.md)
+python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
+  --only weight_decay strong_augment cutout --workdir runs/ablate_local --out ablation_local_regularize
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes
