@@ -80,6 +80,9 @@ def get_config():
             # [] = none
             "edge": [],
             "edge_k": 16,
+            # model.kind = "direction": the fraction of the FC stack's outputs zeroed in training
+            # (networks.FCStack, as PointNet's classifier does); 0 = none; evaluation never drops
+            "dropout": 0.0,
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update

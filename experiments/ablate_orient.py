@@ -45,6 +45,7 @@ VARIANTS = {
     "weight_decay": (["train.weight_decay=0.05"], "decoupled weight decay of 0.05 (optax.adamw) instead of none"),
     "strong_augment": (["augment.noise_std=0.02", "augment.scale=0.3", "augment.density=3.0"],
                        "twice the jitter, scaling and uneven density (0.02, 0.3, 3.0 against 0.01, 0.15, 1.5)"),
+    "dropout": (["model.dropout=0.3"], "dropout of 0.3 in the FC stack in training (model.dropout, as PointNet's classifier)"),
     "cutout": (["augment.cutout=0.3"],
                "a missing part in each drawn cloud: no points within r ~ U[0, 0.3] of a random point (augment.cutout)"),
 }

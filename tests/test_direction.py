@@ -474,3 +474,38 @@ def test_edge_conv_reaches_the_encoder_trains_and_follows_the_points():
     plain = _tiny_direction()
     old = {**plain, "model": {k: v for k, v in plain["model"].items() if k not in ("edge", "edge_k")}}
     assert fingerprint(plain) == fingerprint(old) != fingerprint(c)
+
+
+def test_dropout_drops_in_training_only_and_keeps_the_parameters():
+    """``model.dropout``: no parameter is added (a checkpoint trained with it loads as any other),
+    a call without a key (evaluation, the orient tool) is the plain network, a call with a key
+    zeroes about that fraction of the FC stack's outputs and is the same for the same key, the
+    trainer learns with it, and a config without it keeps its old fingerprint."""
+    from upright_jax.config import fingerprint
+    from upright_jax.networks import FCStack, make_network
+
+    c = _tiny_direction(dropout=0.5)
+    plain_cfg = _tiny_direction()
+    net, plain = make_network(c["model"], 5), make_network(plain_cfg["model"], 5)
+    pts = jnp.asarray(np.random.default_rng(3).normal(size=(4, 64, 3)), jnp.float32)
+    params = plain.init(jax.random.PRNGKey(0), pts)
+    assert jax.tree_util.tree_structure(net.init(jax.random.PRNGKey(0), pts)) == jax.tree_util.tree_structure(params)
+    np.testing.assert_array_equal(np.asarray(net.apply(params, pts)), np.asarray(plain.apply(params, pts)))
+    k = jax.random.PRNGKey(7)
+    a, b = net.apply(params, pts, dropout_key=k), net.apply(params, pts, dropout_key=k)
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert not np.allclose(np.asarray(a), np.asarray(plain.apply(params, pts)))
+    one = FCStack((256,), "layer", 0.5)  # one layer: about half the live outputs zeroed, the rest scaled by 2
+    x = jnp.asarray(np.random.default_rng(4).normal(size=(16, 10)), jnp.float32)
+    p1 = one.init(jax.random.PRNGKey(1), x)
+    y, y_drop = np.asarray(one.apply(p1, x)), np.asarray(one.apply(p1, x, k))
+    alive, kept = y > 0, y_drop != 0
+    assert 0.4 < ((y_drop == 0) & alive).sum() / alive.sum() < 0.6
+    np.testing.assert_allclose(y_drop[kept], 2.0 * y[kept], rtol=1e-5)
+    tr = make_trainer(c)
+    ts = tr.init(jax.random.PRNGKey(0))
+    up = jnp.tile(jnp.array([[0.0, 0.0, 1.0]]), (8, 1))
+    ts2, m = jax.jit(tr.update)(ts, jnp.tile(pts, (2, 1, 1)), up)
+    assert np.isfinite(float(m["loss"]))
+    old = {**plain_cfg, "model": {k: v for k, v in plain_cfg["model"].items() if k != "dropout"}}
+    assert fingerprint(plain_cfg) == fingerprint(old) != fingerprint(c)

@@ -443,6 +443,9 @@ def make_direction_trainer(config: dict, axis_name: str | None = None):
     batch, n_points = int(tc["num_envs"]), int(config["env"]["n_points"])
     grid = jnp.asarray(direction_grid(config["model"]["directions"]))
     tau, jitter, reflect = float(dc["tau_deg"]), float(dc["jitter_deg"]), bool(dc["reflect"])
+    dropout = float(config["model"].get("dropout", 0.0))
+    if config["model"].get("members") and dropout > 0:
+        raise ValueError("model.dropout trains one classifier; an ensemble (model.members) is built from trained ones")
     signs = jnp.asarray(SIGN_VECTORS)
 
     def init(key):
@@ -461,7 +464,10 @@ def make_direction_trainer(config: dict, axis_name: str | None = None):
         if reflect:
             s = signs[jax.random.randint(k_sign, (b,), 0, 8)]
             obs, target = obs * s[:, None], target * s
-        logp = jax.nn.log_softmax(network.apply(params, obs))
+        if dropout > 0:  # its own key: the other draws are as before dropout existed
+            logp = jax.nn.log_softmax(network.apply(params, obs, dropout_key=jax.random.fold_in(key, 3)))
+        else:
+            logp = jax.nn.log_softmax(network.apply(params, obs))
         ce = -(direction_targets(target, grid, tau) * logp).sum(-1).mean()
         err = E.angle_deg(decode_direction(logp, grid), target)
         return ce, dict(loss=ce, acc15=(err <= 15.0).mean(), err_deg=err.mean())

@@ -145,7 +145,7 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
     flat = {k: v for k, v in flatten(cfg).items() if k not in ignore}
     if not flat.get("model.edge") and flat.get("model.edge_k") == 16:  # the default, unused: as before the key existed
         flat.pop("model.edge_k", None)
-    for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout"):  # unset: the fingerprint of runs made before they existed
+    for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout", "model.dropout"):  # unset: the fingerprint of runs made before they existed
         if not flat.get(k):
             flat.pop(k, None)
     return hashlib.sha1(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]

@@ -289,13 +289,21 @@ class PointNetEncoder(nn.Module):
 
 
 class FCStack(nn.Module):
+    """Dense, norm, ReLU per layer.  ``dropout`` (model.dropout): the fraction of each layer's
+    outputs zeroed in training, as PointNet's classifier does; only when ``dropout_key`` is given
+    (the trainers), so evaluation and the orient tool are deterministic and no parameter is added."""
+
     features: Sequence[int] = (512, 256, 128)
     norm: str = "layer"
+    dropout: float = 0.0
 
     @nn.compact
-    def __call__(self, x: jax.Array) -> jax.Array:
-        for f in self.features:
+    def __call__(self, x: jax.Array, dropout_key: jax.Array | None = None) -> jax.Array:
+        for i, f in enumerate(self.features):
             x = nn.relu(_norm(self.norm)(nn.Dense(f)(x)))
+            if self.dropout > 0 and dropout_key is not None:
+                keep = jax.random.bernoulli(jax.random.fold_in(dropout_key, i), 1.0 - self.dropout, x.shape)
+                x = jnp.where(keep, x / (1.0 - self.dropout), 0.0)
         return x
 
 
@@ -358,13 +366,14 @@ class OnePassNet(nn.Module):
     local_scales: Sequence[float] = ()  # model.local_scales: local_shape's features per point (PointNetEncoder)
     edge: Sequence[int] = ()  # model.edge: an EdgeConv before the PointNet (PointNetEncoder)
     edge_k: int = 16
+    dropout: float = 0.0  # model.dropout, in the FC stack, training only (FCStack)
 
-    def trunk(self, points: jax.Array) -> jax.Array:
+    def trunk(self, points: jax.Array, dropout_key: jax.Array | None = None) -> jax.Array:
         """(B, N, 3) → (B, fc[-1]); called from a subclass's compact ``__call__``."""
         chex.assert_rank(points, 3)
         feat = PointNetEncoder(self.encoder, self.sparse_grad, self.pool, tuple(self.local_scales),
                                tuple(self.edge), self.edge_k, name="encoder")(points)
-        return FCStack(self.fc, self.norm, name="fc")(feat)
+        return FCStack(self.fc, self.norm, self.dropout, name="fc")(feat, dropout_key)
 
 
 class BaseNet(OnePassNet):
@@ -434,8 +443,8 @@ class DirectionNet(OnePassNet):
     num_directions: int = 218  # len(direction_grid(3)); make_network passes the config's
 
     @nn.compact
-    def __call__(self, points: jax.Array) -> jax.Array:
-        logits = nn.Dense(self.num_directions, name="head")(self.trunk(points))
+    def __call__(self, points: jax.Array, dropout_key: jax.Array | None = None) -> jax.Array:
+        logits = nn.Dense(self.num_directions, name="head")(self.trunk(points, dropout_key))
         chex.assert_shape(logits, (points.shape[0], self.num_directions))
         return logits
 
@@ -488,5 +497,5 @@ def make_network(model_cfg: dict, num_actions: int):
         return DirectionEnsemble(members=nets, n_points=tuple(int(m["n_points"]) for m in members))
     if kind == "direction":
         return DirectionNet(num_directions=len(direction_grid(model_cfg.get("directions", 3))),
-                            pool=model_cfg.get("pool", "max"), **common)
+                            pool=model_cfg.get("pool", "max"), dropout=float(model_cfg.get("dropout", 0.0)), **common)
     raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic', 'basenet', 'scorer' or 'direction'")
