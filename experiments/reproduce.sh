@@ -305,4 +305,6 @@ for k in 1 4; do python experiments/table1.py --source sh3d --scans partial --mo
 # regularisation of the local classifier (its rules first: results/regularize_rule.md)
 python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
   --only weight_decay strong_augment cutout --workdir runs/ablate_local --out ablation_local_regularize
+python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
+  --only dropout --workdir runs/ablate_local --out ablation_local_dropout   # the fourth candidate (the rule's amendment)
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes
