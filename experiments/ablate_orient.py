@@ -23,6 +23,8 @@ import subprocess
 import sys
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the package, without an install
+
 VARIANTS = {
     # name: (overrides, what it tests)
     "axis_head": (["model.axis_head=True", "train.axis_coef=1.0", "eval.coarse=axis"],
@@ -103,14 +105,19 @@ def main():
              "answer alone) on the Sweet Home 3D validation split, complete and "
              "partial clouds (315 clouds, sphere rotations; do nothing 0.019, greedy oracle 1.000), against "
              "updates of the same schedule and seed", "",
-             f"| run | change against `{args.config}` | " + " | ".join(f"{m}" for m in marks) + " |",
-             "|---|---|" + "---|" * len(marks)]
+             f"| run | change against `{args.config}` | " + " | ".join(f"{m}" for m in marks)
+             + " | mean | wall s to the last |",
+             "|---|---|" + "---|" * (len(marks) + 2)]
     for name, rows in curves.items():
         what = "the reference" if name == "reference" else (VARIANTS[name][1] if name in VARIANTS else name)
         by = {r["update"]: r for r in rows}
+        at = [by[m]["val_acc15"] for m in marks if m in by]
         lines.append(f"| {name} | {what} | " + " | ".join(
-            f"{by[m]['val_acc15']:.3f}" if m in by else "" for m in marks) + " |")
-    lines += ["", f"`python {' '.join(sys.argv)}` ({took:.0f} s)"]
+            f"{by[m]['val_acc15']:.3f}" if m in by else "" for m in marks)
+            + f" | {sum(at) / max(1, len(at)):.3f} | {rows[-1].get('wall_s', 0.0) if rows else 0.0:.0f} |")
+    lines += ["", "mean: over the validations shown; wall s: the run's own clock at its last validation here "
+              "(training and validation; other jobs on the machine slow it)", "",
+              f"`python {' '.join(sys.argv)}` ({took:.0f} s)"]
     text = "\n".join(lines)
     print(text)
     os.makedirs("results", exist_ok=True)

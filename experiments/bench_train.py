@@ -25,7 +25,10 @@ import argparse
 import datetime
 import os
 import platform
+import sys
 import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the package, without an install
 
 import jax
 import jax.numpy as jnp

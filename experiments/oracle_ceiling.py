@@ -11,6 +11,10 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the package, without an install
 
 import jax
 import jax.numpy as jnp

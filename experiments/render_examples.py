@@ -10,6 +10,10 @@ agent's final R_Tᵀ, with the remaining error.  The samples are evenly spaced o
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the package, without an install
 
 import jax
 import jax.numpy as jnp

@@ -262,3 +262,30 @@ def test_calibrate_confidence_fits_on_validation_writes_beside_the_model_and_the
     pts = np.random.default_rng(0).normal(size=(200, 3)) * [1.0, 0.7, 0.4]
     assert o.calibration is not None and 0.0 <= o.orient_points(pts).p_correct <= 1.0
     assert Orienter(checkpoint=str(model), tta=4, axis_aligned=True).calibration is None  # no fit for TTA 4
+
+
+def test_ablation_table_averages_the_validations_from_another_folder(tmp_path):
+    """``ablate_orient.py --no-train`` tabulates runs that exist: the mean over the validations
+    each has, its wall clock, the reference first; run from another folder, where it writes
+    ``results/`` and ``assets/``."""
+    import subprocess
+
+    def run(name, accs):
+        os.makedirs(tmp_path / "runs" / name)
+        with open(tmp_path / "runs" / name / "metrics.jsonl", "w") as f:
+            for k, a in enumerate(accs, start=1):
+                f.write(json.dumps({"update": 500 * k, "wall_s": 10.0 * k, "val_acc15": a}) + "\n")
+                f.write(json.dumps({"update": 500 * k + 50, "loss": 1.0}) + "\n")  # a log line, no validation
+            f.write("{broken\n")  # a line cut by a kill is skipped
+    run("ref", [0.2, 0.4, 0.6])
+    run("dropout", [0.3, 0.3])
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    out = subprocess.run([sys.executable, os.path.join(REPO, "experiments", "ablate_orient.py"), "--no-train",
+                          "--reference", "runs/ref", "--workdir", "runs", "--only", "dropout", "--stop", "1500",
+                          "--out", "t"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    md = (tmp_path / "results" / "t.md").read_text()
+    assert "| reference | the reference | 0.200 | 0.400 | 0.600 | 0.400 | 30 |" in md
+    assert "| dropout | dropout of 0.3" in md and "| 0.300 | 0.300 |  | 0.300 | 20 |" in md
+    assert json.loads((tmp_path / "results" / "t.json").read_text())["variants"]["dropout"]["change"] == ["model.dropout=0.3"]
+    assert (tmp_path / "assets" / "t.png").stat().st_size > 1000
