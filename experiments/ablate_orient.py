@@ -48,6 +48,11 @@ VARIANTS = {
     "strong_augment": (["augment.noise_std=0.02", "augment.scale=0.3", "augment.density=3.0"],
                        "twice the jitter, scaling and uneven density (0.02, 0.3, 3.0 against 0.01, 0.15, 1.5)"),
     "dropout": (["model.dropout=0.3"], "dropout of 0.3 in the FC stack in training (model.dropout, as PointNet's classifier)"),
+    "furniture_heavy": (["data.mixture=[{'source': 'procedural', 'scan': 'complete', 'weight': 1.0}, "
+                         "{'source': 'procedural', 'scan': 'partial', 'weight': 1.0}, "
+                         "{'source': 'sh3d', 'weight': 3.0}, {'source': 'sh3d_partial', 'weight': 3.0}]"],
+                        "the mixture's weights: Sweet Home 3D (complete and partial) at 3 instead of 1.5 "
+                        "(configs/orient_local.py's mixture otherwise)"),
     "cutout": (["augment.cutout=0.3"],
                "a missing part in each drawn cloud: no points within r ~ U[0, 0.3] of a random point (augment.cutout)"),
 }
