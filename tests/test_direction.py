@@ -509,3 +509,5 @@ def test_dropout_drops_in_training_only_and_keeps_the_parameters():
     assert np.isfinite(float(m["loss"]))
     old = {**plain_cfg, "model": {k: v for k, v in plain_cfg["model"].items() if k != "dropout"}}
     assert fingerprint(plain_cfg) == fingerprint(old) != fingerprint(c)
+    with pytest.raises(ValueError, match="model.dropout is for the direction classifier"):
+        make_network({**load_config("tiny")["model"], "dropout": 0.3}, 5)  # an agent would ignore it silently

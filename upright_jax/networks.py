@@ -477,6 +477,8 @@ def ensemble_params(member_params) -> dict:
 
 def make_network(model_cfg: dict, num_actions: int):
     kind = model_cfg["kind"]
+    if float(model_cfg.get("dropout", 0.0)) > 0 and kind != "direction":
+        raise ValueError(f"model.dropout is for the direction classifier (model.kind = 'direction'), not {kind!r}")
     common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"],
                   sparse_grad=bool(model_cfg.get("sparse_grad", True)))
     common["local_scales"] = tuple(float(x) for x in model_cfg.get("local_scales") or ())
