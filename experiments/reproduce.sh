@@ -307,6 +307,8 @@ python experiments/ablate_orient.py --config configs/orient_local.py --reference
   --only weight_decay strong_augment cutout --workdir runs/ablate_local --out ablation_local_regularize
 python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
   --only dropout --workdir runs/ablate_local --out ablation_local_dropout   # the fourth candidate (the rule's amendment)
+python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
+  --only furniture_heavy --workdir runs/ablate_local --out ablation_local_mixture   # the fifth (the second amendment)
 # the shipped model's generalisation gap: train, validation and test splits of each collection it trained on
 python experiments/eval_suite.py --on sh3d:train sh3d:val sh3d:test zeroad:train zeroad:val zeroad:test \
   procedural:train procedural:val procedural:test flightgear:all --rotations sphere --tta 1 \
