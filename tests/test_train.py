@@ -282,14 +282,21 @@ def test_commands_end_to_end(tmp_path, tiny_data_path):
     assert all(rep2["baselines"][k]["n"] == 40 for k in rep2["baselines"])
 
 
+def _shown(r):
+    """An assertion message that keeps the command's whole stderr: printed, so pytest shows it under
+    "Captured stdout" however short its summary line (one check failed once under load)."""
+    print(f"exit {r.returncode}; stderr:\n{r.stderr}")
+    return f"exit {r.returncode}, see the captured stdout"
+
+
 def test_commands_reject_bad_input(tmp_path, tiny_data_path):
     # config typo
     r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "a"), "-o", "train.lrr=1")
-    assert r.returncode == 2 and "unknown config key 'train.lrr'" in r.stderr and "train.lr" in r.stderr, (r.returncode, r.stderr[-2000:])
+    assert r.returncode == 2 and "unknown config key 'train.lrr'" in r.stderr and "train.lr" in r.stderr, _shown(r)
     assert not (tmp_path / "a").exists()
     # missing checkpoint
     r = _cli("upright_jax.eval", "--checkpoint", str(tmp_path / "missing"))
-    assert r.returncode == 2 and "missing" in r.stderr and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
+    assert r.returncode == 2 and "missing" in r.stderr and "Traceback" not in r.stderr, _shown(r)
     # a dataset with a NaN cloud
     from upright_jax.data import load_dataset
 
@@ -300,20 +307,20 @@ def test_commands_reject_bad_input(tmp_path, tiny_data_path):
     np.savez(bad, points=pts, up=ds.up, category=ds.category, category_names=np.asarray(ds.category_names),
              name=ds.name, split=ds.split)
     r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "b"), "-o", f"data.source={bad}")
-    assert r.returncode == 2 and "nan.npz" in r.stderr and "NaN" in r.stderr, (r.returncode, r.stderr[-2000:])
+    assert r.returncode == 2 and "nan.npz" in r.stderr and "NaN" in r.stderr, _shown(r)
     assert not (tmp_path / "b" / "checkpoints").exists()
     # empty clouds
     empty = str(tmp_path / "empty.npz")
     np.savez(empty, points=np.zeros((4, 0, 3), np.float32), up=ds.up[:4], category=ds.category[:4],
              category_names=np.asarray(ds.category_names), name=ds.name[:4], split=ds.split[:4])
     r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "c"), "-o", f"data.source={empty}")
-    assert r.returncode == 2 and "empty.npz" in r.stderr and "empty" in r.stderr, (r.returncode, r.stderr[-2000:])
+    assert r.returncode == 2 and "empty.npz" in r.stderr and "empty" in r.stderr, _shown(r)
     # a corrupt checkpoint
     wd = tmp_path / "corrupt"
     (wd / "checkpoints" / "3").mkdir(parents=True)
     (wd / "checkpoints" / "3" / "junk").write_text("x")
     r = _cli("upright_jax.eval", "--checkpoint", str(wd))
-    assert r.returncode == 2 and str(wd) in r.stderr and "Traceback" not in r.stderr, (r.returncode, r.stderr[-2000:])
+    assert r.returncode == 2 and str(wd) in r.stderr and "Traceback" not in r.stderr, _shown(r)
 
 
 def test_sparse_maxpool_gradient_is_exact():
