@@ -170,3 +170,35 @@ def test_axis_aligned_inputs_get_an_exact_quarter_or_half_turn():
         Orienter(checkpoint=os.path.join(os.path.dirname(MODEL), "orient_tilted"), axis_aligned=True)
     with pytest.raises(OrientError, match="direction classifier"):
         Orienter(FixedUp([0.0, 0.0, 1.0]), axis_aligned=True)
+
+
+def test_reading_a_model_leaves_a_save_in_progress_and_starts_no_cleanup(tmp_path):
+    """Loading a model only reads: a save in progress beside it (orbax's temporary folder, as a
+    training run leaves one for the seconds a save takes) is still there afterwards, and the command
+    that reads a model exits without the traceback that a writer's background clean-up printed when
+    the process ended under it (the reason test_commands_reject_bad_input failed now and then)."""
+    import shutil
+    import subprocess
+    import sys
+
+    from upright_jax.checkpoint import find_checkpoint_dir, read_meta, saved_steps
+
+    d = tmp_path / "model"
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    shutil.copytree(os.path.join(repo, "assets", "models", "orient_tilted"), d)
+    steps = saved_steps(str(d))
+    in_progress = d / f"{steps[-1] + 1}.orbax-checkpoint-tmp-1797534000000000"
+    in_progress.mkdir()
+    (in_progress / "part").write_text("half-written")
+    assert find_checkpoint_dir(str(d)) == str(d) and read_meta(str(d))["step"] == steps[-1]
+    load_model(str(d))
+    assert (in_progress / "part").read_text() == "half-written"
+    assert saved_steps(str(d)) == steps
+    corrupt = tmp_path / "corrupt" / "checkpoints" / "3"
+    corrupt.mkdir(parents=True)
+    (corrupt / "junk").write_text("x")
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    for _ in range(3):
+        r = subprocess.run([sys.executable, "-m", "upright_jax.eval", "--checkpoint", str(tmp_path / "corrupt")],
+                           cwd=repo, capture_output=True, text=True, env=env, timeout=300)
+        assert r.returncode == 2 and "unreadable" in r.stderr and "Traceback" not in r.stderr, r.stderr

@@ -8,6 +8,7 @@ folder and renames it when complete, so a killed save leaves the previous one us
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import jax
@@ -22,9 +23,24 @@ class CheckpointError(RuntimeError):
 
 
 def _manager(directory: str, keep: int | None, create: bool = True) -> ocp.CheckpointManager:
+    """A manager that writes: the trainer's and an export's.  On opening it removes the temporary
+    folders of a save that was killed, so only a writer of that folder may open one."""
     opts = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create, enable_async_checkpointing=False,
                                         cleanup_tmp_directories=True)
     return ocp.CheckpointManager(os.path.abspath(directory), options=opts)
+
+
+@contextlib.contextmanager
+def _reader(directory: str):
+    """A read-only manager, closed on leaving: it creates, deletes and cleans up nothing, so reading
+    a run while it trains (eval, the orient tool, an export) cannot remove a save in progress."""
+    opts = ocp.CheckpointManagerOptions(create=False, read_only=True, cleanup_tmp_directories=False,
+                                        enable_async_checkpointing=False)
+    mngr = ocp.CheckpointManager(os.path.abspath(directory), options=opts)
+    try:
+        yield mngr
+    finally:
+        mngr.close()
 
 
 def _tree(state: TrainState) -> dict:
@@ -65,9 +81,9 @@ def export_model(ckpt_dir: str, out_dir: str, extra_meta: dict | None = None) ->
     Written to a temporary folder beside ``out_dir`` and renamed, so a killed export leaves the
     previous model whole.  ``out_dir`` also gets ``config.json``.  Returns ``out_dir``."""
     meta = read_meta(ckpt_dir)
-    src = _manager(ckpt_dir, None, create=False)
-    step = src.latest_step()
-    raw = src.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
+    with _reader(ckpt_dir) as src:
+        step = src.latest_step()
+        raw = src.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
     return _write_model(raw["params"], raw["step"], {**meta, **(extra_meta or {})}, out_dir)
 
 
@@ -169,15 +185,15 @@ def restore_params(ckpt_dir: str, template: TrainState, step: int | None = None)
     meta = read_meta(ckpt_dir, step)
     if not meta.get("params_only"):
         return restore(ckpt_dir, template, step)[0].params
-    mngr = _manager(ckpt_dir, None, create=False)
-    step = mngr.latest_step() if step is None else step
-    tree = {"params": template.params, "step": template.step}
-    abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, tree)
-    try:
-        out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
-    except Exception as e:
-        raise CheckpointError(f"{ckpt_dir}: model {step} is missing, corrupt or of another shape "
-                              f"({type(e).__name__}: {e})") from e
+    with _reader(ckpt_dir) as mngr:
+        step = mngr.latest_step() if step is None else step
+        tree = {"params": template.params, "step": template.step}
+        abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, tree)
+        try:
+            out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract)))
+        except Exception as e:
+            raise CheckpointError(f"{ckpt_dir}: model {step} is missing, corrupt or of another shape "
+                                  f"({type(e).__name__}: {e})") from e
     return out["state"]["params"]
 
 
@@ -203,43 +219,49 @@ def find_checkpoint_dir(path: str, which: str = "best") -> str:
         raise CheckpointError(f"{path}: no such checkpoint directory")
     for sub in ([which, "checkpoints", "best"] if which == "best" else ["checkpoints", "best"]):
         d = os.path.join(path, sub)
-        if os.path.isdir(d) and _manager(d, None, create=False).latest_step() is not None:
+        if os.path.isdir(d) and _latest_step(d) is not None:
             return d
-    if _manager(path, None, create=False).latest_step() is not None:
+    if _latest_step(path) is not None:
         return path
     raise CheckpointError(f"{path}: holds no checkpoint (expected best/ or checkpoints/ with a saved step)")
+
+
+def _latest_step(ckpt_dir: str) -> int | None:
+    with _reader(ckpt_dir) as mngr:
+        return mngr.latest_step()
 
 
 def saved_steps(ckpt_dir: str) -> list[int]:
     """The steps saved in a checkpoint folder (``checkpoints/`` or ``best/`` of a run), in order."""
     if not os.path.isdir(ckpt_dir):
         raise CheckpointError(f"{ckpt_dir}: no such checkpoint directory")
-    return sorted(int(s) for s in _manager(ckpt_dir, None, create=False).all_steps())
+    with _reader(ckpt_dir) as mngr:
+        return sorted(int(s) for s in mngr.all_steps())
 
 
 def read_meta(ckpt_dir: str, step: int | None = None) -> dict:
-    mngr = _manager(ckpt_dir, None, create=False)
-    step = mngr.latest_step() if step is None else step
-    if step is None:
-        raise CheckpointError(f"{ckpt_dir}: holds no checkpoint")
-    try:
-        return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
-    except Exception as e:
-        raise CheckpointError(f"{ckpt_dir}: checkpoint {step} is unreadable ({type(e).__name__}: {e})") from e
+    with _reader(ckpt_dir) as mngr:
+        step = mngr.latest_step() if step is None else step
+        if step is None:
+            raise CheckpointError(f"{ckpt_dir}: holds no checkpoint")
+        try:
+            return mngr.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"]
+        except Exception as e:
+            raise CheckpointError(f"{ckpt_dir}: checkpoint {step} is unreadable ({type(e).__name__}: {e})") from e
 
 
 def restore(ckpt_dir: str, template: TrainState, step: int | None = None) -> tuple[TrainState, dict]:
     """Restore into the structure of ``template``.  Raises ``CheckpointError`` naming the folder."""
-    mngr = _manager(ckpt_dir, None, create=False)
-    step = mngr.latest_step() if step is None else step
-    if step is None:
-        raise CheckpointError(f"{ckpt_dir}: holds no checkpoint")
-    abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, _tree(template))
-    try:
-        out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
-                                                         meta=ocp.args.JsonRestore()))
-    except Exception as e:
-        raise CheckpointError(f"{ckpt_dir}: checkpoint {step} is missing or corrupt ({type(e).__name__}: {e})") from e
+    with _reader(ckpt_dir) as mngr:
+        step = mngr.latest_step() if step is None else step
+        if step is None:
+            raise CheckpointError(f"{ckpt_dir}: holds no checkpoint")
+        abstract = jax.tree_util.tree_map(ocp.utils.to_shape_dtype_struct, _tree(template))
+        try:
+            out = mngr.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
+                                                             meta=ocp.args.JsonRestore()))
+        except Exception as e:
+            raise CheckpointError(f"{ckpt_dir}: checkpoint {step} is missing or corrupt ({type(e).__name__}: {e})") from e
     t = out["state"]
     key = np.asarray(t["key"])
     state = TrainState(t["params"], t["opt_state"], t["step"], jax.numpy.asarray(key, template.key.dtype))
