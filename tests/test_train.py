@@ -284,7 +284,9 @@ def test_commands_end_to_end(tmp_path, tiny_data_path):
 
 def _shown(r):
     """An assertion message that keeps the command's whole stderr: printed, so pytest shows it under
-    "Captured stdout" however short its summary line (one check failed once under load)."""
+    "Captured stdout" however short its summary line.  (The corrupt-checkpoint check failed now and
+    then under load: a reader's orbax clean-up thread printed a traceback as the process ended; reads
+    are read-only since, ``checkpoint._reader``.)"""
     print(f"exit {r.returncode}; stderr:\n{r.stderr}")
     return f"exit {r.returncode}, see the captured stdout"
 
