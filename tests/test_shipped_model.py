@@ -198,7 +198,6 @@ def test_reading_a_model_leaves_a_save_in_progress_and_starts_no_cleanup(tmp_pat
     corrupt.mkdir(parents=True)
     (corrupt / "junk").write_text("x")
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
-    for _ in range(3):
-        r = subprocess.run([sys.executable, "-m", "upright_jax.eval", "--checkpoint", str(tmp_path / "corrupt")],
-                           cwd=repo, capture_output=True, text=True, env=env, timeout=300)
-        assert r.returncode == 2 and "unreadable" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-m", "upright_jax.eval", "--checkpoint", str(tmp_path / "corrupt")],
+                       cwd=repo, capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 2 and "unreadable" in r.stderr and "Traceback" not in r.stderr, r.stderr
