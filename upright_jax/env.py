@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from .data.scans import CUBE_ROTATIONS  # noqa: F401 - the 24 turns between signed axes, host-side too
+from .data.scans import CUBE_ROTATIONS  # the 24 turns between signed axes, defined beside the host-side sampler
 
 Z = jnp.array([0.0, 0.0, 1.0], jnp.float32)
 ROTATION_SAMPLERS = ("hemisphere", "sphere", "cube", "none")
@@ -87,8 +87,6 @@ def sample_sphere_rotation(key: chex.PRNGKey) -> jax.Array:
     """Uniform over SO(3) (a normalised Gaussian quaternion)."""
     q = jax.random.normal(key, (4,), jnp.float32)
     return quaternion_matrix(q / jnp.linalg.norm(q))
-
-
 
 
 def sample_cube_rotation(key: chex.PRNGKey) -> jax.Array:

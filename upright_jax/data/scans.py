@@ -24,11 +24,14 @@ back end when ``embreex`` is installed (it is here), its pure-Python one otherwi
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from .dataset import DatasetError, normalize_cloud, resample
+
+if TYPE_CHECKING:  # trimesh is imported where a mesh is sampled: the rotation helpers (and env, which
+    import trimesh  # imports CUBE_ROTATIONS from here) do not pay for it at start-up
 
 SCAN_TYPES = ("complete", "partial", "single")
 ROTATIONS = ("hemisphere", "sphere", "cube", "none")
@@ -53,6 +56,8 @@ def complete(mesh: trimesh.Trimesh, n_points: int, rng: np.random.Generator) -> 
     """Uniform surface sampling (area-weighted), then normalised."""
     if not mesh.area > 0:
         raise DatasetError("mesh has no area")
+    import trimesh
+
     pts, _ = trimesh.sample.sample_surface(mesh, n_points, seed=int(rng.integers(2**31)))
     return normalize_cloud(resample(np.asarray(pts), n_points, rng))
 
