@@ -68,9 +68,14 @@ def load_set(item: str, config: dict):
     return ds
 
 
+Z = np.array([0.0, 0.0, 1.0])
+
+
 def outcomes(orienter, sets: dict, kind: str, seed: int, bar=None):
     """``(confidence, error in degrees, set label, do nothing's error)`` of every cloud, as the tool
     reports them; do nothing keeps the input's +z."""
+    from upright_jax.orient.geometry import angle_deg
+
     conf, err, label, still = [], [], [], []
     for item, ds in sets.items():
         clouds, truth = [], []
@@ -80,10 +85,9 @@ def outcomes(orienter, sets: dict, kind: str, seed: int, bar=None):
             truth.append(Q @ np.asarray(ds.up[i], np.float64))
         for s in range(0, len(clouds), 64):
             for r, t in zip(orienter.orient_clouds(clouds[s: s + 64]), truth[s: s + 64]):
-                t = t / np.linalg.norm(t)
                 conf.append(r.confidence)
-                err.append(float(np.degrees(np.arccos(np.clip(r.up @ t, -1.0, 1.0)))))
-                still.append(float(np.degrees(np.arccos(np.clip(t[2], -1.0, 1.0)))))
+                err.append(angle_deg(r.up, t))
+                still.append(angle_deg(Z, t))
                 label.append(item)
             if bar is not None:
                 bar.update(len(clouds[s: s + 64]))
@@ -169,8 +173,7 @@ def main(argv=None):
                                            "do_nothing_acc15": float((still[lab == item] <= THRESHOLD).mean()),
                                            "mean_raw": float(c[lab == item].mean()),
                                            "mean_calibrated": float(cal(c[lab == item]).mean())}
-                                    for item in test_sets},
-                        "_curves": (c, ok, cal(c))}
+                                    for item in test_sets}}
     if bar is not None:
         bar.close()
 
@@ -224,8 +227,6 @@ def main(argv=None):
                title=f"{key}: test sets, n = {res[key]['n_test']}")
         ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    for r in res.values():
-        r.pop("_curves")
     C.write_outputs(args.results, args.stem, md, {"checkpoint": os.path.relpath(ckpt), "fit_on": args.fit_on,
                                                   "test_on": args.test_on, "results": res,
                                                   "calibration_file": os.path.relpath(wrote) if wrote else None},
