@@ -716,6 +716,7 @@ def test_the_tool_reports_p_correct_from_the_models_calibration(tmp_path):
     """A model folder's ``calibration.json`` gives every result and report entry ``p_correct`` for the
     mode and TTA the tool runs with (None where it has no fit for them, or without the file), the
     summary counts the answers to check by hand, and a broken file is an error that names it."""
+    from upright_jax.orient.core import summary_line
     from upright_jax.orient.predict import CALIBRATION_FILE, Calibration
 
     model = tmp_path / "model"
@@ -736,7 +737,7 @@ def test_the_tool_reports_p_correct_from_the_models_calibration(tmp_path):
     rep = orient_files([str(d)], str(tmp_path / "o"), orienter(0.3), progress=False)
     assert all(np.isclose(e["p_correct"], 0.1 + 0.8 * (0.1 / 0.6), atol=1e-4) for e in rep["files"])  # rounded
     assert rep["summary"]["calibrated"] is True and rep["summary"]["to_check"] == 3
-    assert "3 to check by hand" in __import__("upright_jax.orient.core", fromlist=["x"]).summary_line(rep)
+    assert "3 to check by hand" in summary_line(rep)
     rep = orient_files([str(d)], str(tmp_path / "o2"), fixed(), progress=False)  # no model folder: no calibration
     assert all(e["p_correct"] is None for e in rep["files"]) and rep["summary"]["to_check"] == 0
     (model / CALIBRATION_FILE).write_text("{not json")
