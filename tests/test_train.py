@@ -418,6 +418,34 @@ def test_killed_save_leaves_previous_checkpoint_usable(tmp_path, tiny_data_path)
     assert int(r.step) == 0 and meta["step"] == 0
 
 
+def test_a_run_that_fails_closes_its_checkpoints_and_resumes(tmp_path, tiny_data_path, monkeypatch):
+    """An error in the loop (here: the learning curve's plot after the save at update 2) still closes
+    the writer managers, which finishes the save in flight, so ``--resume`` goes on from it."""
+    import upright_jax.train as train_mod
+
+    cfg = tiny(tiny_data_path, "train.num_updates=4", "checkpoint.every=2", "eval.every=2")
+    closed = []
+    real_close = Checkpointer.close
+
+    def spy(self):
+        closed.append(True)
+        real_close(self)
+
+    def broken_plot(*a, **k):
+        raise RuntimeError("plotting failed")
+
+    monkeypatch.setattr(Checkpointer, "close", spy)
+    monkeypatch.setattr(train_mod, "plot_curve", broken_plot)
+    with pytest.raises(RuntimeError, match="plotting failed"):
+        train(cfg, str(tmp_path / "run"), progress=False)
+    assert closed == [True]
+    monkeypatch.undo()
+    s = make_trainer(cfg).init(jax.random.PRNGKey(0))
+    assert int(restore(find_checkpoint_dir(str(tmp_path / "run"), "latest"), s)[0].step) == 2
+    train(cfg, str(tmp_path / "run"), resume=True, progress=False)
+    assert int(restore(find_checkpoint_dir(str(tmp_path / "run"), "latest"), s)[0].step) == 4
+
+
 def test_robust_tta_mean_ignores_a_flipped_copy():
     from upright_jax.eval import robust_mean
 

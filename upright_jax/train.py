@@ -185,140 +185,142 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     network, env_params = trainer.network, trainer.env_params
     state = steps.init(jax.random.PRNGKey(config["seed"]))
     ckpt = Checkpointer(workdir, keep=config["checkpoint"]["keep"])
-    metrics_path = os.path.join(workdir, "metrics.jsonl")
-    rows: list[dict] = []
-    best = -1.0
-    resuming = resume and ckpt.latest_step() is not None
-    if tc.get("init_from") and not resuming:
-        state = state._replace(params=steps.place(init_params(tc["init_from"], steps.local(state))))
+    try:  # the managers close (and finish a save in flight) however the run ends
+        metrics_path = os.path.join(workdir, "metrics.jsonl")
+        rows: list[dict] = []
+        best = -1.0
+        resuming = resume and ckpt.latest_step() is not None
+        if tc.get("init_from") and not resuming:
+            state = state._replace(params=steps.place(init_params(tc["init_from"], steps.local(state))))
+            if primary:
+                print(f"parameters from {tc['init_from']} (train.init_from); a fresh optimiser and schedule")
+        if resuming:
+            # a save of any device count: replicated state is saved once, restored onto these devices
+            state = steps.place(restore(os.path.join(workdir, "checkpoints"), state)[0])
+            rows = [r for r in read_metrics(metrics_path) if r["update"] <= int(state.step)]
+            best = max([r["val_acc15"] + r["val_acc5"] for r in rows if "val_acc15" in r], default=-1.0)
+            if primary:
+                print(f"resumed {workdir} at update {int(state.step)}" + (f" on {n_dev} devices" if n_dev > 1 else ""))
+        parallel.sync("train: metrics read")
         if primary:
-            print(f"parameters from {tc['init_from']} (train.init_from); a fresh optimiser and schedule")
-    if resuming:
-        # a save of any device count: replicated state is saved once, restored onto these devices
-        state = steps.place(restore(os.path.join(workdir, "checkpoints"), state)[0])
-        rows = [r for r in read_metrics(metrics_path) if r["update"] <= int(state.step)]
-        best = max([r["val_acc15"] + r["val_acc5"] for r in rows if "val_acc15" in r], default=-1.0)
-        if primary:
-            print(f"resumed {workdir} at update {int(state.step)}" + (f" on {n_dev} devices" if n_dev > 1 else ""))
-    parallel.sync("train: metrics read")
-    if primary:
-        write_metrics(metrics_path, rows)
+            write_metrics(metrics_path, rows)
 
-    points, up = steps.place((train_ds.points, train_ds.up))
-    weights = steps.place(train_pool.weights) if len(entries) > 1 else None
-    n_val = min(config["eval"]["n_val"], len(val_ds))
-    vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
-    val_key = (id(trainer), config["eval"].get("coarse", "none"), json.dumps(kind_settings(config), sort_keys=True))
-    # the same (cached) trainer validates with the same compiled function
-    val_run = memo(_VAL_RUNS, val_key, lambda: (trainer, make_batch_eval(
-        network, env_params, config["model"]["kind"], config["env"]["n_points"], coarse=val_key[1],
-        scorer=kind_settings(config))))[1]
+        points, up = steps.place((train_ds.points, train_ds.up))
+        weights = steps.place(train_pool.weights) if len(entries) > 1 else None
+        n_val = min(config["eval"]["n_val"], len(val_ds))
+        vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
+        val_key = (id(trainer), config["eval"].get("coarse", "none"), json.dumps(kind_settings(config), sort_keys=True))
+        # the same (cached) trainer validates with the same compiled function
+        val_run = memo(_VAL_RUNS, val_key, lambda: (trainer, make_batch_eval(
+            network, env_params, config["model"]["kind"], config["env"]["n_points"], coarse=val_key[1],
+            scorer=kind_settings(config))))[1]
 
-    def steps_per_update(step):  # environment steps (network passes on a cloud) per update
-        if config["model"]["kind"] in ("basenet", "direction"):
-            return tc["num_envs"]
-        if config["model"]["kind"] == "scorer":
-            return tc["num_envs"] * config["scorer"]["views"]
-        if step < trainer.pretrain_updates:
-            return config["oracle"]["pretrain_batch"]
-        return tc["num_envs"] * env_params.t_max
+        def steps_per_update(step):  # environment steps (network passes on a cloud) per update
+            if config["model"]["kind"] in ("basenet", "direction"):
+                return tc["num_envs"]
+            if config["model"]["kind"] == "scorer":
+                return tc["num_envs"] * config["scorer"]["views"]
+            if step < trainer.pretrain_updates:
+                return config["oracle"]["pretrain_batch"]
+            return tc["num_envs"] * env_params.t_max
 
-    def env_steps(step):
-        pre = min(step, trainer.pretrain_updates)
-        return pre * steps_per_update(0) + (step - pre) * steps_per_update(step)
+        def env_steps(step):
+            pre = min(step, trainer.pretrain_updates)
+            return pre * steps_per_update(0) + (step - pre) * steps_per_update(step)
 
-    def validate():  # on process 0's first device; every process gets its figures
-        if primary:
-            err = evaluate_errors(val_run, steps.local(state.params), val_ds.points[vsel], val_ds.up[vsel],
-                                  seed=12345, batch=min(config["eval"]["batch"], n_val))
-            s, i, o = summarize(err["agent"]), summarize(err["identity"]), summarize(err["oracle"])
-            out = {"val_acc15": s["acc15"], "val_acc10": s["acc10"], "val_acc5": s["acc5"],
-                   "val_err_deg": s["mean_err_deg"], "val_identity_acc15": i["acc15"],
-                   "val_oracle_acc15": o["acc15"]}
-        else:
-            out = dict.fromkeys(("val_acc15", "val_acc10", "val_acc5", "val_err_deg", "val_identity_acc15",
-                                 "val_oracle_acc15"), 0.0)
-        return parallel.broadcast(out)
-
-    def out_of_time():  # process 0's clock decides, so that all processes stop at the same update
-        return bool(parallel.broadcast(limit_s > 0 and time.time() - t0 > limit_s))
-
-    from tqdm import tqdm
-
-    start = int(state.step)
-    total = int(tc["num_updates"])
-    limit_s = float(tc["time_limit_minutes"]) * 60.0
-    bar = tqdm(total=total, initial=start, unit="upd", dynamic_ncols=True, disable=not progress,
-               desc=config["name"])
-    t0 = t_log = time.time()
-    wall0 = rows[-1]["wall_s"] if rows else 0.0
-    last_val: dict = {}
-    log_every, eval_every, ckpt_every = config["log"]["every"], config["eval"]["every"], config["checkpoint"]["every"]
-    acc_window: list = []
-    while int(state.step) < total:
-        state, m = (pretrain if int(state.step) < trainer.pretrain_updates else update)(state, points, up, weights)
-        step = int(state.step)
-        acc_window.append(m)
-        bar.update(1)
-        if step % log_every == 0 or step == total:
-            ms = jax.device_get(acc_window)
-            acc_window = []
-            keys = sorted(set.intersection(*(set(x) for x in ms)))
-            mean = {k: float(np.mean([x[k] for x in ms])) for k in keys}
-            now = time.time()
-            elapsed = now - t0
-            rate = len(ms) / max(now - t_log, 1e-9)  # updates/s over this logging window
-            t_log = now
-            phase = ("pretrain" if step <= trainer.pretrain_updates else "rollout") if config["model"]["kind"] == "actor_critic" \
-                else "supervised"  # BaseNet and the tilt critic: one phase, no rollouts
-            row = {"update": step, "env_steps": env_steps(step), "wall_s": wall0 + elapsed, "phase": phase}
-            if n_dev > 1:
-                row["devices"] = n_dev
-            if "acc15" in mean:
-                row["train_acc15"] = mean.pop("acc15")
-            row.update(mean)
-            if step % eval_every == 0 or step == total:
-                last_val = validate()
-                row.update(last_val)
-                score = last_val["val_acc15"] + last_val["val_acc5"]
-                if score > best:
-                    best = score
-                    ckpt.save(state, config, best=True, metrics=last_val)
-            rows.append(row)
+        def validate():  # on process 0's first device; every process gets its figures
             if primary:
-                with open(metrics_path, "a") as f:
-                    f.write(json.dumps(row) + "\n")
-            post = {"phase": phase, "env_steps/s": f"{rate * steps_per_update(step - 1):.0f}"}
-            if "reward" in mean:
-                post["reward"] = f"{mean['reward']:.2f}"
-            if "train_acc15" in row:
-                post["acc15"] = f"{row['train_acc15']:.2f}"
-            if "oracle_agree" in mean:
-                post["agree"] = f"{mean['oracle_agree']:.2f}"
-            if n_dev > 1:
-                post["devices"] = n_dev
-            if last_val:
-                post["val15/5"] = f"{last_val['val_acc15']:.2f}/{last_val['val_acc5']:.2f}"
-            bar.set_postfix(post)
-        if step % ckpt_every == 0 or step == total:
-            ckpt.save(state, config)  # every process: orbax writes multi-host saves together
-            if primary:
-                plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
-        if tc.get("stop_at_update") and step >= int(tc["stop_at_update"]):
-            if primary:
-                print(f"\nstopped at update {step} (train.stop_at_update)")
-            break
-        if limit_s and out_of_time():
-            if primary:
-                print(f"\ntime limit of {tc['time_limit_minutes']} min reached at update {step}")
-            break
-    bar.close()
-    if not last_val or rows[-1].get("update") != int(state.step):
-        last_val = validate()
-    ckpt.save(state, config)
-    if best < 0:
-        ckpt.save(state, config, best=True, metrics=last_val)
-    ckpt.close()
+                err = evaluate_errors(val_run, steps.local(state.params), val_ds.points[vsel], val_ds.up[vsel],
+                                      seed=12345, batch=min(config["eval"]["batch"], n_val))
+                s, i, o = summarize(err["agent"]), summarize(err["identity"]), summarize(err["oracle"])
+                out = {"val_acc15": s["acc15"], "val_acc10": s["acc10"], "val_acc5": s["acc5"],
+                       "val_err_deg": s["mean_err_deg"], "val_identity_acc15": i["acc15"],
+                       "val_oracle_acc15": o["acc15"]}
+            else:
+                out = dict.fromkeys(("val_acc15", "val_acc10", "val_acc5", "val_err_deg", "val_identity_acc15",
+                                     "val_oracle_acc15"), 0.0)
+            return parallel.broadcast(out)
+
+        def out_of_time():  # process 0's clock decides, so that all processes stop at the same update
+            return bool(parallel.broadcast(limit_s > 0 and time.time() - t0 > limit_s))
+
+        from tqdm import tqdm
+
+        start = int(state.step)
+        total = int(tc["num_updates"])
+        limit_s = float(tc["time_limit_minutes"]) * 60.0
+        bar = tqdm(total=total, initial=start, unit="upd", dynamic_ncols=True, disable=not progress,
+                   desc=config["name"])
+        t0 = t_log = time.time()
+        wall0 = rows[-1]["wall_s"] if rows else 0.0
+        last_val: dict = {}
+        log_every, eval_every, ckpt_every = config["log"]["every"], config["eval"]["every"], config["checkpoint"]["every"]
+        acc_window: list = []
+        while int(state.step) < total:
+            state, m = (pretrain if int(state.step) < trainer.pretrain_updates else update)(state, points, up, weights)
+            step = int(state.step)
+            acc_window.append(m)
+            bar.update(1)
+            if step % log_every == 0 or step == total:
+                ms = jax.device_get(acc_window)
+                acc_window = []
+                keys = sorted(set.intersection(*(set(x) for x in ms)))
+                mean = {k: float(np.mean([x[k] for x in ms])) for k in keys}
+                now = time.time()
+                elapsed = now - t0
+                rate = len(ms) / max(now - t_log, 1e-9)  # updates/s over this logging window
+                t_log = now
+                phase = ("pretrain" if step <= trainer.pretrain_updates else "rollout") if config["model"]["kind"] == "actor_critic" \
+                    else "supervised"  # BaseNet and the tilt critic: one phase, no rollouts
+                row = {"update": step, "env_steps": env_steps(step), "wall_s": wall0 + elapsed, "phase": phase}
+                if n_dev > 1:
+                    row["devices"] = n_dev
+                if "acc15" in mean:
+                    row["train_acc15"] = mean.pop("acc15")
+                row.update(mean)
+                if step % eval_every == 0 or step == total:
+                    last_val = validate()
+                    row.update(last_val)
+                    score = last_val["val_acc15"] + last_val["val_acc5"]
+                    if score > best:
+                        best = score
+                        ckpt.save(state, config, best=True, metrics=last_val)
+                rows.append(row)
+                if primary:
+                    with open(metrics_path, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+                post = {"phase": phase, "env_steps/s": f"{rate * steps_per_update(step - 1):.0f}"}
+                if "reward" in mean:
+                    post["reward"] = f"{mean['reward']:.2f}"
+                if "train_acc15" in row:
+                    post["acc15"] = f"{row['train_acc15']:.2f}"
+                if "oracle_agree" in mean:
+                    post["agree"] = f"{mean['oracle_agree']:.2f}"
+                if n_dev > 1:
+                    post["devices"] = n_dev
+                if last_val:
+                    post["val15/5"] = f"{last_val['val_acc15']:.2f}/{last_val['val_acc5']:.2f}"
+                bar.set_postfix(post)
+            if step % ckpt_every == 0 or step == total:
+                ckpt.save(state, config)  # every process: orbax writes multi-host saves together
+                if primary:
+                    plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
+            if tc.get("stop_at_update") and step >= int(tc["stop_at_update"]):
+                if primary:
+                    print(f"\nstopped at update {step} (train.stop_at_update)")
+                break
+            if limit_s and out_of_time():
+                if primary:
+                    print(f"\ntime limit of {tc['time_limit_minutes']} min reached at update {step}")
+                break
+        bar.close()
+        if not last_val or rows[-1].get("update") != int(state.step):
+            last_val = validate()
+        ckpt.save(state, config)
+        if best < 0:
+            ckpt.save(state, config, best=True, metrics=last_val)
+    finally:
+        ckpt.close()
     if primary:
         plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
         print(f"done: {int(state.step)} updates in {time.time() - t0:.0f} s"
