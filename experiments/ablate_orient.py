@@ -53,6 +53,13 @@ VARIANTS = {
                          "{'source': 'sh3d', 'weight': 3.0}, {'source': 'sh3d_partial', 'weight': 3.0}]"],
                         "the mixture's weights: Sweet Home 3D (complete and partial) at 3 instead of 1.5 "
                         "(configs/orient_local.py's mixture otherwise)"),
+    "furniture_half": (["data.mixture=[{'source': 'procedural', 'scan': 'complete', 'weight': 1.0}, "
+                        "{'source': 'procedural', 'scan': 'partial', 'weight': 1.0}, "
+                        "{'source': 'sh3d_half', 'label': 'sh3d', 'weight': 1.5}, "
+                        "{'source': 'sh3d_partial_half', 'label': 'sh3d_partial', 'weight': 1.5}]"],
+                       "half of Sweet Home 3D's training shapes (`python -m upright_jax.data subset --train-fraction 0.5`: "
+                       "328 of 677, by name; the validation split unchanged), at the same weights: is furniture "
+                       "validation limited by the number of training shapes?"),
     "cutout": (["augment.cutout=0.3"],
                "a missing part in each drawn cloud: no points within r ~ U[0, 0.3] of a random point (augment.cutout)"),
 }

@@ -6,6 +6,7 @@
         --n-points 2048 --out data/modelnet40.npz
     python -m upright_jax.data build --source zeroad --root /tmp/pkgs/0ad-data --out data/zeroad.npz
     python -m upright_jax.data info data/flightgear.npz
+    python -m upright_jax.data subset data/sh3d.npz --train-fraction 0.5 --out data/sh3d_half.npz
 
 Errors (a missing folder, an unreadable file, an empty result) print one line on stderr naming the
 file and exit with status 2.
@@ -50,6 +51,12 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--rotation", default=None, choices=("hemisphere", "sphere"), help="single: pose distribution")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.add_argument("--out", required=True)
+    t = sub.add_parser("subset", help="keep a fraction of the train split's shapes (by name); val and test unchanged")
+    t.add_argument("file")
+    t.add_argument("--train-fraction", type=float, required=True,
+                   help="the fraction of training shapes kept, chosen by a hash of the name (every cloud of a kept "
+                        "name is kept, so complete and partial subsets agree)")
+    t.add_argument("--out", required=True)
     i = sub.add_parser("info", help="print a dataset file's summary")
     i.add_argument("file")
     return ap
@@ -115,6 +122,36 @@ def _build(a) -> int:
     return 0
 
 
+def train_subset(ds, fraction: float):
+    """``ds`` with only the training shapes whose name hashes below ``fraction`` (BLAKE2b with its
+    own salt, so independent of the split's hash); validation and test clouds are all kept.  The
+    same names are kept from every dataset of a collection (complete, partial, single scans)."""
+    import hashlib
+
+    import numpy as np
+
+    if not 0.0 < fraction <= 1.0:
+        raise DatasetError(f"--train-fraction must be in (0, 1], got {fraction}")
+    h = np.array([int.from_bytes(hashlib.blake2b(str(n).encode(), digest_size=8, salt=b"subset").digest(), "big")
+                  for n in ds.name], np.float64) / 2.0**64
+    keep = (ds.split != 0) | (h < fraction)
+    if not (keep & (ds.split == 0)).any():
+        raise DatasetError(f"{ds.source}: no training shape is left at --train-fraction {fraction}")
+    return ds.subset(keep)
+
+
+def _subset(a) -> int:
+    if os.path.abspath(a.out) == os.path.abspath(a.file):
+        raise DatasetError(f"{a.out}: --out is the input file; write the subset elsewhere")
+    ds = load_dataset(a.file)
+    sub = train_subset(ds, a.train_fraction)
+    save_dataset(sub, a.out)
+    n = lambda d: len(set(d.name[d.split == 0].tolist()))  # noqa: E731
+    print(f"{a.file}: kept {n(sub)} of {n(ds)} training shapes ({int((sub.split == 0).sum())} clouds), every val "
+          f"and test cloud -> {a.out}", file=sys.stderr)
+    return 0
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr if file is None else file, flush=True)
 
@@ -128,6 +165,8 @@ def main(argv=None) -> int:
             print(ds.summary())
             print(f"prerotated={ds.prerotated}")
             return 0
+        if a.cmd == "subset":
+            return _subset(a)
         return _build(a)
     except (DatasetError, ValueError) as e:  # DatasetError is a ValueError
         print(f"error: {e}", file=sys.stderr)
