@@ -79,10 +79,11 @@ def mesh_sources(loader, **kw):
     return got["sources"], got["kw"]
 
 
-def test_meshes(loader, roots, max_files: int):
+def test_meshes(loader, roots, max_files: int, only_split: int | None = 2):
     """``[(name, category, upright Trimesh)]`` of the collection's test split (``split_by_name`` of
-    each source's group, as ``build_dataset`` does), in its build order; duplicates (same vertex
-    and face counts and relative extents) are kept once when the loader dedupes."""
+    each source's group, as ``build_dataset`` does; ``only_split=None``: every mesh), in its build order;
+    duplicates (same vertex and face counts and relative extents) are kept once when the loader
+    dedupes."""
     from upright_jax.data import loaders
 
     sources, kw = mesh_sources(loader, root=roots)
@@ -91,7 +92,7 @@ def test_meshes(loader, roots, max_files: int):
     split = split_by_name(groups)
     out, seen = [], set()
     for s, sp in zip(sources, split):
-        if (s.split if s.split is not None else sp) != 2:
+        if only_split is not None and (s.split if s.split is not None else sp) != only_split:
             continue
         try:
             m = s.load()
@@ -359,6 +360,13 @@ def main():
     ap.add_argument("--tta", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--sh3d-root", default=os.path.join(PKGS, "sweethome3d-furniture"))
+    ap.add_argument("--sh3d-default-root", default=os.path.join(PKGS, "sweethome3d", "usr", "share", "sweethome3d",
+                                                                "sweethome3d.jar"),
+                    help="the application's jar (package sweethome3d), for --collections sh3d_default")
+    ap.add_argument("--collections", nargs="+", default=["sh3d", "flightgear"],
+                    choices=["sh3d", "flightgear", "sh3d_default"],
+                    help="sh3d, flightgear: their test splits; sh3d_default: every model of Sweet Home 3D's own "
+                         "default catalog, a collection no model trained on (calibration pools what is run)")
     ap.add_argument("--fg-root", nargs="+",
                     default=[os.path.join(PKGS, "flightgear-data-models"), os.path.join(PKGS, "flightgear-data-ai")])
     ap.add_argument("--speed-files", type=int, default=200)
@@ -380,14 +388,23 @@ def main():
 
     tmp_ctx = None if args.keep else tempfile.TemporaryDirectory(prefix="orient_files_")
     tmp = args.keep or tmp_ctx.name
-    print("collecting test-split meshes ...", flush=True)
-    sh3d = test_meshes(load_sweethome3d, args.sh3d_root, args.max_files)
-    fg = test_meshes(load_flightgear, args.fg_root, args.max_files)
-    print(f"  Sweet Home 3D: {len(sh3d)} test meshes; FlightGear: {len(fg)}", flush=True)
-    sets = {"Sweet Home 3D test, meshes": ("obj", sh3d), "FlightGear test, meshes": ("glb", fg),
-            "Sweet Home 3D test, partial scans": ("ply_scan", sh3d), "FlightGear test, partial scans": ("ply_scan", fg)}
-    keys = {"Sweet Home 3D test, meshes": "sh3d_mesh", "FlightGear test, meshes": "fg_mesh",
-            "Sweet Home 3D test, partial scans": "sh3d_scan", "FlightGear test, partial scans": "fg_scan"}
+    print("collecting meshes ...", flush=True)
+    # (label, format, key, meshes) in the table's order: meshes first, then their partial scans
+    collections = {"sh3d": ("Sweet Home 3D test", "obj", "sh3d",
+                            lambda: test_meshes(load_sweethome3d, args.sh3d_root, args.max_files)),
+                   "flightgear": ("FlightGear test", "glb", "fg",
+                                  lambda: test_meshes(load_flightgear, args.fg_root, args.max_files)),
+                   "sh3d_default": ("Sweet Home 3D default catalog (never trained on), all", "obj", "sh3dd",
+                                    lambda: test_meshes(load_sweethome3d, args.sh3d_default_root, args.max_files,
+                                                        only_split=None))}
+    got = {c: collections[c][3]() for c in args.collections}
+    print("  " + "; ".join(f"{collections[c][0]}: {len(m)} meshes" for c, m in got.items()), flush=True)
+    sets, keys = {}, {}
+    for kind, fmt_of in (("meshes", None), ("partial scans", "ply_scan")):
+        for c, meshes in got.items():
+            label, fmt, key, _ = collections[c]
+            sets[f"{label}, {kind}"] = (fmt_of or fmt, meshes)
+            keys[f"{label}, {kind}"] = f"{key}_{'scan' if fmt_of else 'mesh'}"
     files = write_sets(tmp, {keys[k]: v for k, v in sets.items()}, args.seed, args.rotations)
     folder = os.path.join(tmp, "files")
     print(f"wrote {sum(len(v) for v in files.values())} files to {folder}; running the tool ...", flush=True)

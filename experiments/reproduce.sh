@@ -19,6 +19,11 @@ done
 # 0 A.D.'s objects (apt-get download 0ad-data && dpkg -x 0ad-data_*.deb $PKGS/0ad-data)
 python -m upright_jax.data build --source zeroad --root "$PKGS/0ad-data" --out data/zeroad.npz
 python -m upright_jax.data build --source zeroad --root "$PKGS/0ad-data" --scan partial --n-points 1024 --scans-per-mesh 4 --out data/zeroad_partial.npz
+# Sweet Home 3D's default catalog, in the application's jar (apt-get download sweethome3d && dpkg -x sweethome3d_*.deb $PKGS/sweethome3d):
+# a collection no model trains on (2026-12-17)
+J="$PKGS/sweethome3d/usr/share/sweethome3d/sweethome3d.jar"
+python -m upright_jax.data build --source sweethome3d --root "$J" --out data/sh3d_default.npz
+python -m upright_jax.data build --source sweethome3d --root "$J" --scan partial --n-points 1024 --scans-per-mesh 4 --out data/sh3d_default_partial.npz
 python -m upright_jax.data build --source procedural --n-shapes 10000 --n-points 2048 --out data/procedural10k.npz
 python -m upright_jax.data build --source procedural --scan partial --n-shapes 4000 --n-points 1024 --out data/procedural_partial.npz
 python -m upright_jax.data build --source procedural --scan single --n-shapes 4000 --n-points 1024 --out data/procedural_single.npz
@@ -313,4 +318,16 @@ python experiments/ablate_orient.py --config configs/orient_local.py --reference
 python experiments/eval_suite.py --on sh3d:train sh3d:val sh3d:test zeroad:train zeroad:val zeroad:test \
   procedural:train procedural:val procedural:test flightgear:all --rotations sphere --tta 1 \
   --md results/generalization_gap.md --json results/generalization_gap.json
+# a collection no model trained on: Sweet Home 3D's own default catalog (2026-12-17, late evening)
+python experiments/near_duplicates.py data/sh3d_default.npz data/sh3d.npz \
+  --files "$PKGS/sweethome3d/usr/share/sweethome3d/sweethome3d.jar" "$PKGS/sweethome3d-furniture" \
+  --md results/near_duplicates_sh3d_default.md
+python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d_default:all sh3d_default_partial:all \
+  --rotations sphere hemisphere --tta 1 --baselines --per-category \
+  --json results/unseen_sh3d_default_orient.json --md results/unseen_sh3d_default_orient.md
+python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on sh3d_default:all sh3d_default_partial:all \
+  --rotations hemisphere --tta 1 --baselines --per-category \
+  --json results/unseen_sh3d_default_orient_tilted.json --md results/unseen_sh3d_default_orient_tilted.md
+python experiments/ambiguity.py --on sh3d_default:all --out results/ambiguity_sh3d_default
+python experiments/orient_files.py --collections sh3d_default --skip-speed --out results/orient_files_sh3d_default
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes

@@ -13,7 +13,7 @@ import trimesh
 
 from upright_jax.data import ac3d, loaders
 from upright_jax.data.__main__ import main as cli_main
-from upright_jax.data.dataset import SPLITS, DatasetError, load_dataset
+from upright_jax.data.dataset import SPLITS, DatasetError, load_dataset, save_dataset, split_by_name
 
 N = 256
 
@@ -506,6 +506,27 @@ def test_sweethome3d_model_rotation_and_size(tmp_path):
         assert apex_is_up(p)  # the apex ends at +Z in both entries
 
 
+def test_sweethome3d_reads_the_default_catalog_in_the_applications_jar(tmp_path):
+    jar = tmp_path / "usr" / "share" / "sweethome3d" / "sweethome3d.jar"
+    jar.parent.mkdir(parents=True)
+    with zipfile.ZipFile(jar, "w") as z:
+        z.writestr("com/eteks/sweethome3d/io/DefaultFurnitureCatalog.properties", PROPS)
+        z.writestr("com/eteks/sweethome3d/io/Other.class", b"\xca\xfe")
+        z.writestr("tall/cone_zup.obj", obj_text(cone_up("+z")))
+        z.writestr("plain/sub/cone_yup.obj", obj_text(cone_up("+y")))
+    ds = loaders.load_sweethome3d(jar, **build_kw())  # the jar named as a file
+    assert sorted(ds.name) == ["sweethome3d/Test#plain", "sweethome3d/Test#tallthing"]
+    assert all(apex_is_up(p) for p in ds.points)  # the same rotation and size as in a plug-in catalog
+    with pytest.raises(DatasetError, match="no Sweet Home 3D furniture catalogs"):
+        loaders.load_sweethome3d(jar.parent, **build_kw())  # a folder's jars are not read: its .sh3f only
+    bad = tmp_path / "empty.jar"
+    with zipfile.ZipFile(bad, "w") as z:
+        z.writestr("x.txt", "no catalog")
+    with pytest.warns(loaders.SkippedMeshWarning, match="empty.jar: skipped catalog"):
+        with pytest.raises(DatasetError, match="no furniture entries"):
+            loaders.load_sweethome3d(bad, **build_kw())
+
+
 def test_sweethome3d_missing_package_says_what_to_run(tmp_path, monkeypatch):
     monkeypatch.delenv(loaders.SH3D_ENV, raising=False)
     with pytest.raises(DatasetError) as e:
@@ -672,6 +693,41 @@ def test_cli_build_info_and_errors(tmp_path, capsys):
     bad.write_bytes(b"not a zip")
     assert cli_main(["info", str(bad)]) == 2
     assert str(bad) in capsys.readouterr().err
+
+
+def test_cli_subset_keeps_val_and_test_and_the_same_names_across_scan_types(tmp_path, capsys):
+    from upright_jax.data.__main__ import train_subset
+    from upright_jax.data.dataset import ShapeDataset
+
+    rng = np.random.default_rng(0)
+    names = np.array([f"shape{i}" for i in range(200)])
+
+    def ds(k):  # k clouds a name, as a partial dataset holds several scans of each shape
+        n = np.repeat(names, k)
+        return ShapeDataset(points=rng.normal(size=(len(n), 16, 3)).astype(np.float32),
+                            up=np.tile(np.float32([0, 0, 1]), (len(n), 1)), category=np.zeros(len(n), np.int32),
+                            category_names=["c"], name=n, split=split_by_name(n), source="t")
+    full, part = ds(1), ds(4)
+    half, half_p = train_subset(full, 0.5), train_subset(part, 0.5)
+    for a, b in ((full, half), (part, half_p)):
+        for s in (1, 2):  # val and test: every cloud, in order
+            np.testing.assert_array_equal(a.points[a.split == s], b.points[b.split == s])
+    kept = set(half.name[half.split == 0])
+    assert kept == set(half_p.name[half_p.split == 0])  # the same shapes from both
+    n_train = int((full.split == 0).sum())
+    assert 0.35 * n_train < len(kept) < 0.65 * n_train
+    assert train_subset(full, 1.0).points.shape == full.points.shape
+    with pytest.raises(DatasetError, match="train-fraction"):
+        train_subset(full, 0.0)
+    src = tmp_path / "full.npz"
+    save_dataset(full, str(src))
+    before = src.read_bytes()
+    assert cli_main(["subset", str(src), "--train-fraction", "0.5", "--out", str(src)]) == 2
+    assert "is the input file" in capsys.readouterr().err and src.read_bytes() == before  # never overwritten
+    out = tmp_path / "half.npz"
+    assert cli_main(["subset", str(src), "--train-fraction", "0.5", "--out", str(out)]) == 0
+    assert f"kept {len(kept)} of {n_train} training shapes" in capsys.readouterr().err
+    assert set(load_dataset(str(out)).name) == set(half.name)
 
 
 def test_cli_subprocess_exit_code(tmp_path):

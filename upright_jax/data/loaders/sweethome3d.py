@@ -143,16 +143,22 @@ SH3D_ENV = "UPRIGHT_SH3D_ROOT"
 SH3D_DEFAULT = "/usr/share/sweethome3d/furniture"
 SH3D_HELP = ("apt-get download sweethome3d-furniture && dpkg -x sweethome3d-furniture_*.deb DIR, "
              "then pass --root DIR (or set " + SH3D_ENV + "=DIR); the catalogs are the .sh3f files under "
-             "DIR/usr/share/sweethome3d/furniture/")
+             "DIR/usr/share/sweethome3d/furniture/. The application's own default catalog is in its jar: "
+             "apt-get download sweethome3d && dpkg -x sweethome3d_*.deb DIR2, then pass "
+             "--root DIR2/usr/share/sweethome3d/sweethome3d.jar")
+# The catalog inside a plug-in library (.sh3f), and the default one inside the application's jar.
+CATALOG_PROPERTIES = ("PluginFurnitureCatalog.properties", "com/eteks/sweethome3d/io/DefaultFurnitureCatalog.properties")
 
 
 def sweethome3d_roots(root=None) -> list[str]:
     """The ``.sh3f`` catalogs under ``root`` (a file, or a folder searched recursively; default
-    ``$UPRIGHT_SH3D_ROOT`` then the installed package's folder)."""
+    ``$UPRIGHT_SH3D_ROOT`` then the installed package's folder).  A ``.jar`` named as a file is
+    taken too (the application's ``sweethome3d.jar``, whose default catalog is read); a folder's
+    jars are not, so a folder means the same shapes as before."""
     cands = search_roots(root, SH3D_ENV, [SH3D_DEFAULT])
     files = []
     for r in cands:
-        if os.path.isfile(r) and r.lower().endswith(".sh3f"):
+        if os.path.isfile(r) and r.lower().endswith((".sh3f", ".jar")):
             files.append(r)
         elif os.path.isdir(r):
             files += glob.glob(os.path.join(r, "**", "*.sh3f"), recursive=True)
@@ -170,14 +176,21 @@ def load_sweethome3d(root=None, apply_size: bool = True, **kw) -> ShapeDataset:
     ``height#N``) and OBJ models.  The model is rotated by ``modelRotation`` and sized as the
     catalog says (``sweethome3d_model``), which makes it +Y up (Sweet Home 3D's convention: y is
     the elevation); it is then turned +Z up.  The category is ``category#N`` (the English names:
-    Bathroom, Bedroom, Kitchen, Living room, ...)."""
+    Bathroom, Bedroom, Kitchen, Living room, ...).  The application's jar (package
+    ``sweethome3d``) holds its default catalog the same way, in
+    ``com/eteks/sweethome3d/io/DefaultFurnitureCatalog.properties``; its shapes are named
+    ``sweethome3d/<id>``."""
     files = sweethome3d_roots(root)
     R = up_rotation("+y")
     sources, seen = [], set()
     for f in files:
         try:
             with zipfile.ZipFile(f) as zf:
-                props = parse_properties(zf.read("PluginFurnitureCatalog.properties"))
+                members = set(zf.namelist())
+                inside = next((c for c in CATALOG_PROPERTIES if c in members), None)
+                if inside is None:
+                    raise KeyError(f"no {' or '.join(CATALOG_PROPERTIES)} in it")
+                props = parse_properties(zf.read(inside))
         except (zipfile.BadZipFile, KeyError, OSError) as e:
             warnings.warn(f"{f}: skipped catalog ({type(e).__name__}: {e})", SkippedMeshWarning, stacklevel=2)
             continue
