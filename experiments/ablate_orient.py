@@ -81,6 +81,9 @@ def main():
     ap.add_argument("--stop", type=int, default=1500, help="updates per variant")
     ap.add_argument("--reference", default="runs/orient", help="the full orient run (same seed)")
     ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--start", type=int, default=0,
+                    help="tabulate and average only the validations at this update and later (e.g. the last eight of a "
+                         "full schedule: --stop 20000 --start 16500); the plot shows every one")
     ap.add_argument("--no-train", action="store_true", help="only tabulate the runs that exist")
     ap.add_argument("--workdir", default="runs/ablate_orient")
     ap.add_argument("--config", default="configs/orient.py",
@@ -111,7 +114,7 @@ def main():
     took = time.time() - t0
 
     marks = sorted({r["update"] for rows in curves.values() for r in rows})
-    marks = [m for m in marks if m % 500 == 0]
+    marks = [m for m in marks if m % 500 == 0 and m >= args.start]
     lines = [f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; validation accuracy within 15° "
              "(the model as validation runs it: an agent's greedy episode from its own first guess, a classifier's "
              "answer alone) on the Sweet Home 3D validation split, complete and "

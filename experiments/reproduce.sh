@@ -330,4 +330,15 @@ python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on s
   --json results/unseen_sh3d_default_orient_tilted.json --md results/unseen_sh3d_default_orient_tilted.md
 python experiments/ambiguity.py --on sh3d_default:all --out results/ambiguity_sh3d_default
 python experiments/orient_files.py --collections sh3d_default --skip-speed --out results/orient_files_sh3d_default
+# is furniture validation limited by the number of training shapes? (its rule and amendments first: results/data_size_rule.md)
+python -m upright_jax.data subset data/sh3d.npz --train-fraction 0.5 --out data/sh3d_half.npz
+python -m upright_jax.data subset data/sh3d_partial.npz --train-fraction 0.5 --out data/sh3d_partial_half.npz
+python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
+  --only furniture_half --workdir runs/ablate_local --out ablation_local_data_size
+python -m upright_jax.train --config configs/orient_local.py --workdir runs/ablate_local/furniture_half --resume --no-progress \
+  -o "data.mixture=[{'source': 'procedural', 'scan': 'complete', 'weight': 1.0}, {'source': 'procedural', 'scan': 'partial', 'weight': 1.0}, {'source': 'sh3d_half', 'label': 'sh3d', 'weight': 1.5}, {'source': 'sh3d_partial_half', 'label': 'sh3d_partial', 'weight': 1.5}]"
+python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 20000 --start 16500 \
+  --no-train --only furniture_half --workdir runs/ablate_local --out ablation_local_data_size_full
+python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
+  --only procedural_only --workdir runs/ablate_local --out ablation_local_no_furniture
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes

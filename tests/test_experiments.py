@@ -289,3 +289,9 @@ def test_ablation_table_averages_the_validations_from_another_folder(tmp_path):
     assert "| dropout | dropout of 0.3" in md and "| 0.300 | 0.300 |  | 0.300 | 20 |" in md
     assert json.loads((tmp_path / "results" / "t.json").read_text())["variants"]["dropout"]["change"] == ["model.dropout=0.3"]
     assert (tmp_path / "assets" / "t.png").stat().st_size > 1000
+    out = subprocess.run([sys.executable, os.path.join(REPO, "experiments", "ablate_orient.py"), "--no-train",
+                          "--reference", "runs/ref", "--workdir", "runs", "--only", "dropout", "--stop", "1500",
+                          "--start", "1000", "--out", "t2"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    md = (tmp_path / "results" / "t2.md").read_text()  # only the validations from update 1000 on, and their mean
+    assert "| 1000 | 1500 | mean |" in md and "| reference | the reference | 0.400 | 0.600 | 0.500 | 30 |" in md
