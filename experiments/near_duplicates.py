@@ -2,18 +2,22 @@
 check that none of its shapes is (nearly) a shape the model trained on under another name.
 
     python experiments/near_duplicates.py data/sh3d_default.npz data/sh3d.npz \
+        [--files pkgs/sweethome3d/usr/share/sweethome3d/sweethome3d.jar pkgs/sweethome3d-furniture] \
         --md results/near_duplicates_sh3d_default.md
 
-Each upright cloud is centred, scaled to unit RMS radius and subsampled to ``--points`` points.
-For each shape of the first collection the distance to every shape of the second is the symmetric
-Chamfer distance (mean nearest-neighbour distance, both ways), minimised over the four quarter
-turns about the up axis (a catalog may store the same model facing another way).  A first pass
-at ``--coarse`` points finds each shape's ``--top`` nearest candidates; they are measured again at
-``--points`` points.  The scale of "the same shape" is each shape against another draw of its own
-points at ``--points``: a pair as close as that is a duplicate.  So that the two compare alike,
-a query shape is always its first ``--points`` points of a fixed permutation, a reference shape
-its next ``--points`` (and its own copy, those next points of itself); the stored clouds need
-twice ``--points``.  Deterministic.
+Each upright cloud is centred and scaled to unit RMS radius.  For each shape of the first
+collection the distance to every shape of the second is the symmetric Chamfer distance (mean
+nearest-neighbour distance, both ways), minimised over the four quarter turns about the up axis
+(a catalog may store the same model facing another way).  A first pass at ``--coarse`` points
+finds each shape's ``--top`` nearest candidates; they are measured again at ``--points`` points.
+The scale of "the same shape" is each shape's own two disjoint halves of ``--points`` points:
+a pair within ``--tau`` times that is a near-duplicate (two samplings of one surface land on
+either side of it by chance, so ``--tau`` 1 would miss about half of the true copies).  So that the two compare alike, a query shape is always
+the first ``--points`` points of a fixed permutation of its cloud, a reference shape the next
+``--points`` (the stored clouds need twice ``--points``).  ``--files`` also compares the model
+files of the two collections' archives byte for byte; ``--keep-unique`` writes the collection
+without its near-duplicates, to score a model on what is unseen in shape as well as in name.
+Deterministic.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from upright_jax.data.dataset import SPLITS, atomic_write_text, load_dataset  # noqa: E402
+from upright_jax.data.dataset import SPLITS, atomic_write_text, load_dataset, save_dataset  # noqa: E402
 
 
 def normalise(points: np.ndarray, n: int, half: int = 0) -> np.ndarray:
@@ -101,9 +105,14 @@ def main(argv=None) -> int:
     ap.add_argument("--points", type=int, default=1024)
     ap.add_argument("--coarse", type=int, default=256)
     ap.add_argument("--top", type=int, default=5)
+    ap.add_argument("--tau", type=float, default=1.25,
+                    help="a pair is a near-duplicate when its distance is at most tau times the query's own copy's")
     ap.add_argument("--files", nargs=2, metavar=("QUERY_ARCHIVES", "REFERENCE_ARCHIVES"), default=None,
                     help="also look for byte-identical model files between the two collections' archives "
                          "(a .jar/.sh3f, or a folder searched for .sh3f; separate several with ':')")
+    ap.add_argument("--keep-unique", nargs=2, action="append", default=[], metavar=("IN", "OUT"),
+                    help="write IN (the query collection, or another dataset of the same shapes, e.g. its partial "
+                         "scans) without the clouds of the query's near-duplicate names to OUT (repeatable)")
     ap.add_argument("--md", default=None)
     a = ap.parse_args(argv)
     q = load_dataset(a.query)
@@ -111,6 +120,7 @@ def main(argv=None) -> int:
     self_d = np.array([self_distance(p, a.points) for p in q.points])
     lines = [f"- each shape's two halves of {a.points} points (two copies of one shape): "
              f"median {np.median(self_d):.3f}, max {self_d.max():.3f}"]
+    all_dups: set[str] = set()
     for ref_path in a.reference:
         r = load_dataset(ref_path)
         coarse = distances([normalise(p, a.coarse) for p in q.points], [normalise(p, a.coarse, 1) for p in r.points])
@@ -119,13 +129,25 @@ def main(argv=None) -> int:
         fine = distances([normalise(p, a.points) for p in q.points], [normalise(p, a.points, 1) for p in r.points],
                          keep)
         best, which = fine.min(1), fine.argmin(1)
-        dup = np.flatnonzero(best <= self_d)
+        ratio = best / np.maximum(self_d, 1e-12)
+        dup = np.flatnonzero(ratio <= a.tau)
+        all_dups.update(str(q.name[i]) for i in dup)
         lines += [f"- against `{ref_path}` ({len(r)} shapes): each shape's nearest, min {best.min():.3f}, "
                   f"5th percentile {np.percentile(best, 5):.3f}, median {np.median(best):.3f}; "
-                  f"**{len(dup)}** as close to a reference shape as to their own copy; the closest five:"]
-        for i in np.argsort(best)[:5]:
+                  f"**{len(dup)}** within {a.tau} times their own copy's distance of a reference shape"
+                  + (", by that ratio:" if len(dup) else "; the closest five:")]
+        for i in (dup[np.argsort(ratio[dup])] if len(dup) else np.argsort(ratio)[:5]):
             lines.append(f"  - `{q.name[i]}` nearest `{r.name[which[i]]}` ({split_names[int(r.split[which[i]])]} "
-                         f"split): {best[i]:.3f} (its own copy: {self_d[i]:.3f})")
+                         f"split): {best[i]:.3f} (its own copy: {self_d[i]:.3f}; ratio {ratio[i]:.2f})")
+    dup_names = set(all_dups)
+    for src, dst in a.keep_unique:
+        if os.path.abspath(src) == os.path.abspath(dst):
+            raise SystemExit(f"error: {dst}: --keep-unique would write over its input")
+        d = load_dataset(src)
+        keep = ~np.isin(d.name, sorted(dup_names))
+        save_dataset(d.subset(keep), dst)
+        lines.append(f"- wrote `{dst}`: `{src}` without the near-duplicates' {int((~keep).sum())} clouds, "
+                     f"{int(keep.sum())} left ({len(set(d.name[keep].tolist()))} shapes)")
     if a.files:
         qf, rf = (model_files(x.split(":")) for x in a.files)
         same = sorted((qf[h], rf[h]) for h in qf.keys() & rf.keys())
@@ -133,7 +155,7 @@ def main(argv=None) -> int:
                      f"**{len(same)}** byte-identical" + "".join(f"\n  - `{x}` = `{y}`" for x, y in same))
     head = (f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; near-duplicates of "
             f"`{a.query}` ({len(q)} shapes): Chamfer at unit RMS radius, best of 4 quarter turns about up, "
-            f"{a.coarse} points to find the {a.top} nearest, {a.points} to measure them")
+            f"{a.coarse} points to find the {a.top} nearest, {a.points} to measure them; tau {a.tau}")
     text = "\n".join([head, ""] + lines) + "\n"
     print(text, end="")
     if a.md:

@@ -321,7 +321,15 @@ python experiments/eval_suite.py --on sh3d:train sh3d:val sh3d:test zeroad:train
 # a collection no model trained on: Sweet Home 3D's own default catalog (2026-12-17, late evening)
 python experiments/near_duplicates.py data/sh3d_default.npz data/sh3d.npz \
   --files "$PKGS/sweethome3d/usr/share/sweethome3d/sweethome3d.jar" "$PKGS/sweethome3d-furniture" \
+  --keep-unique data/sh3d_default.npz data/sh3d_default_unique.npz \
+  --keep-unique data/sh3d_default_partial.npz data/sh3d_default_partial_unique.npz \
   --md results/near_duplicates_sh3d_default.md
+python experiments/eval_suite.py --checkpoint assets/models/orient --on data/sh3d_default_unique.npz:all \
+  data/sh3d_default_partial_unique.npz:all --rotations sphere --tta 1 \
+  --json results/unseen_sh3d_default_unique_orient.json --md results/unseen_sh3d_default_unique_orient.md
+python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on data/sh3d_default_unique.npz:all \
+  data/sh3d_default_partial_unique.npz:all --rotations hemisphere --tta 1 \
+  --json results/unseen_sh3d_default_unique_orient_tilted.json --md results/unseen_sh3d_default_unique_orient_tilted.md
 python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d_default:all sh3d_default_partial:all \
   --rotations sphere hemisphere --tta 1 --baselines --per-category \
   --json results/unseen_sh3d_default_orient.json --md results/unseen_sh3d_default_orient.md

@@ -295,3 +295,46 @@ def test_ablation_table_averages_the_validations_from_another_folder(tmp_path):
     assert out.returncode == 0, out.stderr
     md = (tmp_path / "results" / "t2.md").read_text()  # only the validations from update 1000 on, and their mean
     assert "| 1000 | 1500 | mean |" in md and "| reference | the reference | 0.400 | 0.600 | 0.500 | 30 |" in md
+
+
+def test_near_duplicates_finds_a_turned_copy_and_not_a_different_shape(tmp_path):
+    """``near_duplicates.py``: a query shape that is a reference shape turned a quarter about up
+    (another sampling of the same surface) is flagged; a different shape is not."""
+    import near_duplicates as nd
+
+    from upright_jax.data.dataset import ShapeDataset, load_dataset, save_dataset
+
+    rng = np.random.default_rng(0)
+
+    def box(n, ext):  # n points on the surface of a box with these half-extents
+        p = rng.uniform(-1, 1, size=(n, 3))
+        face = rng.integers(0, 3, n)
+        p[np.arange(n), face] = np.sign(p[np.arange(n), face])
+        return p * ext
+
+    def cone(n):
+        z = rng.uniform(0, 1, n)
+        t = rng.uniform(0, 2 * np.pi, n)
+        return np.stack([(1 - z) * np.cos(t), (1 - z) * np.sin(t), 2 * z], 1)
+
+    def ds(clouds, names, path):
+        save_dataset(ShapeDataset(points=np.stack(clouds).astype(np.float32), up=np.tile(np.float32([0, 0, 1]), (len(clouds), 1)),
+                                  category=np.zeros(len(clouds), np.int32), category_names=["c"], name=np.array(names),
+                                  split=np.zeros(len(clouds), np.int8), source="t"), str(path))
+
+    ref = tmp_path / "ref.npz"
+    ds([box(512, [1.0, 0.5, 0.3]), cone(512)], ["ref/box", "ref/cone"], ref)
+    turned = box(512, [0.5, 1.0, 0.3])  # the same box, a quarter turn about up, another sampling
+    qry = tmp_path / "q.npz"
+    ds([turned, box(512, [0.3, 0.3, 1.5])], ["q/box", "q/tower"], qry)
+    md = tmp_path / "d.md"
+    assert nd.main([str(qry), str(ref), "--points", "256", "--coarse", "64", "--top", "2", "--md", str(md)]) == 0
+    text = md.read_text()
+    assert "**1** within 1.25 times their own copy's distance of a reference shape" in text
+    assert "`q/box` nearest `ref/box` (train split)" in text
+    out = tmp_path / "unique.npz"
+    assert nd.main([str(qry), str(ref), "--points", "256", "--coarse", "64", "--top", "2",
+                    "--keep-unique", str(qry), str(out)]) == 0
+    assert list(load_dataset(str(out)).name) == ["q/tower"]  # the copy is dropped, the other shape kept
+    with pytest.raises(SystemExit, match="write over its input"):
+        nd.main([str(qry), str(ref), "--points", "256", "--coarse", "64", "--keep-unique", str(qry), str(qry)])
