@@ -10,11 +10,12 @@ collection the distance to every shape of the second is the symmetric Chamfer di
 nearest-neighbour distance, both ways), minimised over the four quarter turns about the up axis
 (a catalog may store the same model facing another way).  A first pass at ``--coarse`` points
 finds each shape's ``--top`` nearest candidates; they are measured again at ``--points`` points.
-The scale of "the same shape" is each shape's own two disjoint halves of ``--points`` points:
-a pair within ``--tau`` times that is a near-duplicate (two samplings of one surface land on
-either side of it by chance, so ``--tau`` 1 would miss about half of the true copies).  So that the two compare alike, a query shape is always
-the first ``--points`` points of a fixed permutation of its cloud, a reference shape the next
-``--points`` (the stored clouds need twice ``--points``).  ``--files`` also compares the model
+The scale of "the same shape" is the distance between a shape's own two disjoint halves of
+``--points`` points: a pair within ``--tau`` times that is a near-duplicate (two samplings of
+one surface land on either side of it by chance, so ``--tau`` 1 would miss about half of the
+true copies).  So that the two compare alike, a query shape is always the first ``--points``
+points of a fixed permutation of its cloud, a reference shape the next ``--points`` (the stored
+clouds need twice ``--points``).  ``--files`` also compares the model
 files of the two collections' archives byte for byte; ``--keep-unique`` writes the collection
 without its near-duplicates, to score a model on what is unseen in shape as well as in name.
 Deterministic.
@@ -115,6 +116,9 @@ def main(argv=None) -> int:
                          "scans) without the clouds of the query's near-duplicate names to OUT (repeatable)")
     ap.add_argument("--md", default=None)
     a = ap.parse_args(argv)
+    for src, dst in a.keep_unique:  # before any work
+        if os.path.abspath(src) == os.path.abspath(dst):
+            raise SystemExit(f"error: {dst}: --keep-unique would write over its input")
     q = load_dataset(a.query)
     split_names = {v: k for k, v in SPLITS.items()}
     self_d = np.array([self_distance(p, a.points) for p in q.points])
@@ -139,12 +143,9 @@ def main(argv=None) -> int:
         for i in (dup[np.argsort(ratio[dup])] if len(dup) else np.argsort(ratio)[:5]):
             lines.append(f"  - `{q.name[i]}` nearest `{r.name[which[i]]}` ({split_names[int(r.split[which[i]])]} "
                          f"split): {best[i]:.3f} (its own copy: {self_d[i]:.3f}; ratio {ratio[i]:.2f})")
-    dup_names = set(all_dups)
     for src, dst in a.keep_unique:
-        if os.path.abspath(src) == os.path.abspath(dst):
-            raise SystemExit(f"error: {dst}: --keep-unique would write over its input")
         d = load_dataset(src)
-        keep = ~np.isin(d.name, sorted(dup_names))
+        keep = ~np.isin(d.name, sorted(all_dups))
         save_dataset(d.subset(keep), dst)
         lines.append(f"- wrote `{dst}`: `{src}` without the near-duplicates' {int((~keep).sum())} clouds, "
                      f"{int(keep.sum())} left ({len(set(d.name[keep].tolist()))} shapes)")
