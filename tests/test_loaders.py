@@ -696,8 +696,7 @@ def test_cli_build_info_and_errors(tmp_path, capsys):
 
 
 def test_cli_subset_keeps_val_and_test_and_the_same_names_across_scan_types(tmp_path, capsys):
-    from upright_jax.data.__main__ import train_subset
-    from upright_jax.data.dataset import ShapeDataset
+    from upright_jax.data.dataset import ShapeDataset, train_subset
 
     rng = np.random.default_rng(0)
     names = np.array([f"shape{i}" for i in range(200)])

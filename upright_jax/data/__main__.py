@@ -20,7 +20,7 @@ import sys
 import time
 import warnings
 
-from .dataset import DatasetError, load_dataset, save_dataset
+from .dataset import DatasetError, load_dataset, save_dataset, train_subset
 
 SOURCES = ("procedural", "modelnet", "modelnet-resampled", "modelnet-h5", "shapenet", "uprightrl-h5", "folder",
            "sweethome3d", "flightgear", "zeroad")
@@ -120,24 +120,6 @@ def _build(a) -> int:
     print(ds.summary(), file=sys.stderr)
     print(f"wrote {a.out} ({os.path.getsize(a.out) / 1e6:.1f} MB) in {time.time() - t0:.1f} s", file=sys.stderr)
     return 0
-
-
-def train_subset(ds, fraction: float):
-    """``ds`` with only the training shapes whose name hashes below ``fraction`` (BLAKE2b with its
-    own salt, so independent of the split's hash); validation and test clouds are all kept.  The
-    same names are kept from every dataset of a collection (complete, partial, single scans)."""
-    import hashlib
-
-    import numpy as np
-
-    if not 0.0 < fraction <= 1.0:
-        raise DatasetError(f"--train-fraction must be in (0, 1], got {fraction}")
-    h = np.array([int.from_bytes(hashlib.blake2b(str(n).encode(), digest_size=8, salt=b"subset").digest(), "big")
-                  for n in ds.name], np.float64) / 2.0**64
-    keep = (ds.split != 0) | (h < fraction)
-    if not (keep & (ds.split == 0)).any():
-        raise DatasetError(f"{ds.source}: no training shape is left at --train-fraction {fraction}")
-    return ds.subset(keep)
 
 
 def _subset(a) -> int:

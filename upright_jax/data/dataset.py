@@ -151,10 +151,27 @@ def split_by_name(names: Sequence[str], categories: np.ndarray = None, fractions
     the procedural library, a collection built twice with different filters, ...): no test shape
     is ever trained on.  ``categories`` is accepted for the callers' convenience and not needed.
     """
-    names = np.asarray(names).astype(str)
-    h = np.array([int.from_bytes(hashlib.blake2b(s.encode(), digest_size=8).digest(), "big") for s in names],
-                 np.float64) / 2.0**64
+    h = name_hash(names)
     return np.where(h < fractions[0], 0, np.where(h < fractions[0] + fractions[1], 1, 2)).astype(np.int8)
+
+
+def name_hash(names: Sequence[str], salt: bytes = b"") -> np.ndarray:
+    """Each name's stable hash (BLAKE2b, 8 bytes, ``salt``) as a float in [0, 1): the split's
+    (no salt), or another selection independent of it (a salt of its own)."""
+    return np.array([int.from_bytes(hashlib.blake2b(str(s).encode(), digest_size=8, salt=salt).digest(), "big")
+                     for s in np.asarray(names).astype(str)], np.float64) / 2.0**64
+
+
+def train_subset(ds: ShapeDataset, fraction: float) -> ShapeDataset:
+    """``ds`` with only the training shapes whose name hashes below ``fraction`` (``name_hash``
+    with its own salt, so independent of the split); validation and test clouds are all kept.  The
+    same names are kept from every dataset of a collection (complete, partial, single scans)."""
+    if not 0.0 < fraction <= 1.0:
+        raise DatasetError(f"--train-fraction must be in (0, 1], got {fraction}")
+    keep = (ds.split != 0) | (name_hash(ds.name, salt=b"subset") < fraction)
+    if not (keep & (ds.split == 0)).any():
+        raise DatasetError(f"{ds.source}: no training shape is left at --train-fraction {fraction}")
+    return ds.subset(keep)
 
 
 # ----------------------------------------------------------------------------- files
