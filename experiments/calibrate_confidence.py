@@ -95,10 +95,12 @@ def outcomes(orienter, sets: dict, kind: str, seed: int, bar=None):
 
 
 def reliability(p, correct) -> list[dict]:
-    idx = np.clip(np.digitize(p, BINS[1:-1]), 0, len(BINS) - 2)
-    return [{"bin": f"[{BINS[b]:.1f}, {BINS[b + 1]:.1f}{']' if b == len(BINS) - 2 else ')'}", "n": int((idx == b).sum()),
+    from upright_jax.orient.predict import bin_index, bin_labels
+
+    idx = bin_index(p, BINS)
+    return [{"bin": label, "n": int((idx == b).sum()),
              "mean_p": float(p[idx == b].mean()) if (idx == b).any() else None,
-             "acc15": float(correct[idx == b].mean()) if (idx == b).any() else None} for b in range(len(BINS) - 1)]
+             "acc15": float(correct[idx == b].mean()) if (idx == b).any() else None} for b, label in enumerate(bin_labels(BINS))]
 
 
 def scores(p, correct) -> dict:

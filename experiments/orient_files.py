@@ -42,11 +42,11 @@ sys.path.insert(0, REPO)
 
 from upright_jax.data.dataset import atomic_write_text, split_by_name  # noqa: E402
 from upright_jax.orient.geometry import angle_deg, pca_up  # noqa: E402
-from upright_jax.orient.predict import expected_calibration_error  # noqa: E402
+from upright_jax.orient.predict import bin_index, bin_labels, expected_calibration_error  # noqa: E402
 
 THRESHOLDS = (15, 10, 5)
 PCA_VARIANTS = [(a, s) for a in ("least", "greatest") for s in ("below", "above")]
-BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0001)
+BINS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
 
 # ----------------------------------------------------------------------------- meshes and truth
@@ -192,11 +192,11 @@ def auroc(score, correct) -> float | None:
 
 def calibration(conf, err) -> list[dict]:
     conf, err = np.asarray(conf, float), np.asarray(err, float)
+    idx = bin_index(conf, BINS)
     rows = []
-    for lo, hi in zip(BINS[:-1], BINS[1:]):
-        m = (conf >= lo) & (conf < hi)
-        row = {"bin": f"[{lo:.1f}, {min(hi, 1.0):.1f}{']' if hi > 1 else ')'}", "n": int(m.sum()),
-               "mean_conf": float(conf[m].mean()) if m.any() else None}
+    for b, label in enumerate(bin_labels(BINS)):
+        m = idx == b
+        row = {"bin": label, "n": int(m.sum()), "mean_conf": float(conf[m].mean()) if m.any() else None}
         for t in THRESHOLDS:
             row[f"acc{t}"] = float((err[m] <= t).mean()) if m.any() else None
         rows.append(row)

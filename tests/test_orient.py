@@ -712,6 +712,21 @@ def test_calibration_fit_is_monotone_recovers_a_known_curve_and_round_trips():
         Calibration([0.2, 0.5], [0.6, 0.2])
 
 
+def test_one_binning_of_probabilities_puts_each_edge_in_the_bin_it_opens():
+    """The expected calibration error and both reliability tables (``calibrate_confidence`` and
+    ``orient_files``) bin with ``bin_index``: [lo, hi) with the last bin closed, so 0.3 opens
+    [0.3, 0.4) even though ``np.linspace(0, 1, 11)[3]`` is a hair above 0.3, and 1.0 is in the last."""
+    from upright_jax.orient.predict import bin_index, bin_labels, expected_calibration_error as ece
+
+    tenths = np.linspace(0.0, 1.0, 11)
+    np.testing.assert_array_equal(bin_index([0.0, 0.1, 0.2, 0.3, 0.6, 0.7, 0.95, 1.0, 1.5, -0.1], tenths),
+                                  [0, 1, 2, 3, 6, 7, 9, 9, 9, 0])
+    np.testing.assert_array_equal(bin_index([0.199, 0.2, 0.8, 1.0], (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)), [0, 1, 4, 4])
+    assert bin_labels((0.0, 0.5, 1.0)) == ["[0.0, 0.5)", "[0.5, 1.0]"]
+    # 0.25 (wrong) and 0.3 (right) in bins of their own: (0.25 + 0.7) / 2; pooled they would give 0.225
+    assert ece([0.25, 0.3], [0, 1]) == pytest.approx(0.475)
+
+
 def test_the_tool_reports_p_correct_from_the_models_calibration(tmp_path):
     """A model folder's ``calibration.json`` gives every result and report entry ``p_correct`` for the
     mode and TTA the tool runs with (None where it has no fit for them, or without the file), the

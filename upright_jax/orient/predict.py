@@ -101,11 +101,26 @@ class Calibration:
         return cls(d["x"], d["y"], d.get("threshold_deg", 15.0), d.get("n", 0))
 
 
+def bin_index(p, edges) -> np.ndarray:
+    """The bin of each probability: ``b`` where ``edges[b] <= p < edges[b + 1]``, the last bin closed
+    (it holds 1.0); values outside the edges go to the end bins.  One binning for the expected
+    calibration error and every reliability table.  The edges are rounded to 12 decimals, so that
+    0.3 falls in [0.3, 0.4) although ``np.linspace(0, 1, 11)[3]`` is 0.30000000000000004."""
+    edges = np.round(np.asarray(edges, np.float64), 12)
+    return np.clip(np.digitize(np.asarray(p, np.float64), edges[1:-1]), 0, len(edges) - 2)
+
+
+def bin_labels(edges) -> list[str]:
+    """``[lo, hi)`` for each bin of ``bin_index``, the last one ``[lo, hi]``."""
+    n = len(edges) - 1
+    return [f"[{edges[b]:.1f}, {edges[b + 1]:.1f}{']' if b == n - 1 else ')'}" for b in range(n)]
+
+
 def expected_calibration_error(p, correct, bins: int = 10) -> float:
     """The mean over ``bins`` equal-width bins of [0, 1] of |accuracy − mean probability|, weighted
     by each bin's share of the samples (the last bin holds 1.0)."""
     p, correct = np.asarray(p, np.float64), np.asarray(correct, np.float64)
-    idx = np.clip((p * bins).astype(int), 0, bins - 1)
+    idx = bin_index(p, np.linspace(0.0, 1.0, bins + 1))
     return float(sum(abs(correct[idx == b].mean() - p[idx == b].mean()) * (idx == b).mean()
                      for b in range(bins) if (idx == b).any()))
 
