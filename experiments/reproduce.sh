@@ -336,6 +336,10 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d_def
 python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on sh3d_default:all sh3d_default_partial:all \
   --rotations hemisphere --tta 1 --baselines --per-category \
   --json results/unseen_sh3d_default_orient_tilted.json --md results/unseen_sh3d_default_orient_tilted.md
+# the shipped classifier kept to the upper half (orient --roughly-upright) on the same catalog
+python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d_default:all sh3d_default_partial:all \
+  --rotations hemisphere --tta 1 --coarse axis_upper \
+  --md results/unseen_sh3d_default_roughly_upright.md --json results/unseen_sh3d_default_roughly_upright.json
 python experiments/ambiguity.py --on sh3d_default:all --out results/ambiguity_sh3d_default
 python experiments/orient_files.py --collections sh3d_default --skip-speed --out results/orient_files_sh3d_default
 # is furniture validation limited by the number of training shapes? (its rule and amendments first: results/data_size_rule.md)
