@@ -42,6 +42,7 @@ sys.path.insert(0, REPO)
 
 from upright_jax.data.dataset import atomic_write_text, split_by_name  # noqa: E402
 from upright_jax.orient.geometry import angle_deg, pca_up  # noqa: E402
+from upright_jax.orient.core import CHECK_BELOW  # noqa: E402
 from upright_jax.orient.predict import bin_index, bin_labels, expected_calibration_error  # noqa: E402
 
 THRESHOLDS = (15, 10, 5)
@@ -222,7 +223,7 @@ def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str
 
 def score_set(rows, rep):
     by = {os.path.abspath(e["input"]): e for e in rep["files"]}
-    err, conf, pc, nothing, failed = [], [], [], [], []
+    err, conf, pc, nothing, failed, any_err = [], [], [], [], [], []
     pca = {v: [] for v in PCA_VARIANTS}
     for r in rows:
         e = by.get(os.path.abspath(r["path"]))
@@ -230,6 +231,8 @@ def score_set(rows, rep):
             failed.append((r["path"], e["error"] if e else "not in the report"))
             continue
         err.append(angle_deg(e["up"], r["truth"]))
+        # the answer or one of the alternatives the report names (what a reviewer chooses among)
+        any_err.append(min([err[-1]] + [angle_deg(a["up"], r["truth"]) for a in (e.get("alternatives") or ())]))
         conf.append(e["confidence"])
         pc.append(e.get("p_correct"))
         nothing.append(angle_deg([0, 0, 1], r["truth"]))
@@ -237,8 +240,8 @@ def score_set(rows, rep):
             pca[v].append(angle_deg(pca_up(r["base"], *v), r["truth"]))
     pca_s = {f"{a}/{s}": summarize(e) for (a, s), e in pca.items()}
     best = max(pca_s, key=lambda k: (pca_s[k].get("acc15", 0), pca_s[k].get("acc5", 0)))
-    return dict(agent=summarize(err), do_nothing=summarize(nothing), pca_best=best, pca=pca_s,
-                failed=failed, err=err, conf=conf, p_correct=pc)
+    return dict(agent=summarize(err), with_alternatives=summarize(any_err), do_nothing=summarize(nothing),
+                pca_best=best, pca=pca_s, failed=failed, err=err, conf=conf, p_correct=pc, any_err=any_err)
 
 
 def signal_scores(files: dict, checkpoint, tta: int, refine: str | None = None) -> dict:
@@ -316,7 +319,22 @@ def to_markdown(res: dict) -> str:
                  f"{a.get('mean_err_deg', float('nan')):.1f}° / {a.get('median_err_deg', float('nan')):.1f}° | "
                  f"{fmt_acc(r['do_nothing'])} | {fmt_acc(pca)} ({r['pca_best']}) |")
     L += ["", "PCA variants: `least`/`greatest` = the axis of least/greatest spread; `below`/`above` = signed "
-          "so that more of the points lie below/above the centroid.", "",
+          "so that more of the points lie below/above the centroid.", ""]
+    if any((r.get("with_alternatives") or {}).get("n") and r["with_alternatives"] != r["agent"]
+           for r in res["sets"].values()):
+        L += ["The answer or one of the alternatives the report names (`alternatives`: the model's next answers, "
+              "at least 45° apart; what `--write-alternatives` writes for a file to check), whichever is "
+              "closest: what a person choosing among them gets.", "",
+              "| files | n | answer ≤15 / ≤10 / ≤5 | answer or an alternative ≤15 / ≤10 / ≤5 |", "|---|---|---|---|"]
+        for label, r in res["sets"].items():
+            L.append(f"| {label} | {r['agent'].get('n', 0)} | {fmt_acc(r['agent'])} | **{fmt_acc(r['with_alternatives'])}** |")
+        fl = res.get("flagged")
+        if fl and fl["n"]:
+            L += ["", f"Of the {fl['n']} files of {fl['of']} that the tool flags to check by hand (`p_correct` < "
+                  f"{CHECK_BELOW:g}), the answer is within 15° in {fl['answer_acc15']:.3f}, the answer or an "
+                  f"alternative in **{fl['with_alternatives_acc15']:.3f}**."]
+        L.append("")
+    L += [
           "Calibration (all files above): accuracy per bin of the reported confidence "
           f"(AUROC of the confidence for ≤15°: {res['auroc15']:.3f})." if res["auroc15"] is not None else
           "Calibration (all files above): accuracy per bin of the reported confidence.", "",
@@ -418,9 +436,10 @@ def main():
            "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
            + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,
            "tool_wall_seconds": wall}
-    all_err, all_conf, all_p = [], [], []
+    all_err, all_conf, all_p, all_any = [], [], [], []
     for label, (fmt, _) in sets.items():
         r = score_set(files[keys[label]], rep)
+        all_any += r.pop("any_err")
         all_err += r.pop("err")
         all_conf += r.pop("conf")
         all_p += r.pop("p_correct")
@@ -433,7 +452,12 @@ def main():
         res["calibration_p"] = calibration(all_p, all_err)
         res["ece_p"] = expected_calibration_error(np.asarray(all_p), ok)
         res["ece_raw"] = expected_calibration_error(np.asarray(all_conf), ok)
-    res["per_file"] = {"err_deg": all_err, "confidence": all_conf}
+        flagged = np.asarray(all_p, float) < CHECK_BELOW  # the files the tool asks a person to check
+        res["flagged"] = {"n": int(flagged.sum()), "of": len(all_p),
+                          "answer_acc15": float(ok[flagged].mean()) if flagged.any() else None,
+                          "with_alternatives_acc15": float((np.asarray(all_any)[flagged] <= 15).mean())
+                          if flagged.any() else None}
+    res["per_file"] = {"err_deg": all_err, "confidence": all_conf, "best_of_alternatives_err_deg": all_any}
 
     if args.signals:
         print("scoring the confidence's parts in process ...", flush=True)

@@ -511,3 +511,87 @@ def test_dropout_drops_in_training_only_and_keeps_the_parameters():
     assert fingerprint(plain_cfg) == fingerprint(old) != fingerprint(c)
     with pytest.raises(ValueError, match="model.dropout is for the direction classifier"):
         make_network({**load_config("tiny")["model"], "dropout": 0.3}, 5)  # an agent would ignore it silently
+
+
+def _deg(a, b):
+    return float(np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+
+
+def test_modes_are_the_peaks_far_apart_in_order_with_their_mass():
+    """``networks.direction_modes``: mode 0 is ``decode_direction``'s answer; the next ones are the
+    other peaks, most probable first, at least 45° apart, each with the probability near it; a
+    distribution with no probability left (``-inf`` everywhere else) gives later modes of mass 0."""
+    from upright_jax.networks import direction_modes
+
+    g = direction_grid(2)
+    jz, jx = int(np.argmax(g @ [0.0, 0.0, 1.0])), int(np.argmax(g @ [1.0, 0.0, 0.0]))
+    p = np.full(len(g), 0.1 / len(g))
+    p[jz] += 0.6
+    p[jx] += 0.3
+    logp = jnp.asarray(np.log(p)[None], jnp.float32)
+    ups, mass = (np.asarray(x)[0] for x in direction_modes(logp, jnp.asarray(g), 3))
+    np.testing.assert_allclose(ups[0], np.asarray(decode_direction(logp, jnp.asarray(g)))[0], atol=1e-6)
+    assert _deg(ups[0], [0, 0, 1]) < 5 and _deg(ups[1], [1, 0, 0]) < 5
+    assert all(_deg(ups[i], ups[j]) >= 45 for i in range(3) for j in range(i))
+    near = lambda u: p[(g @ u) >= np.cos(np.radians(20.0))].sum()  # noqa: E731
+    np.testing.assert_allclose(mass, [near(u) for u in ups], atol=1e-5)
+    assert mass[0] > mass[1] > mass[2] > 0
+    one = np.full(len(g), -np.inf)
+    one[jz] = 0.0
+    _, m1 = direction_modes(jnp.asarray(one[None], jnp.float32), jnp.asarray(g), 3)
+    np.testing.assert_allclose(np.asarray(m1)[0], [1.0, 0.0, 0.0], atol=1e-6)
+
+
+def test_alternatives_leave_the_answer_alone_and_name_the_other_side():
+    """``direction_ups(alternatives=A)`` gives the same answer and check as without; when the sign
+    flips split the mass between +z and -z of the frame, the first alternative is the opposite of
+    the answer with half the mass; with ``axes`` the alternatives are other signed axes."""
+    from upright_jax.eval import INPUT_AXES
+
+    g = direction_grid(2)
+    j = int(np.argmax(g @ [0.0, 0.0, 1.0]))
+    pts = jnp.asarray(np.random.default_rng(5).normal(size=(2, 32, 3)) * [1.0, 0.6, 0.3], jnp.float32)
+    flips = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (2, 3, 3))
+    st = {"directions": 2, "symmetrize": True}
+    up, check = direction_ups(_OneHot(j, len(g)), None, st, pts, flips)
+    up2, check2, alt, mass = direction_ups(_OneHot(j, len(g)), None, st, pts, flips, alternatives=2)
+    np.testing.assert_allclose(np.asarray(up2), np.asarray(up), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(check2), np.asarray(check), atol=1e-4)
+    assert alt.shape == (2, 2, 3) and mass.shape == (2, 2)
+    np.testing.assert_allclose(np.asarray(alt)[:, 0], -np.asarray(up), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(mass), [[0.5, 0.0], [0.5, 0.0]], atol=1e-4)
+    up_a, _, alt_a, mass_a = direction_ups(_OneHot(j, len(g)), None, st, pts, flips, axes=True, alternatives=2)
+    for u, alts in zip(np.asarray(up_a), np.asarray(alt_a)):
+        assert all(any(np.array_equal(v, a) for a in INPUT_AXES) and not np.array_equal(v, u) for v in alts)
+    assert np.all(np.diff(np.asarray(mass_a), axis=-1) <= 1e-6)  # next axes, most mass first
+
+
+def test_the_tool_writes_alternatives_for_answers_to_check(tmp_path):
+    """``orient_files(write_alternatives=True)`` with a direction classifier: every report entry
+    names up to two alternatives, each at least 45° from the answer and from each other; for an
+    uncalibrated model every answer is one to check, so each alternative is written as
+    ``STEM.altK.EXT``, the input turned by that alternative's rotation; the input is untouched."""
+    from upright_jax.orient import orient_files, read_document
+    from upright_jax.orient.predict import ModelPredictor
+    from upright_jax.orient import Orienter
+
+    pred = ModelPredictor(_save_untrained(_tiny_direction(), str(tmp_path / "d")), tta=2, alternatives=2)
+    src = tmp_path / "in"
+    src.mkdir()
+    rng = np.random.default_rng(4)
+    pts = (rng.normal(size=(300, 3)) * [1.0, 0.6, 0.3]) @ _rotation(8).T
+    np.save(src / "cloud.npy", pts)
+    before = (src / "cloud.npy").read_bytes()
+    rep = orient_files([str(src)], str(tmp_path / "out"), Orienter(pred, batch_size=2), progress=False,
+                       write_alternatives=True)
+    (e,) = rep["files"]
+    assert e["error"] is None and e["p_correct"] is None and 1 <= len(e["alternatives"]) <= 2
+    ups = [np.asarray(e["up"])] + [np.asarray(a["up"]) for a in e["alternatives"]]
+    assert all(_deg(ups[i], ups[j]) >= 45 for i in range(len(ups)) for j in range(i))
+    for k, a in enumerate(e["alternatives"], 1):
+        assert a["output"] == str(tmp_path / "out" / f"cloud.alt{k}.npy") and a["mass"] > 0
+        R = np.asarray(a["rotation"])
+        np.testing.assert_allclose(R @ a["up"], [0, 0, 1], atol=1e-5)
+        np.testing.assert_allclose(read_document(a["output"]).vertices, pts @ R.T, atol=1e-5)
+    assert rep["summary"]["alternatives_written"] == len(e["alternatives"])
+    assert (src / "cloud.npy").read_bytes() == before

@@ -712,6 +712,34 @@ def test_calibration_fit_is_monotone_recovers_a_known_curve_and_round_trips():
         Calibration([0.2, 0.5], [0.6, 0.2])
 
 
+def test_alternatives_merge_over_the_copies_away_from_the_answer(tmp_path):
+    """``merge_alternatives``: the copies' candidates near the answer are its own; those within 45°
+    of each other are one alternative, their mass summed over the K copies and divided by K; the
+    rest come after, most massive first.  Writing them is refused with ``split`` and ``dry_run``."""
+    from upright_jax.orient.core import merge_alternatives
+
+    z, x = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    tilt = np.array([np.sin(np.radians(5)), 0.0, -np.cos(np.radians(5))])  # 5° from -z
+    ups = np.array([[-z, x], [tilt, [0.1, 0.0, 0.995]]])  # copy 1's second is near the answer +z
+    mass = np.array([[0.4, 0.1], [0.2, 0.3]])
+    got = merge_alternatives(z, ups, mass, 2)
+    assert len(got) == 2
+    (u0, m0), (u1, m1) = got
+    assert m0 == pytest.approx(0.3) and m1 == pytest.approx(0.05)
+    np.testing.assert_allclose(u0, (0.4 * -z + 0.2 * tilt) / np.linalg.norm(0.4 * -z + 0.2 * tilt), atol=1e-9)
+    np.testing.assert_allclose(u1, x, atol=1e-9)
+    (one,) = merge_alternatives(z, ups, mass, 1)
+    np.testing.assert_allclose(one[0], u0)
+    assert one[1] == pytest.approx(m0)
+    assert merge_alternatives(z, ups, np.zeros_like(mass), 2) == []  # no mass: no alternative
+    np.save(tmp_path / "c.npy", np.random.default_rng(0).normal(size=(50, 3)))
+    for flag in ("split", "dry_run"):
+        with pytest.raises(OrientError, match="write-alternatives cannot be combined"):
+            orient_files([str(tmp_path / "c.npy")], str(tmp_path / "o"), Orienter(FixedUp(Z), batch_size=4),
+                         progress=False, write_alternatives=True, **{flag: True})
+    assert not (tmp_path / "o").exists()
+
+
 def test_one_binning_of_probabilities_puts_each_edge_in_the_bin_it_opens():
     """The expected calibration error and both reliability tables (``calibrate_confidence`` and
     ``orient_files``) bin with ``bin_index``: [lo, hi) with the last bin closed, so 0.3 opens

@@ -148,7 +148,7 @@ def greedy_rollout(network, params, env_params: E.EnvParams, points: jax.Array, 
 
 
 def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scorer: dict | None,
-                  params, clouds: jax.Array) -> dict:
+                  params, clouds: jax.Array, alternatives: int = 0) -> dict:
     """What every user of a model runs (``make_batch_eval``, the orient tool's ``ModelPredictor``):
     ``clouds`` (B, K, n, 3), K copies of each cloud (the same points or K samples), to
     ``{"up" (B, 3), "ups" (B, K, 3), "check_deg" (B, K), "moves" (B, K)}``.
@@ -160,6 +160,9 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
     starts from (``coarse_start``).  ``check_deg``: the model's own check of its final view, the
     angle between the auxiliary head's up estimate and +Z (actor-critic) or the critic's tilt
     (``kind = "scorer"``); 0 for BaseNet.
+
+    ``alternatives`` = A > 0, for a direction classifier: also ``"alt_ups"`` (B, K, A, 3) in the
+    input frame and ``"alt_mass"`` (B, K, A), each copy's next answers (``direction_ups``).
     """
     b, k, n, _ = clouds.shape
     chex.assert_shape(clouds, (b, k, n, 3))
@@ -172,6 +175,7 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
     pts = jnp.einsum("bknj,kij->bkni", clouds, spins).reshape(b * k, n, 3)  # copy i: P A_iᵀ
     zeros = jnp.zeros(b * k)
     moves = jnp.zeros(b * k, jnp.int32)
+    alt = {}  # a direction classifier's next answers, when asked for
     if kind == "basenet":
         ups, check = network.apply(params, pts), zeros
     elif kind == "scorer":
@@ -182,15 +186,20 @@ def orient_copies(network, env_params: E.EnvParams, kind: str, coarse: str, scor
         ups, check, moves = search(network, params, pts, env_params, directions, sc.get("top_k", 3))
     elif kind == "direction":
         copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3)
-        ups, check = direction_ups(network, params, scorer or {}, pts, copy_flips, upper=coarse == "axis_upper",
-                                   axes=coarse == "input_axes")
+        got = direction_ups(network, params, scorer or {}, pts, copy_flips, upper=coarse == "axis_upper",
+                            axes=coarse == "input_axes", alternatives=alternatives)
+        ups, check = got[:2]
+        if alternatives:
+            alt = {"alt_ups": jnp.einsum("bkai,kij->bkaj", got[2].reshape(b, k, alternatives, 3), spins),
+                   "alt_mass": got[3].reshape(b, k, alternatives)}
     else:
         copy_flips = jnp.broadcast_to(flips, (b, k, 3, 3)).reshape(b * k, 3, 3) if pca else None
         rot0 = episode_start(network, params, env_params, coarse, pts, copy_flips)
         ups, aux, moves = greedy_rollout(network, params, env_params, pts, rot0)
         check = E.angle_deg(aux, jnp.broadcast_to(E.Z, aux.shape))
     ups = jnp.einsum("bki,kij->bkj", ups.reshape(b, k, 3), spins)  # back to the input frame: A_iᵀ u
-    return {"up": robust_mean(ups), "ups": ups, "check_deg": check.reshape(b, k), "moves": moves.reshape(b, k)}
+    return {"up": robust_mean(ups), "ups": ups, "check_deg": check.reshape(b, k), "moves": moves.reshape(b, k),
+            **alt}
 
 
 #: the six signed axes of a frame, the candidates of ``direction_ups(axes=True)``
@@ -198,7 +207,7 @@ INPUT_AXES = np.concatenate([np.eye(3), -np.eye(3)]).astype(np.float32)
 
 
 def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax.Array, upper: bool = False,
-                  axes: bool = False):
+                  axes: bool = False, alternatives: int = 0):
     """The direction classifier (``model.kind = "direction"``) on clouds (M, n, 3), each seen in
     its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, check (M,))``.
     The up is the distribution's most probable direction, refined (``decode_direction``) and
@@ -216,8 +225,13 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
     files whose up is an axis of their own frame, such as models exported with another up
     convention or lying on a side: ``eval.coarse = "input_axes"``, the orient tool's
     ``--axis-aligned``), the one with the most probability within ``radius`` of it, exactly; its
-    check is that mass, as above."""
-    from .networks import decode_direction
+    check is that mass, as above.
+
+    ``alternatives`` = A > 0 also returns ``(alt_ups (M, A, 3), alt_mass (M, A))``: the next A
+    answers, in the input frame, with the probability within ``radius`` of each: the next modes of
+    the distribution at least 45° from the answer and from each other (``networks.direction_modes``),
+    or with ``axes`` the next axes by mass."""
+    from .networks import decode_direction, direction_modes
 
     rot0, logp, grid = direction_distribution(network, params, settings, points, flips)
     radius = 20.0
@@ -226,6 +240,10 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
         mass = jnp.einsum("md,mad->ma", jnp.exp(logp), near.astype(logp.dtype))  # (M, 6)
         best = jnp.argmax(mass, axis=-1)
         check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass.max(-1), 1e-6, 1.0)))
+        if alternatives:
+            order = jnp.argsort(-mass, axis=-1)[:, 1: 1 + alternatives]  # argsort is stable: best is first
+            return (jnp.asarray(INPUT_AXES)[best], check, jnp.asarray(INPUT_AXES)[order],
+                    jnp.take_along_axis(mass, order, axis=-1))
         return jnp.asarray(INPUT_AXES)[best], check
     if upper:  # direction d is rot0 @ grid[d] in the input frame
         above = jnp.einsum("mij,dj->mdi", rot0, grid)[..., 2] >= 0.0
@@ -234,6 +252,10 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
     up_obs = decode_direction(logp, grid, radius)
     mass = (jnp.exp(logp) * ((up_obs @ grid.T) >= jnp.cos(jnp.radians(radius)))).sum(-1)
     check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass, 1e-6, 1.0)))
+    if alternatives:
+        ups, masses = direction_modes(logp, grid, 1 + alternatives, radius_deg=radius)
+        return (jnp.einsum("mij,mj->mi", rot0, up_obs), check, jnp.einsum("mij,maj->mai", rot0, ups[:, 1:]),
+                masses[:, 1:])
     return jnp.einsum("mij,mj->mi", rot0, up_obs), check
 
 

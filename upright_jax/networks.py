@@ -435,6 +435,27 @@ def decode_direction(logp: jax.Array, grid: jax.Array, radius_deg: float = 20.0)
     return m / (jnp.linalg.norm(m, axis=-1, keepdims=True) + 1e-12)
 
 
+def direction_modes(logp: jax.Array, grid: jax.Array, k: int, separation_deg: float = 45.0,
+                    radius_deg: float = 20.0) -> tuple[jax.Array, jax.Array]:
+    """(B, D) log-probabilities over ``grid`` (D, 3) → ``(ups (B, k, 3), mass (B, k))``: the ``k``
+    most probable directions at least ``separation_deg`` apart, in order, each refined as
+    ``decode_direction`` refines the first (so mode 0 is its answer), and the probability within
+    ``radius_deg`` of each refined mode.  A later mode is the most probable direction far enough
+    from the ones before (it may lie on an earlier peak's flank).  Directions with no probability
+    left (``-inf``, e.g. below the horizon) give a mode of mass 0."""
+    p = jnp.exp(logp)
+    cos_r, cos_s = jnp.cos(jnp.radians(radius_deg)), jnp.cos(jnp.radians(separation_deg))
+    free, ups, mass = logp, [], []
+    for _ in range(k):
+        best = grid[jnp.argmax(free, axis=-1)]  # (B, 3)
+        m = jnp.einsum("bd,di->bi", p * ((best @ grid.T) >= cos_r), grid)
+        u = m / (jnp.linalg.norm(m, axis=-1, keepdims=True) + 1e-12)
+        ups.append(u)
+        mass.append((p * ((u @ grid.T) >= cos_r)).sum(-1) * jnp.isfinite(free.max(-1)))
+        free = jnp.where((best @ grid.T) >= cos_s, -jnp.inf, free)
+    return jnp.stack(ups, axis=1), jnp.stack(mass, axis=1)
+
+
 class DirectionNet(OnePassNet):
     """The direction classifier (``model.kind = "direction"``): PointNet + FC, and one logit per
     direction of ``direction_grid`` for "this is the up vector" in the observed frame (the cloud's

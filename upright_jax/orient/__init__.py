@@ -4,13 +4,14 @@ refines on request (``--refine``; the default ``auto`` follows the shipped model
 
     python -m upright_jax.orient INPUT... --out DIR [--checkpoint CKPT] [--refine auto|none|CKPT] [--up z|y]
            [--roughly-upright z|y | --axis-aligned] [--tta K] [--report report.json] [--suffix S] [--split] [--rest-on-ground]
-           [--dry-run] [--shard K/N]
+           [--dry-run] [--write-alternatives] [--shard K/N]
 
 Python API::
 
     from upright_jax.orient import Orienter, orient_points, orient_mesh, orient_files
     o = Orienter(tta=4)                    # the shipped models; load once, reuse
-    r = o.orient_points(points)            # OrientResult: up, rotation, tilt_deg, confidence, p_correct, ...
+    r = o.orient_points(points)            # OrientResult: up, rotation, tilt_deg, confidence, p_correct,
+                                           # alternatives (the classifier's next answers), ...
     upright = r.apply(points)
     mesh2, r = o.orient_mesh(mesh)         # a rotated copy of a trimesh.Trimesh
     report = orient_files(["scans/"], "out/", orienter=o)

@@ -46,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", action="store_true", help="orient each object of a scene on its own")
     p.add_argument("--rest-on-ground", action="store_true", help="move the lowest point to height 0")
     p.add_argument("--dry-run", action="store_true", help="write only the report")
+    p.add_argument("--write-alternatives", action="store_true",
+                   help="for each answer to check by hand (p_correct < 0.5, or every answer for a model without a "
+                        "calibration), also write the model's next answers (up to 2, at least 45 degrees apart: "
+                        "the report's 'alternatives') beside the output as STEM.alt1.EXT, STEM.alt2.EXT; a "
+                        "direction classifier names them, as the default model (not with --split or --dry-run)")
     p.add_argument("--shard", default=None, metavar="K/N", help="only every N-th file from the K-th (0 <= K < N), "
                    "in sorted order: for cluster array jobs; each writes its own report")
     p.add_argument("--batch", type=int, default=16, help="clouds per compiled batch (default 16)")
@@ -77,6 +82,7 @@ def main(argv=None, orienter=None) -> int:
                            roughly_upright=args.roughly_upright, refine=args.refine, axis_aligned=args.axis_aligned,
                            suffix=args.suffix, split=args.split, rest_on_ground=args.rest_on_ground,
                            dry_run=args.dry_run, shard=args.shard, report=rep_path,
+                           write_alternatives=args.write_alternatives,
                            progress=not args.no_progress, batch_size=args.batch)
     except OrientError as e:
         print(f"error: {e}", file=sys.stderr)

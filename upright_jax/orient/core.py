@@ -20,10 +20,13 @@ from .fileio import SUPPORTED, InputError, read_document
 UPRIGHT_DEG = 2.0
 #: the confidence of a planar cloud is multiplied by this (a plane has two candidate ups)
 PLANE_CONFIDENCE = 0.5
-REPORT_KEYS = ("input", "output", "up", "rotation", "tilt_deg", "confidence", "p_correct", "steps", "seconds",
-               "already_upright", "error")
+REPORT_KEYS = ("input", "output", "up", "rotation", "tilt_deg", "confidence", "p_correct", "alternatives", "steps",
+               "seconds", "already_upright", "error")
 #: a calibrated answer below this probability of being right is counted as one to check by hand
 CHECK_BELOW = 0.5
+#: the next answers a direction classifier names (``OrientResult.alternatives``), and how far apart
+ALTERNATIVES = 2
+ALTERNATIVE_SEPARATION_DEG = 45.0
 
 
 class OrientError(RuntimeError):
@@ -42,6 +45,10 @@ class OrientResult:
     the way it is run.  ``steps``: the turns
     the agent took (on the unspun TTA copy).  ``translation``: added after the rotation (non-zero
     only with ``rest_on_ground``, or for a part under ``split``, which turns about its own centre).
+    ``alternatives``: for a direction classifier, its next answers, most probable first, each
+    ``{"up", "rotation", "mass"}`` at least 45° from ``up`` and from each other (``mass``: the
+    model's probability near that up, averaged over the TTA copies; not calibrated); for a planar
+    input, the plane's other side (``mass`` None); empty for other models.
     """
 
     up: np.ndarray
@@ -54,6 +61,7 @@ class OrientResult:
     planar: bool = False
     translation: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     extra: dict = dataclasses.field(default_factory=dict)
+    alternatives: list = dataclasses.field(default_factory=list)
 
     @property
     def transform(self) -> np.ndarray:
@@ -121,7 +129,8 @@ class Orienter:
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
                  up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG,
-                 roughly_upright: str | None = None, refine: str | None = "auto", axis_aligned: bool = False):
+                 roughly_upright: str | None = None, refine: str | None = "auto", axis_aligned: bool = False,
+                 alternatives: int = ALTERNATIVES):
         if up not in ("z", "y"):
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
         if roughly_upright not in (None, "z", "y"):
@@ -147,7 +156,7 @@ class Orienter:
             from .predict import ModelPredictor
 
             try:
-                predictor = ModelPredictor(ckpt, which, tta, refine=refine)
+                predictor = ModelPredictor(ckpt, which, tta, refine=refine, alternatives=alternatives)
             except CheckpointError as e:
                 raise OrientError(str(e)) from e
         if roughly_upright and hasattr(predictor, "set_coarse"):
@@ -204,20 +213,32 @@ class Orienter:
             pts = pts @ self.prior.T
         return np.stack([G.normalize(c) for c in pts.reshape(k, n, 3)])
 
+    def _turn(self, up: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        """The rotation that takes ``up`` to the target axis, its tilt, and whether it is upright
+        already (then exactly the identity)."""
+        tilt = G.angle_deg(up, self.target)
+        upright = tilt < self.upright_deg
+        return (np.eye(3) if upright else G.rotation_to(up, self.target)), tilt, bool(upright)
+
     def _finish(self, pred_up, conf, steps, kind, normal, extra=None) -> OrientResult:
+        extra = dict(extra or {})
         up = G.unit(pred_up)
         planar = kind == "plane"
+        alts = []
         if planar:  # the plane's normal, on the side the model chose; two candidates: low confidence
             nrm = G.unit(normal)
             up = nrm if float(up @ nrm) >= 0 else -nrm
             conf = PLANE_CONFIDENCE * conf
-        tilt = G.angle_deg(up, self.target)
-        upright = tilt < self.upright_deg
-        R = np.eye(3) if upright else G.rotation_to(up, self.target)
+            alts = [(-up, None)]
+        elif "alt_ups" in extra:
+            alts = merge_alternatives(up, extra["alt_ups"], extra["alt_mass"], ALTERNATIVES)
+        R, tilt, upright = self._turn(up)
         conf = float(np.clip(conf, 0.0, 1.0))
         p = None if self.calibration is None else float(self.calibration(conf))
+        alternatives = [{"up": u, "rotation": self._turn(u)[0], "mass": m} for u, m in alts]
         return OrientResult(up=up, rotation=R, tilt_deg=tilt, confidence=conf, p_correct=p,
-                            steps=int(steps), already_upright=bool(upright), planar=planar, extra=extra or {})
+                            steps=int(steps), already_upright=upright, planar=planar, extra=extra,
+                            alternatives=alternatives)
 
     def _batch_size_for(self, n: int) -> int:
         b = 1
@@ -237,6 +258,8 @@ class Orienter:
         res = {k: np.asarray(v)[:n] for k, v in out.items()}
         if prior is not None:  # u_input = Rᵀ u_prior
             res["up"] = res["up"] @ prior
+            if "alt_ups" in res:
+                res["alt_ups"] = res["alt_ups"] @ prior
         return res
 
     def predict(self, clouds: list[np.ndarray]) -> list[dict]:
@@ -277,6 +300,42 @@ class Orienter:
         out = mesh.copy()
         out.apply_transform(r.transform)
         return out, r
+
+
+def merge_alternatives(answer, alt_ups, alt_mass, n: int, separation_deg: float = ALTERNATIVE_SEPARATION_DEG):
+    """The next ``n`` answers of a direction classifier, from its K TTA copies' own (``alt_ups``
+    (K, A, 3), ``alt_mass`` (K, A); ``eval.direction_ups``): most massive first, every copy's
+    candidate joins the first kept answer within ``separation_deg`` of it, or starts a new one;
+    those near ``answer`` are its own.  Each answer is the mass-weighted mean of its candidates,
+    with their mass summed and divided by K (the mean over copies: a copy without a candidate there
+    counts 0); a mean that lands within ``separation_deg`` of the answer or of a more massive one is
+    left out.  Returns ``[(unit up, mass)]``, most massive first."""
+    ups = np.asarray(alt_ups, np.float64).reshape(-1, 3)
+    mass = np.asarray(alt_mass, np.float64).reshape(-1)
+    k = len(np.atleast_2d(alt_mass))
+    cos_s = np.cos(np.radians(separation_deg))
+    groups: list[list] = []  # [vector sum, mass, first direction]
+    a = G.unit(np.asarray(answer, np.float64))
+    for i in np.argsort(-mass, kind="stable"):
+        if mass[i] <= 0:
+            break
+        u = G.unit(ups[i])
+        if u @ a >= cos_s:
+            continue
+        for g in groups:
+            if u @ g[2] >= cos_s:
+                g[0] += mass[i] * u
+                g[1] += mass[i]
+                break
+        else:
+            groups.append([mass[i] * u, mass[i], u])
+    groups.sort(key=lambda g: -g[1])
+    out: list[tuple[np.ndarray, float]] = []
+    for g in groups:  # a merged mean can drift: keep every answer 45° from the ones before it
+        u = G.unit(g[0])
+        if u @ a < cos_s and all(u @ v < cos_s for v, _ in out):
+            out.append((u, float(g[1] / k)))
+    return out[:n]
 
 
 def choose_among_axes(predictor) -> None:
@@ -375,9 +434,13 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                  up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
                  rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
                  progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None,
-                 refine: str | None = "auto", axis_aligned: bool = False) -> dict:
+                 refine: str | None = "auto", axis_aligned: bool = False, write_alternatives: bool = False) -> dict:
     """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
     (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
+
+    ``write_alternatives``: for every answer to check by hand (``p_correct`` below ``CHECK_BELOW``;
+    every answer when the model has no calibration), each of its alternatives is also written,
+    as the output's ``STEM.altK.EXT`` beside it (not with ``split`` or ``dry_run``).
 
     Raises ``OrientError`` when nothing can be done (no files, a refused ``out``, no model)."""
     t0 = time.time()
@@ -405,6 +468,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
     if orienter is None:
         orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size,
                             roughly_upright=roughly_upright, refine=refine, axis_aligned=axis_aligned)
+    if write_alternatives and (split or dry_run):
+        raise OrientError("--write-alternatives cannot be combined with --split or --dry-run")
 
     def protect(p):
         return os.path.realpath(p) in inputs_real
@@ -476,19 +541,28 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                     r.translation = r.translation - (r.apply(job["v"]) @ orienter.target).min() * orienter.target
                 results.append(r)
             err = None
+            alt_out: list[list] = [[None] * len(r.alternatives) for r in results]
             if not dry_run:
                 try:
                     it["doc"].write(it["out"], [r.transform for r in results], protect)
+                    if write_alternatives and len(results) == 1 and (results[0].p_correct is None
+                                                                     or results[0].p_correct < CHECK_BELOW):
+                        alt_out[0] = write_alternative_files(it["doc"], it["out"], results[0], orienter.target,
+                                                             rest_on_ground, protect, seen_out, it["file"])
                 except Exception as e:  # noqa: BLE001
                     err = f"{it['file']}: cannot write {it['out']} ({type(e).__name__}: {e})"
             secs = round(it["t"] + share * len(results) + time.time() - ts, 4)
-            for job, r in zip(it["jobs"], results):
+            for job, r, outs in zip(it["jobs"], results, alt_out):
                 name = f"{it['file']}::{job['name']}" if split and len(it["jobs"]) > 1 else it["file"]
                 entries.append(_entry(
                     name, output=None if err else it["out"], up=_round(r.up),
                     rotation=[_round(row, 9) for row in r.rotation],
                     tilt_deg=round(r.tilt_deg, 3), confidence=round(r.confidence, 4),
-                    p_correct=None if r.p_correct is None else round(r.p_correct, 4), steps=r.steps,
+                    p_correct=None if r.p_correct is None else round(r.p_correct, 4),
+                    alternatives=[{"up": _round(a["up"]), "rotation": [_round(row, 9) for row in a["rotation"]],
+                                   "mass": None if a["mass"] is None else round(a["mass"], 4),
+                                   "output": None if err else o} for a, o in zip(r.alternatives, outs)],
+                    steps=r.steps,
                     seconds=secs, already_upright=r.already_upright, error=err))
             if bar is not None:
                 bar.update(1)
@@ -534,6 +608,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "axis_aligned": bool(getattr(orienter, "axis_aligned", False)), "out": out,
         "calibrated": getattr(orienter, "calibration", None) is not None,
         "to_check": sum(1 for e in entries if e["p_correct"] is not None and e["p_correct"] < CHECK_BELOW),
+        "alternatives_written": sum(1 for e in entries for a in (e["alternatives"] or ()) if a["output"]),
         "dry_run": bool(dry_run), "split": bool(split), "rest_on_ground": bool(rest_on_ground),
         "suffix": suffix, "shard": f"{shard[0]}/{shard[1]}" if shard else None, "errors": errors,
     }
@@ -541,6 +616,34 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
     if report:
         write_report(rep, report)
     return rep
+
+
+def alternative_path(out: str, k: int) -> str:
+    """Where alternative ``k`` (from 1) of the output ``out`` is written: ``STEM.altK.EXT``."""
+    stem, ext = os.path.splitext(out)
+    return f"{stem}.alt{k}{ext}"
+
+
+def write_alternative_files(doc, out: str, r: OrientResult, target: np.ndarray, rest_on_ground: bool, protect,
+                            seen_out: dict, source: str) -> list[str]:
+    """Write each alternative of ``r`` beside ``out`` (``alternative_path``), turned so that its up
+    is ``target`` (and resting on the ground with ``rest_on_ground``); returns their paths.  A path
+    that is an input, or another file's output, is an error naming it."""
+    paths = []
+    for k, a in enumerate(r.alternatives, 1):
+        path = alternative_path(out, k)
+        if protect(path):
+            raise InputError(f"its alternative {path} would overwrite an input; choose another --out")
+        if os.path.realpath(path) in seen_out and seen_out[os.path.realpath(path)] != source:
+            raise InputError(f"its alternative {path} is also the output of {seen_out[os.path.realpath(path)]}")
+        seen_out[os.path.realpath(path)] = source
+        T = np.eye(4)
+        T[:3, :3] = a["rotation"]
+        if rest_on_ground:
+            T[:3, 3] = -((doc.vertices @ a["rotation"].T) @ target).min() * target
+        doc.write(path, [T], protect)
+        paths.append(path)
+    return paths
 
 
 def write_report(rep: dict, path: str) -> None:
@@ -573,5 +676,7 @@ def summary_line(rep: dict) -> str:
     extra = f", {len(s['errors'])} input error(s)" if s["errors"] else ""
     dry = " (dry run: nothing written)" if s["dry_run"] else ""
     check = (f", {s['to_check']} to check by hand (p_correct < {CHECK_BELOW:g})" if s.get("calibrated") else "")
+    if s.get("alternatives_written"):
+        check += f", {s['alternatives_written']} alternative(s) written beside them"
     return (f"oriented {s['done']} of {s['files']} file(s): {s['failed']} failed, {s['already_upright']} already "
             f"upright{extra}{check}, in {s['seconds']:.1f} s ({rate}){dry}")

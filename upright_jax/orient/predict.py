@@ -167,13 +167,14 @@ def _confidence(o: dict) -> dict:
             "self_check": jnp.exp(-check**2 / s2).mean(axis=1)}
 
 
-def _predict(network, env_params, kind, coarse, scorer, params, clouds):
+def _predict(network, env_params, kind, coarse, scorer, params, clouds, alternatives=0):
     """The jitted body of ``ModelPredictor``: (B, K, n, 3) → dict of (B, ...) arrays; the model runs
-    exactly as in evaluation (``eval.orient_copies``)."""
+    exactly as in evaluation (``eval.orient_copies``).  A direction classifier with
+    ``alternatives`` also gives each copy's next answers (``alt_ups``, ``alt_mass``)."""
     from ..eval import orient_copies
 
-    o = orient_copies(network, env_params, kind, coarse, scorer, params, clouds)
-    return {**_confidence(o), "steps": o["moves"][:, 0]}
+    o = orient_copies(network, env_params, kind, coarse, scorer, params, clouds, alternatives=alternatives)
+    return {**_confidence(o), "steps": o["moves"][:, 0], **{k: o[k] for k in ("alt_ups", "alt_mass") if k in o}}
 
 
 def _predict_cascade(first, second, params, clouds, n_second=None):
@@ -221,10 +222,14 @@ class ModelPredictor:
     at +z and oriented again by it; the confidence is then the lower of the two models'.  One of another
     kind, or one that sees more points than this one, raises ``CheckpointError``; one that sees fewer
     refines from the first of each copy's points (they are drawn independently).
+
+    ``alternatives`` = A: a direction classifier without ``refine`` also returns each copy's next A
+    answers (``alt_ups`` (B, K, A, 3) in the input frame, ``alt_mass`` (B, K, A)); the orient tool
+    merges them over the copies (``core.merge_alternatives``).  Other models ignore it.
     """
 
     def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None,
-                 refine: str | None = None):
+                 refine: str | None = None, alternatives: int = 0):
         from ..eval import load_model
 
         self.config, self.network, self.env_params, self.params, self.checkpoint = load_model(checkpoint, which)
@@ -232,6 +237,8 @@ class ModelPredictor:
         self.n_points = int(self.config["env"]["n_points"])
         self.rotations = self.config["env"]["rotations"]
         self.tta = max(1, int(tta))
+        # a direction classifier alone can name its next answers (``eval.direction_ups``)
+        self.alternatives = int(alternatives) if self.kind == "direction" and not refine else 0
         self.refine, self._second = None, None
         if refine:
             from ..eval import check_refiner, model_spec
@@ -252,7 +259,8 @@ class ModelPredictor:
         self.coarse = coarse
         first = (self.network, self.env_params, self.kind, self.coarse, kind_settings(self.config))  # coarse: as set
         if self._second is None:
-            self._fn, self._params = jax.jit(functools.partial(_predict, *first)), self.params
+            self._fn = jax.jit(functools.partial(_predict, *first, alternatives=self.alternatives))
+            self._params = self.params
         else:
             self._fn = jax.jit(functools.partial(_predict_cascade, first, self._second[0], n_second=self._n_second))
             self._params = (self.params, self._second[1])
