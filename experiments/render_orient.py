@@ -8,6 +8,13 @@ turned by the same seeded uniform random rotations as in ``experiments/orient_fi
 oriented with ``Orienter.orient_mesh`` (the tool's own code, TTA as the CLI's default).  Row 1:
 the tilted input with the predicted up (red arrow) and the true up (green, dashed).  Row 2: the
 output, where the predicted up is +Z, with the remaining error and the confidence.
+
+``--alternatives``: what ``orient --write-alternatives`` gives a reviewer.  The first ``--n`` meshes
+of Sweet Home 3D's default catalog (no model trained on it; ``--jar``) that the tool flags to check
+(``p_correct`` < 0.5), turned as above; one row each: the output and the outputs of its
+alternatives, each with the true up (green, dashed) and its error.
+
+    python experiments/render_orient.py --alternatives [--n 6] [--out assets/orient_alternatives.png]
 """
 
 from __future__ import annotations
@@ -66,8 +73,15 @@ def main():
     ap.add_argument("--sh3d-root", default=os.path.join(PKGS, "sweethome3d-furniture"))
     ap.add_argument("--fg-root", nargs="+",
                     default=[os.path.join(PKGS, "flightgear-data-models"), os.path.join(PKGS, "flightgear-data-ai")])
-    ap.add_argument("--out", default=os.path.join(REPO, "assets", "orient_examples.png"))
+    ap.add_argument("--out", default=None, help="default: assets/orient_examples.png, or "
+                    "assets/orient_alternatives.png with --alternatives")
+    ap.add_argument("--alternatives", action="store_true", help="the flagged files' outputs and alternatives")
+    ap.add_argument("--jar", default=os.path.join(PKGS, "sweethome3d", "usr", "share", "sweethome3d", "sweethome3d.jar"),
+                    help="Sweet Home 3D's jar (package sweethome3d), for --alternatives")
     args = ap.parse_args()
+    if args.alternatives:
+        return render_alternatives(args)
+    args.out = args.out or os.path.join(REPO, "assets", "orient_examples.png")
 
     import trimesh
 
@@ -113,6 +127,54 @@ def main():
     atomic_write(args.out, lambda tmp: fig.savefig(tmp, dpi=90, format="png"), suffix=".png")
     e = np.asarray(errs)
     print(f"wrote {args.out}: {len(e)} meshes, error median {np.median(e):.1f}°, within 15° {np.mean(e <= 15):.2f}")
+
+
+def render_alternatives(args):
+    import matplotlib
+    import trimesh
+
+    from upright_jax.data.loaders import load_sweethome3d
+    from upright_jax.orient.core import CHECK_BELOW
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_path = args.out or os.path.join(REPO, "assets", "orient_alternatives.png")
+    o = Orienter(checkpoint=args.checkpoint, tta=args.tta)
+    rows, seen = [], 0
+    for name, cat, m in test_meshes(load_sweethome3d, args.jar, 0, only_split=None):
+        Q = seeded_rotation(args.seed, name, "sh3dd_mesh")  # as orient_files.py turns them
+        tilted = trimesh.Trimesh(m.vertices @ Q.T, m.faces, process=False)
+        _, r = o.orient_mesh(tilted)
+        seen += 1
+        if r.p_correct is not None and r.p_correct < CHECK_BELOW and r.alternatives:
+            rows.append((name, cat, tilted, Q[:, 2], r))
+        if len(rows) == args.n:
+            break
+    cols = 1 + max(len(r.alternatives) for *_, r in rows)
+    fig = plt.figure(figsize=(2.3 * cols, 2.3 * len(rows) + 0.6))
+    found = 0
+    for i, (name, cat, tilted, truth, r) in enumerate(rows):
+        short = name.split("/")[-1].split("#")[-1][:22]
+        options = [("answer", r.rotation, r.up, r.p_correct)] + [
+            (f"alternative {k}", a["rotation"], a["up"], None) for k, a in enumerate(r.alternatives, 1)]
+        errs = [angle_deg(u, truth) for _, _, u, _ in options]
+        found += min(errs) <= 15
+        for j, ((what, R, u, p), err) in enumerate(zip(options, errs)):
+            out = trimesh.Trimesh(tilted.vertices @ np.asarray(R).T, tilted.faces, process=False)
+            extra = f", p_correct {p:.2f}" if p is not None else ""
+            draw(fig.add_subplot(len(rows), cols, i * cols + j + 1, projection="3d"), out,
+                 [([0, 0, 1], "red", "-"), (np.asarray(R) @ truth, "green", "--")],
+                 f"{short if j == 0 else ''}\n{what}: error {err:.0f}°{extra}")
+    ckpt = o.checkpoint or "?"
+    fig.suptitle("orient --write-alternatives on files it flags to check\n(Sweet Home 3D default catalog, never "
+                 "trained on). Each row: the output, then its alternatives;\nred = the up it was turned to, green "
+                 f"dashed = the true up. Model {os.path.relpath(ckpt, REPO) if ckpt.startswith(REPO) else ckpt}, "
+                 f"TTA {o.tta};\nthe right one is among them in {found} of {len(rows)} rows", fontsize=8)
+    fig.tight_layout()
+    atomic_write(out_path, lambda tmp: fig.savefig(tmp, dpi=80, format="png"), suffix=".png")
+    print(f"wrote {out_path}: the first {len(rows)} flagged of {seen} meshes; the right up among the answer and "
+          f"its alternatives in {found}")
 
 
 if __name__ == "__main__":
