@@ -97,6 +97,10 @@ def test_shipped_model_stands_a_known_shape_upright(orienter, category, k):
         assert err < 15.0, (category, k, axis, deg, err)
         assert 0.0 <= r.confidence <= 1.0
         assert 0.0 <= r.p_correct <= 1.0  # calibrated (results/calibration.md)
+        # its next answers: far from the answer and from each other, each with some of the mass
+        ups = [r.up] + [a["up"] for a in r.alternatives]
+        assert 1 <= len(r.alternatives) <= 2 and all(0.0 < a["mass"] <= 1.0 for a in r.alternatives)
+        assert all(np.dot(ups[i], ups[j]) < np.cos(np.radians(45.0)) for i in range(len(ups)) for j in range(i))
 
 
 def test_shipped_model_is_calibrated_for_every_way_the_tool_runs_it():
@@ -162,6 +166,8 @@ def test_axis_aligned_inputs_get_an_exact_quarter_or_half_turn():
             np.testing.assert_allclose(np.abs(rot).max(1), 1.0, atol=1e-6)
             np.testing.assert_allclose(np.abs(rot).sum(1), 1.0, atol=1e-6)
             assert r.tilt_deg < 1e-3 or abs(r.tilt_deg - 90.0) < 1e-3 or abs(r.tilt_deg - 180.0) < 1e-3
+            for a in r.alternatives:  # other signed axes of the frame, exactly
+                assert np.abs(a["up"]).max() == pytest.approx(1.0, abs=1e-6) and not np.allclose(a["up"], r.up)
     with pytest.raises(OrientError, match="--roughly-upright"):
         Orienter(axis_aligned=True, roughly_upright="z")
     with pytest.raises(OrientError, match="--refine"):
