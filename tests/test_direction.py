@@ -393,14 +393,18 @@ def test_roughly_upright_keeps_a_direction_classifier_to_the_upper_half(tmp_path
     from upright_jax.orient import Orienter
     from upright_jax.orient.predict import ModelPredictor
 
-    pred = ModelPredictor(_save_untrained(_tiny_direction(), str(tmp_path / "d")), tta=2)
+    pred = ModelPredictor(_save_untrained(_tiny_direction(), str(tmp_path / "d")), tta=2, alternatives=2)
     assert pred.coarse == "none"
     o = Orienter(pred, batch_size=4, roughly_upright="y")
     assert pred.coarse == "axis_upper"
     rng = np.random.default_rng(3)
     base = rng.normal(size=(200, 3)) * [1.0, 0.6, 0.3]
-    ups = np.array([o.orient_points(base @ _rotation(s).T).up for s in range(6)])
+    rs = [o.orient_points(base @ _rotation(s).T) for s in range(6)]
+    ups = np.array([r.up for r in rs])
     assert np.all(ups @ [0.0, 1.0, 0.0] >= -1e-5), ups
+    # its alternatives too, turned back from the prior's frame like the answer
+    alts = np.array([a["up"] for r in rs for a in r.alternatives])
+    assert len(alts) and np.all(alts @ [0.0, 1.0, 0.0] >= -1e-5), alts
 
 
 def test_knn_indices_are_the_nearest_points_and_start_with_each_point_itself():
