@@ -1,6 +1,8 @@
 """The direction classifier (model.kind = "direction"): its grid, its soft targets, its decoding,
 its invariance to the principal axes' signs, its training and its place in the cascade."""
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -599,3 +601,16 @@ def test_the_tool_writes_alternatives_for_answers_to_check(tmp_path):
         np.testing.assert_allclose(read_document(a["output"]).vertices, pts @ R.T, atol=1e-5)
     assert rep["summary"]["alternatives_written"] == len(e["alternatives"])
     assert (src / "cloud.npy").read_bytes() == before
+    # an alternative whose name is another input's output is an error that names both; the other
+    # file's output is kept, and the answer's own output is still written
+    np.save(src / "cloud.alt1.npy", pts[:200])
+    rep = orient_files([str(src)], str(tmp_path / "out2"), Orienter(pred, batch_size=2), progress=False,
+                       write_alternatives=True)
+    by = {os.path.basename(x["input"]): x for x in rep["files"]}
+    assert by["cloud.alt1.npy"]["error"] is None
+    err = by["cloud.npy"]["error"]
+    assert "cannot write its alternatives" in err and "cloud.alt1.npy" in err and "also the output of" in err
+    assert by["cloud.npy"]["output"] == str(tmp_path / "out2" / "cloud.npy") and os.path.exists(by["cloud.npy"]["output"])
+    np.testing.assert_allclose(read_document(str(tmp_path / "out2" / "cloud.alt1.npy")).vertices,
+                               pts[:200] @ np.asarray(by["cloud.alt1.npy"]["rotation"]).T, atol=1e-5)
+    assert rep["summary"]["failed"] == 1

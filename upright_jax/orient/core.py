@@ -540,17 +540,20 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                 if rest_on_ground:
                     r.translation = r.translation - (r.apply(job["v"]) @ orienter.target).min() * orienter.target
                 results.append(r)
-            err = None
+            err = alt_err = None
             alt_out: list[list] = [[None] * len(r.alternatives) for r in results]
             if not dry_run:
                 try:
                     it["doc"].write(it["out"], [r.transform for r in results], protect)
-                    if write_alternatives and len(results) == 1 and (results[0].p_correct is None
-                                                                     or results[0].p_correct < CHECK_BELOW):
-                        alt_out[0] = write_alternative_files(it["doc"], it["out"], results[0], orienter.target,
-                                                             rest_on_ground, protect, seen_out, it["file"])
                 except Exception as e:  # noqa: BLE001
                     err = f"{it['file']}: cannot write {it['out']} ({type(e).__name__}: {e})"
+            if (write_alternatives and err is None and len(results) == 1
+                    and (results[0].p_correct is None or results[0].p_correct < CHECK_BELOW)):
+                try:  # the output itself is written: a failure here is the alternatives' alone
+                    alt_out[0] = write_alternative_files(it["doc"], it["out"], results[0], orienter.target,
+                                                         rest_on_ground, protect, seen_out, it["file"])
+                except Exception as e:  # noqa: BLE001
+                    alt_err = f"{it['file']}: cannot write its alternatives ({type(e).__name__}: {e})"
             secs = round(it["t"] + share * len(results) + time.time() - ts, 4)
             for job, r, outs in zip(it["jobs"], results, alt_out):
                 name = f"{it['file']}::{job['name']}" if split and len(it["jobs"]) > 1 else it["file"]
@@ -563,7 +566,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                                    "mass": None if a["mass"] is None else round(a["mass"], 4),
                                    "output": None if err else o} for a, o in zip(r.alternatives, outs)],
                     steps=r.steps,
-                    seconds=secs, already_upright=r.already_upright, error=err))
+                    seconds=secs, already_upright=r.already_upright, error=err or alt_err))
             if bar is not None:
                 bar.update(1)
 
