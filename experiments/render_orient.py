@@ -64,6 +64,17 @@ def draw(ax, mesh, arrows, title, max_faces=4000, seed=0):
     ax.set_title(title, fontsize=7)
 
 
+def model_label(o) -> str:
+    """The orienter's model, relative to the repository where it lies inside it, and its TTA."""
+    ckpt = o.checkpoint or "?"
+    return f"{os.path.relpath(ckpt, REPO) if ckpt.startswith(REPO) else ckpt}, TTA {o.tta}"
+
+
+def save_png(fig, path: str, dpi: int) -> None:
+    fig.tight_layout()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"), suffix=".png")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
@@ -118,13 +129,10 @@ def main():
         draw(fig.add_subplot(2, cols, cols + i + 1, projection="3d"), out,
              [([0, 0, 1], "red", "-"), (r.rotation @ truth, "green", "--")],
              f"error {err:.1f}°, conf {r.confidence:.2f}\n{r.steps} turns")
-    ckpt = o.checkpoint or "?"
     fig.suptitle("python -m upright_jax.orient on test-split meshes. Top: the tilted input, red = predicted up, "
                  "green dashed = true up. Bottom: the output.\n"
-                 f"Model {os.path.relpath(ckpt, REPO) if ckpt.startswith(REPO) else ckpt}, TTA {o.tta}; "
-                 f"median error {np.median(errs):.1f}°", fontsize=8)
-    fig.tight_layout()
-    atomic_write(args.out, lambda tmp: fig.savefig(tmp, dpi=90, format="png"), suffix=".png")
+                 f"Model {model_label(o)}; median error {np.median(errs):.1f}°", fontsize=8)
+    save_png(fig, args.out, dpi=90)
     e = np.asarray(errs)
     print(f"wrote {args.out}: {len(e)} meshes, error median {np.median(e):.1f}°, within 15° {np.mean(e <= 15):.2f}")
 
@@ -166,13 +174,11 @@ def render_alternatives(args):
             draw(fig.add_subplot(len(rows), cols, i * cols + j + 1, projection="3d"), out,
                  [([0, 0, 1], "red", "-"), (np.asarray(R) @ truth, "green", "--")],
                  f"{short if j == 0 else ''}\n{what}: error {err:.0f}°{extra}")
-    ckpt = o.checkpoint or "?"
     fig.suptitle("orient --write-alternatives on files it flags to check\n(Sweet Home 3D default catalog, never "
                  "trained on). Each row: the output, then its alternatives;\nred = the up it was turned to, green "
-                 f"dashed = the true up. Model {os.path.relpath(ckpt, REPO) if ckpt.startswith(REPO) else ckpt}, "
-                 f"TTA {o.tta};\nthe right one is among them in {found} of {len(rows)} rows", fontsize=8)
-    fig.tight_layout()
-    atomic_write(out_path, lambda tmp: fig.savefig(tmp, dpi=80, format="png"), suffix=".png")
+                 f"dashed = the true up. Model {model_label(o)};\nthe right one is among them in {found} of "
+                 f"{len(rows)} rows", fontsize=8)
+    save_png(fig, out_path, dpi=80)
     print(f"wrote {out_path}: the first {len(rows)} flagged of {seen} meshes; the right up among the answer and "
           f"its alternatives in {found}")
 
