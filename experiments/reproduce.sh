@@ -343,7 +343,7 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d_def
 python experiments/ambiguity.py --on sh3d_default:all --out results/ambiguity_sh3d_default
 python experiments/orient_files.py --collections sh3d_default --skip-speed --out results/orient_files_sh3d_default
 # the tool's alternatives (its next answers) on the test splits' files (the default catalog's run above has them too)
-python experiments/orient_files.py --skip-speed --out results/orient_files_alternatives
+python experiments/orient_files.py --out results/orient_files_alternatives
 python experiments/render_orient.py --alternatives --n 6
 # is furniture validation limited by the number of training shapes? (its rule and amendments first: results/data_size_rule.md)
 python -m upright_jax.data subset data/sh3d.npz --train-fraction 0.5 --out data/sh3d_half.npz
