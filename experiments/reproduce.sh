@@ -307,6 +307,10 @@ python experiments/table1.py --source sh3d --scans partial --models agent -o 'mo
 # 2026-12-17 evening: TTA for that row, chosen on validation first (results/table1_sh3d_local512_tta_rule.md; it failed, so no test run)
 for k in 1 4; do python experiments/table1.py --source sh3d --scans partial --models agent -o 'model.local_scales=[0.08]' \
   -o env.n_points=512 --tag local512 --split val --tta $k; done
+# 2026-12-17 late: the warm start alone for 8,000 updates (its rule first: results/table1_sh3d_local512long_rule.md; it failed)
+python experiments/table1.py --source sh3d --scans partial --models agent -o 'model.local_scales=[0.08]' \
+  -o env.n_points=512 -o train.time_limit_minutes=0 -o train.num_updates=8000 -o oracle.pretrain_updates=8000 \
+  --tag local512long
 # regularisation of the local classifier (its rules first: results/regularize_rule.md)
 python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
   --only weight_decay strong_augment cutout --workdir runs/ablate_local --out ablation_local_regularize
