@@ -48,7 +48,7 @@ class OrientResult:
     ``alternatives``: for a direction classifier, its next answers, most probable first, each
     ``{"up", "rotation", "mass"}`` at least 45° from ``up`` and from each other (``mass``: the
     model's probability near that up, averaged over the TTA copies; not calibrated); for a planar
-    input, the plane's other side (``mass`` None); empty for other models.
+    input, the plane's other side (``mass`` None); empty for other models and for the cascade.
     """
 
     up: np.ndarray
