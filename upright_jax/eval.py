@@ -210,8 +210,8 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
                   axes: bool = False, alternatives: int = 0):
     """The direction classifier (``model.kind = "direction"``) on clouds (M, n, 3), each seen in
     its principal frame times ``flips`` (M, 3, 3): ``(up (M, 3) in the input frame, check (M,))``.
-    The up is the distribution's most probable direction, refined (``decode_direction``) and
-    turned back into the input frame.  ``check``: its own check, in degrees, on the scale of the
+    The up is the distribution's most probable direction, refined as ``decode_direction`` does (mode
+    0 of ``direction_modes``), and turned back into the input frame.  ``check``: its own check, in degrees, on the scale of the
     agent's (the orient tool's confidence is ``exp(-check² / 2σ²)``, σ = ``SELF_CHECK_SIGMA_DEG``):
     the check whose confidence is the probability mass within ``radius`` (20°) of the answer, so 1
     when all of it is there and near 0.5 when it hesitates between up and down.
@@ -231,7 +231,7 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
     answers, in the input frame, with the probability within ``radius`` of each: the next modes of
     the distribution at least 45° from the answer and from each other (``networks.direction_modes``),
     or with ``axes`` the next axes by mass."""
-    from .networks import decode_direction, direction_modes
+    from .networks import direction_modes
 
     rot0, logp, grid = direction_distribution(network, params, settings, points, flips)
     radius = 20.0
@@ -249,14 +249,13 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
         above = jnp.einsum("mij,dj->mdi", rot0, grid)[..., 2] >= 0.0
         logp = jnp.where(above, logp, -jnp.inf)
         logp = logp - jax.scipy.special.logsumexp(logp, axis=-1, keepdims=True)
-    up_obs = decode_direction(logp, grid, radius)
-    mass = (jnp.exp(logp) * ((up_obs @ grid.T) >= jnp.cos(jnp.radians(radius)))).sum(-1)
-    check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass, 1e-6, 1.0)))
+    # mode 0 is decode_direction's answer and its mass; the later modes are the alternatives
+    ups, masses = direction_modes(logp, grid, 1 + alternatives, radius_deg=radius)
+    check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(masses[:, 0], 1e-6, 1.0)))
+    up = jnp.einsum("mij,mj->mi", rot0, ups[:, 0])
     if alternatives:
-        ups, masses = direction_modes(logp, grid, 1 + alternatives, radius_deg=radius)
-        return (jnp.einsum("mij,mj->mi", rot0, up_obs), check, jnp.einsum("mij,maj->mai", rot0, ups[:, 1:]),
-                masses[:, 1:])
-    return jnp.einsum("mij,mj->mi", rot0, up_obs), check
+        return up, check, jnp.einsum("mij,maj->mai", rot0, ups[:, 1:]), masses[:, 1:]
+    return up, check
 
 
 def direction_distribution(network, params, settings: dict, points: jax.Array, flips: jax.Array):
