@@ -14,7 +14,7 @@ import numpy as np
 
 from . import geometry as G
 from ..config import default_checkpoint, resolve_refine  # the tool's defaults, shared with eval
-from .fileio import SUPPORTED, InputError, read_document
+from .fileio import SUPPORTED, InputError, read_document, sniff
 
 #: a predicted tilt below this is "already upright": the file is left unrotated
 UPRIGHT_DEG = 2.0
@@ -370,18 +370,25 @@ def _extra(p: dict) -> dict:
 # ----------------------------------------------------------------------------- files
 
 
-def discover(inputs) -> tuple[list[tuple[str, str]], list[str]]:
-    """``([(file, root)], errors)``: the files of the inputs (folders searched recursively for
-    supported extensions), each with the folder its output path is relative to."""
-    found, errors = [], []
+def discover(inputs) -> tuple[list[tuple[str, str]], list[str], list[str]]:
+    """``([(file, root)], errors, skipped)``: the files of the inputs (folders searched recursively
+    for supported extensions), each with the folder its output path is relative to.  A file found
+    by searching a folder whose content is not a shape of its extension (``fileio.sniff``: a
+    ``LICENSE.txt`` or ``README.txt`` beside the models, a compiled ``.obj``) is skipped and named
+    in ``skipped``; a file named explicitly is always taken (and fails if it is not a shape)."""
+    found, errors, skipped = [], [], []
     for inp in inputs:
         inp = os.fspath(inp)
         if os.path.isdir(inp):
             files = sorted(str(p) for p in Path(inp).rglob("*")
                            if p.is_file() and p.suffix.lower() in SUPPORTED and not p.name.startswith("."))
-            if not files:
-                errors.append(f"{inp}: no supported file in this directory (looked for {', '.join(SUPPORTED)})")
-            found += [(f, inp) for f in files]
+            why = {f: sniff(f) for f in files}
+            shapes = [f for f in files if why[f] is None]
+            skipped += [f for f in files if why[f] is not None]
+            if not shapes:
+                errors.append(f"{inp}: no supported file in this directory (looked for {', '.join(SUPPORTED)}"
+                              + (f"; {len(files)} file(s) with those extensions are not shapes)" if files else ")"))
+            found += [(f, inp) for f in shapes]
         elif os.path.exists(inp) or os.path.islink(inp):
             found.append((inp, os.path.dirname(inp)))
         else:
@@ -393,7 +400,8 @@ def discover(inputs) -> tuple[list[tuple[str, str]], list[str]]:
         if a not in seen:
             seen.add(a)
             out.append((f, root))
-    return out, errors
+    skipped = sorted({os.path.abspath(f): f for f in skipped if os.path.abspath(f) not in seen}.values())
+    return out, errors, skipped
 
 
 def parse_shard(s: str | None):
@@ -445,7 +453,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
     Raises ``OrientError`` when nothing can be done (no files, a refused ``out``, no model)."""
     t0 = time.time()
     shard = parse_shard(shard) if isinstance(shard, str) or shard is None else tuple(shard)
-    files, errors = discover(inputs)
+    files, errors, skipped = discover(inputs)
     if not files:
         raise OrientError("; ".join(errors) or "no input files")
     # a second run must not take the first one's outputs for inputs: skip files under --out when
@@ -602,7 +610,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
     files_failed = len({e["input"].split("::")[0] for e in entries if e["error"]})
     summary = {
         "files": len(plan), "done": len(plan) - files_failed, "failed": files_failed,
-        "entries_failed": failed,
+        "entries_failed": failed, "skipped": len(skipped),
         "already_upright": sum(1 for e in entries if e["already_upright"]),
         "seconds": round(seconds, 3), "files_per_s": round(len(plan) / seconds, 3) if seconds > 0 else None,
         "checkpoint": orienter.checkpoint, "refine": getattr(orienter, "refine", None), "tta": orienter.tta,
@@ -614,6 +622,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "alternatives_written": sum(1 for e in entries for a in (e["alternatives"] or ()) if a["output"]),
         "dry_run": bool(dry_run), "split": bool(split), "rest_on_ground": bool(rest_on_ground),
         "suffix": suffix, "shard": f"{shard[0]}/{shard[1]}" if shard else None, "errors": errors,
+        "skipped_files": skipped,
     }
     rep = {"files": entries, "summary": summary}
     if report:
@@ -677,6 +686,9 @@ def summary_line(rep: dict) -> str:
     s = rep["summary"]
     rate = f"{s['files_per_s']:.1f} files/s" if s["files_per_s"] else "-"
     extra = f", {len(s['errors'])} input error(s)" if s["errors"] else ""
+    if s.get("skipped"):
+        names = ", ".join(os.path.basename(f) for f in s["skipped_files"][:3]) + (", ..." if s["skipped"] > 3 else "")
+        extra += f", {s['skipped']} skipped as not shapes ({names})"
     dry = " (dry run: nothing written)" if s["dry_run"] else ""
     check = (f", {s['to_check']} to check by hand (p_correct < {CHECK_BELOW:g})" if s.get("calibrated") else "")
     if s.get("alternatives_written"):
