@@ -28,7 +28,7 @@ def model_folder(root) -> dict:
         "lamp/README.txt": b"Lamp model, 2019.\nUnits: metres\n",
         "lamp/notes.txt": b"1 2\n3 4\n",  # numbers, but two columns: not a cloud
         "lamp/build.obj": b"\x4c\x01\x03\x00" + bytes(60),  # a compiled object file
-        "lamp/empty.ply": b"",
+        "lamp/empty.txt": b"",
     }
     for rel, data in not_shapes.items():
         (root / rel).write_bytes(data)
@@ -41,11 +41,14 @@ def test_sniff_tells_shapes_from_other_files(tmp_path):
         assert sniff(str(tmp_path / rel)) is not None, rel
     for rel in ("chair/chair.obj", "lamp/lamp.stl", "lamp/points.xyz"):
         assert sniff(str(tmp_path / rel)) is None, rel
-    np.save(str(tmp_path / "a.npy"), np.zeros((5, 3)))
-    (tmp_path / "b.npy").write_bytes(b"not numpy")
     (tmp_path / "c.txt").write_text("# x y z\n1,2,3\n-4.5e-1,.5,6\n")
-    assert sniff(str(tmp_path / "a.npy")) is None and sniff(str(tmp_path / "c.txt")) is None
-    assert sniff(str(tmp_path / "b.npy")) == "no NPY header"
+    assert sniff(str(tmp_path / "c.txt")) is None
+    # a broken file of an unambiguous shape format is not skipped: reading it fails and is reported
+    (tmp_path / "empty.ply").write_bytes(b"")
+    (tmp_path / "garbage.stl").write_text("this is not an STL file")
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 x 0\n")
+    for name in ("empty.ply", "garbage.stl", "broken.obj"):
+        assert sniff(str(tmp_path / name)) is None, name
 
 
 def test_a_folder_with_licence_files_orients_its_models_and_counts_the_rest_as_skipped(tmp_path, capsys):

@@ -762,42 +762,25 @@ _NUMBER = re.compile(rb"^[\s,;]*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?([\s,;]+[-+
 
 
 def sniff(path: str, size: int = 4096) -> str | None:
-    """Why the file at ``path`` is not a shape of its extension, or None when its first bytes look
-    like one: a cheap check for files found by searching a folder, which often also holds
-    ``LICENSE.txt``, ``README.txt`` or a compiled ``.obj``.  It reads at most ``size`` bytes (and the
-    size of the file); a file it passes may still fail to read in full."""
+    """Why a file found by searching a folder is not a shape at all, or None.  Only extensions that
+    other kinds of files share are checked: a ``.txt`` that is not a numeric table of at least three
+    columns (the ``LICENSE.txt`` or ``README.txt`` beside downloaded models) and a binary ``.obj`` (a
+    compiled object file).  A broken file of a shape format (an empty PLY, a garbled STL) passes, so
+    that reading it fails and is reported.  It reads at most ``size`` bytes."""
     ext = os.path.splitext(path)[1].lower()
+    if ext not in (".txt", ".obj"):
+        return None
     try:
         with open(path, "rb") as f:
             head = f.read(size)
-        n = os.path.getsize(path)
-    except OSError as e:
-        return f"cannot read ({e.strerror or e})"
-    if not head:
-        return "empty file"
-    text_ext = ext in (".obj", ".off", ".xyz", ".txt", ".gltf")
-    if text_ext and b"\0" in head:
-        return "binary content"
-    if ext in (".xyz", ".txt"):
-        rows = [r.strip() for r in head.splitlines()[:-1 if len(head) == size else None]]
-        rows = [r for r in rows if r and not r.startswith((b"#", b"//"))]
-        if not rows or not all(_NUMBER.match(r) for r in rows[:20]):
-            return "not a numeric table of at least 3 columns"
-    elif ext == ".npy" and not head.startswith(b"\x93NUMPY"):
-        return "no NPY header"
-    elif ext == ".ply" and not head.startswith(b"ply"):
-        return "no PLY header"
-    elif ext == ".off" and not re.match(rb"^\s*(#[^\n]*\n\s*)*(ST)?C?N?4?n?OFF", head):
-        return "no OFF header"
-    elif ext == ".glb" and not head.startswith(b"glTF"):
-        return "no glTF binary header"
-    elif ext == ".gltf" and not head.lstrip().startswith(b"{"):
-        return "not glTF JSON"
-    elif ext == ".obj" and not re.search(rb"(^|\n)\s*(v|vn|vt|f|o|g|mtllib|usemtl|s)\s", head):
-        return "no OBJ statements"
-    elif ext == ".stl" and not head.lstrip().lower().startswith(b"solid") \
-            and (len(head) < 84 or 84 + 50 * int.from_bytes(head[80:84], "little") != n):
-        return "neither ASCII nor binary STL"
+    except OSError:
+        return None  # reading it fails and is reported
+    if ext == ".obj":
+        return "binary content, not a Wavefront OBJ" if b"\0" in head else None
+    rows = [r.strip() for r in head.splitlines()[:-1 if len(head) == size else None]]
+    rows = [r for r in rows if r and not r.startswith((b"#", b"//"))]
+    if not rows or not all(_NUMBER.match(r) for r in rows[:20]):
+        return "not a numeric table of at least 3 columns"
     return None
 
 
