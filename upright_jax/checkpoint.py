@@ -9,6 +9,7 @@ folder and renames it when complete, so a killed save leaves the previous one us
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 
 import jax
@@ -35,12 +36,26 @@ def _reader(directory: str):
     """A read-only manager, closed on leaving: it creates, deletes and cleans up nothing, so reading
     a run while it trains (eval, the orient tool, an export) cannot remove a save in progress."""
     opts = ocp.CheckpointManagerOptions(create=False, read_only=True, cleanup_tmp_directories=False,
-                                        enable_async_checkpointing=False)
-    mngr = ocp.CheckpointManager(os.path.abspath(directory), options=opts)
+                                        enable_async_checkpointing=False, save_interval_steps=0)
+    with quiet_orbax():  # it warns that the folder is read-only: what was asked for
+        mngr = ocp.CheckpointManager(os.path.abspath(directory), options=opts)
     try:
         yield mngr
     finally:
         mngr.close()
+
+
+@contextlib.contextmanager
+def quiet_orbax():
+    """Orbax's notices (absl warnings that restate the options it was given) held back while
+    inside: the default paths of ``train``, ``eval`` and ``orient`` print none.  Errors still show."""
+    log = logging.getLogger("absl")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
 
 
 def _tree(state: TrainState) -> dict:
