@@ -1,7 +1,7 @@
 """Time to accuracy (issue 12) with the direction classifier: the shipped model's recipe
 (``configs/orient_local.py``: one PointNet pass with local surface features scores 218 up
 directions of the cloud's principal frame, trained supervised by cross-entropy) on ``quick``'s
-data, the procedural library's complete clouds, for ten minutes on 2 CPU cores.
+data, the procedural library's complete clouds, for 2,000 updates (about ten minutes on 2 CPU cores).
 
 Evaluated under the paper's hemisphere protocol with its prior: the answer is kept to the upper
 half (``eval.coarse = "axis_upper"``; up is within 90° of +z under hemisphere rotations), in
@@ -22,7 +22,9 @@ def get_config():
     c["name"] = "quick_direction"
     c["data"].update(source="procedural", scan="complete", n_shapes=4000, stored_points=1024, mixture=[])
     c["env"].update(rotations="hemisphere")
-    c["train"].update(num_envs=64, num_updates=4000, time_limit_minutes=10.0)
+    # a fixed count, no wall-clock limit: the same model on every machine (about 10 minutes on a slow
+    # 2-core machine, 5 on a fast one; issue 30)
+    c["train"].update(num_envs=64, num_updates=2000)
     c["eval"].update(every=250, n_val=256, val_sources=[], coarse="axis_upper")
     c["log"]["every"] = 25
     c["checkpoint"]["every"] = 250

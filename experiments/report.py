@@ -1,0 +1,372 @@
+"""Generate the results pages from the committed result files: ``docs/results.md`` whole, and the
+README's headline tables between their markers.  Nothing in either is typed by hand.
+
+    python experiments/report.py            # rewrite docs/results.md and the README's tables
+    python experiments/report.py --check    # exit 1 if either differs from what is committed
+
+Each table names its result file, the command that wrote it, its date and its machine.  An
+accuracy is shown with its 95 % interval (Wilson's, over the clouds the file counts) and beside do
+nothing and the oracle (or the geometric ceiling) measured on the same samples, where the file has
+them.  A README section is the text between ``<!-- results:NAME -->`` and ``<!-- /results:NAME -->``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RESULTS = os.path.join(REPO, "results")
+
+
+class Missing(Exception):
+    """A section's result file is not there (yet): the section says so instead of a table."""
+
+
+# ----------------------------------------------------------------------------- formatting
+
+
+def load(name: str) -> dict:
+    path = os.path.join(RESULTS, name)
+    if not os.path.exists(path):
+        raise Missing(name)
+    with open(path) as f:
+        return json.load(f)
+
+
+def wilson(p: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a proportion ``p`` of ``n``."""
+    if not n:
+        return float("nan"), float("nan")
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def f3(x) -> str:
+    return "–" if x is None else f"{x:.3f}"
+
+
+def acc(d: dict | None, key: str = "acc15", ci: bool = True, bold: bool = False) -> str:
+    """``0.977 [0.957, 0.988]`` from a dict with ``acc15`` and ``n`` (``ci``: with the interval)."""
+    if not d or d.get(key) is None:
+        return "–"
+    s = f"**{d[key]:.3f}**" if bold else f"{d[key]:.3f}"
+    if ci and d.get("n"):
+        lo, hi = wilson(d[key], int(d["n"]))
+        s += f" [{lo:.2f}, {hi:.2f}]"
+    return s
+
+
+def accs(d: dict | None, keys=("acc15", "acc10", "acc5")) -> str:
+    if not d:
+        return "–"
+    return " / ".join(f3(d.get(k)) for k in keys)
+
+
+def table(header: list[str], rows: list[list[str]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def reproduce_commands() -> list[str]:
+    """The commands of ``experiments/reproduce.sh``, continuation lines joined, comments dropped."""
+    path = os.path.join(REPO, "experiments", "reproduce.sh")
+    text = open(path).read().replace("\\\n", " ") if os.path.exists(path) else ""
+    return [re.sub(r"\s+", " ", line.split(" #")[0]).strip() for line in text.splitlines()
+            if line.strip() and not line.lstrip().startswith("#")]
+
+
+def command_for(name: str) -> str | None:
+    """The command of ``experiments/reproduce.sh`` that writes ``results/NAME`` (by its stem)."""
+    stem = os.path.splitext(name)[0]
+    pat = re.compile(rf"results/{re.escape(stem)}(\.|\b)(?!_)")
+    hits = [c for c in reproduce_commands() if pat.search(c)]
+    return hits[0] if hits else None
+
+
+def provenance(doc: dict, files: list[str], command: str | None = None) -> str:
+    cmd = doc.get("command") or command or command_for(files[0])
+    bits = [f"`{cmd}`" if cmd else "command not recorded"]
+    if doc.get("date"):
+        bits.append(str(doc["date"]))
+    if doc.get("machine"):
+        bits.append(str(doc["machine"]))
+    return "Source: " + ", ".join(f"`results/{f}`" for f in files) + "; " + "; ".join(bits) + "."
+
+
+# ----------------------------------------------------------------------------- sections
+
+
+def main_job() -> str:
+    d = load("main_job.json")
+    t = d["test"]
+    b = t["baselines"]
+    rows = [["the trained model", acc(t, "acc15", bold=True), acc(t, "acc10"), acc(t, "acc5"), t["n"]],
+            ["do nothing", acc(b["identity"]), acc(b["identity"], "acc10"), acc(b["identity"], "acc5"), t["n"]],
+            ["greedy oracle (20 × 4°)", acc(b["oracle"]), acc(b["oracle"], "acc10"), acc(b["oracle"], "acc5"), t["n"]]]
+    return "\n".join([
+        f"`{d['config']}` trained for a fixed {d['updates']:,} updates on {d['trained_on']}, tested on "
+        f"{d['tested_on']} ({d['rotations']} rotations, the paper's protocol). Training took "
+        f"{d['train_seconds'] / 60:.1f} min and the whole command {d['total_seconds'] / 60:.1f} min "
+        f"({d['timing_note']}).",
+        "",
+        table(["", "within 15°", "within 10°", "within 5°", "n"], rows),
+        "",
+        provenance(d, ["main_job.json"])])
+
+
+def _orient_files_rows(doc: dict, with_alt: bool = True) -> list[list[str]]:
+    rows = []
+    for name, s in doc["sets"].items():
+        pca = s.get("pca", {}).get(s.get("pca_best"), {})
+        row = [name, s["agent"]["n"], acc(s["agent"], bold=True)]
+        if with_alt:
+            row.append(acc(s.get("with_alternatives")))
+        row += [acc(s.get("do_nothing"), ci=False), acc(pca, ci=False)]
+        rows.append(row)
+    return rows
+
+
+def orient_any_pose() -> str:
+    docs = [("orient_files_sh3d_default.json", load("orient_files_sh3d_default.json")),
+            ("orient_files_alternatives.json", load("orient_files_alternatives.json"))]
+    rows = []
+    for _, d in docs:
+        rows += _orient_files_rows(d)
+    d0 = docs[0][1]
+    return "\n".join([
+        f"Files turned by uniform random rotations (upside down included), through the command line, "
+        f"the default model, TTA {d0.get('tta')}; right = within 15° of the true up.",
+        "",
+        table(["files", "n", "right", "right or an alternative", "do nothing", "best PCA axis"], rows),
+        "",
+        "The oracle of this output space is 1.000 on these shapes (`results/unseen_sh3d_default_orient.json`).",
+        "",
+        *[provenance(d, [f]) for f, d in docs]])
+
+
+def _eval_suite_rows(doc: dict, label=None) -> list[list[str]]:
+    rows = []
+    for r in doc["results"]:
+        b = r.get("baselines", {})
+        rows.append([label(r) if label else r["on"], r["rotations"], r["n"], acc(r, bold=True), accs(r),
+                     acc(b.get("identity"), ci=False), acc(b.get("oracle"), ci=False)])
+    return rows
+
+
+def orient_roughly_upright() -> str:
+    f = "unseen_sh3d_default_roughly_upright.json"
+    d = load(f)
+    return "\n".join([
+        "Inputs tilted by less than 90° (`--roughly-upright z`), the paper's hemisphere rotations, on Sweet "
+        "Home 3D's default catalog, which no model trained on:",
+        "",
+        table(["clouds", "rotations", "n", "within 15°", "15° / 10° / 5°", "do nothing", "oracle"],
+              _eval_suite_rows(d, lambda r: f"{r['on']} ({r['data'].split(':')[-1]})")),
+        "",
+        provenance(d, [f])])
+
+
+def orient_axis_aligned() -> str:
+    f = "orient_files_axis_aligned.json"
+    d = load(f)
+    return "\n".join([
+        "Files whose up is one of the six signed axes of their own frame (exported with another up "
+        "convention, or lying on a side), turned by the 24 rotations between axes, `--axis-aligned`:",
+        "",
+        table(["files", "n", "exact", "exact or an alternative", "do nothing", "best PCA axis"], _orient_files_rows(d)),
+        "",
+        provenance(d, [f])])
+
+
+def cross_collection() -> str:
+    f = "cross_collection.json"
+    d = load(f)
+    rows = []
+    for c in d["collections"]:
+        m = c["model"]
+        lo, hi = c["model"].get("ci95") or wilson(m["acc15"], c["n_shapes"])
+        rows.append([c["name"], c["scan"], c["n_shapes"], f"**{m['acc15']:.3f}** [{lo:.2f}, {hi:.2f}]",
+                     f"{m['acc10']:.3f} / {m['acc5']:.3f}", f3(c.get("ceiling")),
+                     f3(c.get("shipped_before", {}).get("acc15")), f3(c.get("do_nothing", {}).get("acc15")),
+                     f3(c.get("resting_face", {}).get("acc15"))])
+    return "\n".join([
+        "Leave one collection out: each collection is tested whole, by a model trained on the others; "
+        "uniform random rotations, within 15°.",
+        "",
+        table(["left out", "clouds", "shapes", "within 15° [95 %]", "10° / 5°", "ceiling", "shipped before",
+               "do nothing", "hull's resting face"], rows),
+        "",
+        f"Mean over collections {f3(d['mean_acc15'])}, worst {f3(d['worst_acc15'])}.",
+        "",
+        provenance(d, [f])])
+
+
+TABLE1_FILES = ("table1_procedural_quick.json", "table1_procedural_local.json", "table1_sh3d_quick.json",
+                "table1_sh3d_local.json", "table1_sh3d_local512.json")
+
+
+def table1() -> str:
+    out = ["The paper's Table 1: each model trained on one scan type's train split and tested on the same scan "
+           "type's test split; hemisphere rotations for complete and partial clouds, single scans as scanned. "
+           "Each file's other cells (every model on every test split) are in its `.md` beside it.", ""]
+    rows = []
+    for f in TABLE1_FILES:
+        try:
+            d = load(f)
+        except Missing:
+            continue
+        paper = d.get("paper", {})
+        for r in d["results"]:
+            if r["test_scan"] != r["trained_on"] or r["train_source"] not in r["test_source"]:
+                continue
+            p = paper.get(r["trained_on"], {}).get(r["model"])
+            rows.append([f"`{f}`", r["model"], r["tested_on"], r["n"], acc(r["agent"], bold=True), accs(r["agent"]),
+                         accs(r["identity"]), accs(r["oracle"]), " / ".join(f3(x) for x in p) if p else "–"])
+        out_prov = provenance(d, [f])
+        out.append(out_prov)
+    head = ["file", "model", "trained and tested on", "n", "within 15°", "15° / 10° / 5°", "do nothing",
+            "oracle", "paper (ShapeNet)"]
+    return "\n".join([*out[:2], table(head, rows), "", *out[2:]])
+
+
+def table3() -> str:
+    f = "table3_procedural_quick.json"
+    d = load(f)
+    rows = [[r["strategy"], r["what"], r["num_actions"], acc(r["agent"], bold=True), accs(r["agent"]),
+             accs(r["identity"]), accs(r["oracle"]), " / ".join(f3(x) for x in d["paper"].get(r["strategy"], []))]
+            for r in d["results"]]
+    return "\n".join([
+        f"The paper's Table 3 (angle-step strategies), trained on the procedural single-scan train split, tested on "
+        f"{d['tested_on']}:", "",
+        table(["strategy", "steps", "actions", "within 15°", "15 / 10 / 5", "do nothing", "its oracle", "paper"], rows),
+        "", provenance(d, [f])])
+
+
+def fig3() -> str:
+    f = "fig3_omega_quick.json"
+    d = load(f)
+    rows = [[f"{r['omega']:g}°", " / ".join(f"{m:.3f} ± {s:.3f}" for m, s in zip(r["agent_mean"], r["agent_std"])),
+             " / ".join(f3(x) for x in r["identity"]), " / ".join(f3(x) for x in r["oracle"]), len(r["seeds"])]
+            for r in d["rows"]]
+    return "\n".join([
+        f"The paper's Figure 3 (the step ω), trained on {d['trained_on']}, tested on {d['tested_on']}; "
+        "within 15° / 10° / 5°, mean ± std over seeds:", "",
+        table(["ω", "agent", "do nothing", "its oracle", "seeds"], rows), "", provenance(d, [f])])
+
+
+def bench() -> str:
+    f = "bench_train.json"
+    d = load(f)
+    rows = []
+    for r in d["rows"]:
+        rows.append([r["config"], r.get("encoder", "pointnet"), r["n_points"], r["batch"],
+                     f"{r['env_steps_per_s']:.0f}", f"{r.get('achieved_gflops', float('nan')):.0f}",
+                     f"{r['achieved_gflops'] / d['matmul_gflops']:.2f}" if r.get("achieved_gflops") else "–"])
+    return "\n".join([
+        f"Training throughput in one run (matrix-product rate of this machine in the same run: "
+        f"{d['matmul_gflops']:.0f} GFLOP/s; devices {', '.join(d.get('devices', []))}):", "",
+        table(["config", "encoder", "points", "batch", "env steps/s", "GFLOP/s", "of matmul rate"], rows), "",
+        provenance(d, [f], "python experiments/bench_train.py")])
+
+
+def grasp() -> str:
+    for f in ("grasp_place_arm.json", "grasp_place.json"):
+        try:
+            d = load(f)
+            break
+        except Missing:
+            continue
+    else:
+        raise Missing("grasp_place.json")
+    out = []
+    paper = d.get("paper", {})
+    cells = list(paper) or ["grasp+/place+"]
+    for key, s in d["sets"].items():
+        rows = [[est] + [f3(rates.get(c)) for c in cells] for est, rates in s["rates"].items()]
+        rows.append(["paper"] + [f3(paper.get(c)) for c in cells])
+        out += [f"**{s.get('title', key)}** ({s['n_cases']} cases; unsettled before the scan: {s.get('unsettled', 0)})", "",
+                table(["up from"] + cells, rows), ""]
+    return "\n".join(["Grasp-and-place success in MuJoCo (up vector from each source; `grasp+`/`place+`: "
+                      "the grasp/placement uses the up vector):", "", *out, provenance(d, [f])])
+
+
+SECTIONS = {
+    "main_job": ("The main job", main_job),
+    "orient_any_pose": ("Files in any pose", orient_any_pose),
+    "orient_roughly_upright": ("Roughly upright files", orient_roughly_upright),
+    "orient_axis_aligned": ("Files exported with another up axis", orient_axis_aligned),
+    "cross_collection": ("Collections never seen in training", cross_collection),
+    "table1": ("Table 1: scan types and BaseNet", table1),
+    "table3": ("Table 3: angle-step strategies", table3),
+    "fig3": ("Figure 3: the step size", fig3),
+    "bench": ("Training throughput", bench),
+    "grasp": ("Grasp-and-place", grasp),
+}
+
+
+def section(name: str) -> str:
+    try:
+        return SECTIONS[name][1]()
+    except Missing as e:
+        return f"_Not measured yet: `results/{e}` is missing._"
+
+
+def results_page() -> str:
+    out = ["# Results", "",
+           "Generated by `python experiments/report.py` from the committed files under `results/`; do not edit by "
+           "hand. Every accuracy is within the named angle of the true up, with its 95 % interval in brackets "
+           "(Wilson's, over the clouds counted).", ""]
+    for name, (title, _) in SECTIONS.items():
+        out += [f"## {title}", "", section(name), ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+MARKER = re.compile(r"(<!-- results:(\w+) -->\n)(.*?)(<!-- /results:\2 -->)", re.S)
+
+
+def fill_readme(text: str) -> str:
+    def sub(m):
+        if m.group(2) not in SECTIONS:
+            raise SystemExit(f"README.md: unknown results section {m.group(2)!r}; known: {', '.join(SECTIONS)}")
+        return m.group(1) + section(m.group(2)) + "\n" + m.group(4)
+    return MARKER.sub(sub, text)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--check", action="store_true", help="compare with the committed files instead of writing")
+    ap.add_argument("--readme", default=os.path.join(REPO, "README.md"))
+    ap.add_argument("--out", default=os.path.join(REPO, "docs", "results.md"))
+    args = ap.parse_args(argv)
+    with open(args.readme) as f:
+        readme = f.read()
+    want = {args.out: results_page(), args.readme: fill_readme(readme)}
+    stale = []
+    for path, text in want.items():
+        have = open(path).read() if os.path.exists(path) else None
+        if have != text:
+            stale.append(path)
+            if not args.check:
+                os.makedirs(os.path.dirname(path), exist_ok=True)
+                tmp = path + ".tmp"
+                with open(tmp, "w") as f:
+                    f.write(text)
+                os.replace(tmp, path)
+    if args.check and stale:
+        print("out of date (run python experiments/report.py): " + ", ".join(os.path.relpath(p, REPO) for p in stale),
+              file=sys.stderr)
+        return 1
+    print(("up to date: " if not stale else "wrote: ") + ", ".join(os.path.relpath(p, REPO) for p in (stale or want)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
