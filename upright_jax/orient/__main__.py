@@ -1,4 +1,5 @@
-"""The command line: ``python -m upright_jax.orient INPUT... --out DIR``."""
+"""The command line: ``python -m upright_jax.orient INPUT... --out DIR``, and
+``python -m upright_jax.orient review OUT_DIR`` (``review.py``: check the flagged files in a browser)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import sys
 
 DESCRIPTION = """Stand meshes and point clouds upright with the shipped model. Files: OBJ, PLY, STL, OFF,
 GLB/GLTF meshes; PLY (no faces), XYZ/TXT and NPY point clouds. Folders are searched recursively.
-Each output is written, in the input's format, under --out at the same relative path."""
+Each output is written, in the input's format, under --out at the same relative path.
+To check the flagged files by eye in a browser afterwards: python -m upright_jax.orient review DIR."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,6 +72,11 @@ def report_path(args) -> str:
 
 
 def main(argv=None, orienter=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["review"]:  # the review page (an input named "review" is ./review)
+        from .review import main as review_main
+
+        return review_main(argv[1:])
     args = build_parser().parse_args(argv)
     from .core import OrientError, orient_files, parse_shard, summary_line
 
