@@ -111,3 +111,52 @@ def pca_up(points: np.ndarray, axis: str = "least", sign: str = "below") -> np.n
     a = axes[:, 2] if axis == "least" else axes[:, 0]
     below = np.median((p - p.mean(axis=0)) @ a) < 0
     return a if below == (sign == "below") else -a
+
+
+#: a face normal within this angle (degrees) of a coordinate axis counts as on that axis
+AXIS_NORMAL_DEG = 3.0
+#: the fraction of a mesh's area on the coordinate axes above which its frame is axis-aligned
+AXIS_AREA_FRACTION = 0.15
+#: principal axes within this angle (degrees) of the coordinate axes mean an axis-aligned frame ...
+AXIS_PCA_DEG = 2.0
+#: ... counting the axes whose spread differs from both others' by this ratio (the others are not defined)
+AXIS_PCA_DISTINCT = 1.1
+
+
+def axis_evidence(vertices: np.ndarray, faces: np.ndarray | None = None) -> dict:
+    """How much a file's own frame says that its up is one of the coordinate axes: files as they
+    come are often modelled axis-aligned (floors, walls and table tops on the axes), with only the
+    up convention (+Y against +Z) or a side unknown; a shape turned at random is not.
+
+    Returns ``{"aligned", "area_on_axes", "pca_off_deg"}``: ``area_on_axes`` the fraction of the
+    mesh's area whose face normal is within ``AXIS_NORMAL_DEG`` of a coordinate axis (None without
+    faces), ``pca_off_deg`` the largest angle between a defined principal axis (one whose spread
+    differs from both others' by ``AXIS_PCA_DISTINCT``: a bottle has one, a sphere none) and its
+    nearest coordinate axis (None when no axis is defined), and ``aligned`` whether either passes
+    its threshold (``AXIS_AREA_FRACTION``, ``AXIS_PCA_DEG``).  Under a uniformly random rotation a
+    normal falls within 3° of an axis with probability 0.004, and a defined axis within 2° with
+    0.002, so a turned file rarely passes."""
+    v = np.asarray(vertices, np.float64)
+    area_frac = None
+    if faces is not None and len(faces):
+        f = np.asarray(faces)
+        tri = v[f[:, :3]]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area = np.linalg.norm(n, axis=-1)
+        ok = area > 0
+        if ok.any():
+            cos = np.abs(n[ok] / area[ok, None]).max(axis=-1)
+            area_frac = float(area[ok][cos >= np.cos(np.radians(AXIS_NORMAL_DEG))].sum() / area[ok].sum())
+    s, axes = principal_spreads(v)
+    pca_off = None
+    if s[0] > 0:
+        r = np.maximum(s, 1e-12 * s[0])
+        ratio = r[:, None] / r[None, :]
+        defined = [i for i in range(3) if all(max(ratio[i, j], 1 / ratio[i, j]) >= AXIS_PCA_DISTINCT
+                                              for j in range(3) if j != i)]
+        if defined:
+            off = np.degrees(np.arccos(np.clip(np.abs(axes[:, defined]).max(axis=0), -1.0, 1.0)))
+            pca_off = float(off.max())
+    aligned = bool((area_frac is not None and area_frac >= AXIS_AREA_FRACTION)
+                   or (pca_off is not None and pca_off <= AXIS_PCA_DEG))
+    return {"aligned": aligned, "area_on_axes": area_frac, "pca_off_deg": pca_off}
