@@ -1,0 +1,155 @@
+"""Candidate ups, their features and the ranker (upright_jax.candidates, issue 31).  Fast: no model."""
+
+import numpy as np
+import pytest
+
+from upright_jax import candidates as C
+
+
+def surface(mesh, n, seed=0):
+    """n points on a trimesh's surface, by area, seeded."""
+    rng = np.random.default_rng(seed)
+    tri = np.asarray(mesh.triangles)
+    a = np.asarray(mesh.area_faces)
+    f = rng.choice(len(tri), size=n, p=a / a.sum())
+    r = rng.random((n, 2))
+    flip = r.sum(1) > 1
+    r[flip] = 1 - r[flip]
+    t = tri[f]
+    return t[:, 0] + r[:, :1] * (t[:, 1] - t[:, 0]) + r[:, 1:] * (t[:, 2] - t[:, 0])
+
+
+def box_points(extents=(2.0, 1.0, 0.5), n=3000, seed=0):
+    import trimesh
+
+    return surface(trimesh.creation.box(extents=extents), n, seed)
+
+
+def cone_points(n=3000, seed=0):
+    import trimesh
+
+    m = trimesh.creation.cone(radius=1.0, height=1.5, sections=48)  # base at z = 0, apex at z = 1.5
+    return surface(m, n, seed)
+
+
+def table_points(n=4000, seed=0):
+    import trimesh
+
+    parts = [trimesh.creation.box(extents=(2.0, 1.2, 0.1), transform=trimesh.transformations.translation_matrix([0, 0, 1.0]))]
+    for x in (-0.9, 0.9):
+        for y in (-0.5, 0.5):
+            parts.append(trimesh.creation.box(extents=(0.1, 0.1, 1.0),
+                                              transform=trimesh.transformations.translation_matrix([x, y, 0.5])))
+    return surface(trimesh.util.concatenate(parts), n, seed)
+
+
+def feats(points, ups):
+    ups = np.asarray(ups, np.float64)
+    x = C.candidate_features(points, ups, [{} for _ in ups])
+    return {f: x[:, i] for i, f in enumerate(C.FEATURES)}
+
+
+def test_hull_planes_of_a_turned_box_are_its_faces():
+    R = C.random_rotation(np.random.default_rng(3))
+    p = box_points() @ R.T
+    ups, areas = C.hull_planes(C.normalize_cloud(p))
+    faces = np.concatenate([np.eye(3), -np.eye(3)]) @ R.T  # outward face normals, turned
+    # the six largest planes are the six faces (inward normals), the two largest the 2 x 1 faces
+    assert len(ups) >= 6
+    d = C.angles_deg(ups[:6, None], -faces[None])  # (6, 6)
+    assert d.min(1).max() < 1.0 and len(set(d.argmin(1))) == 6
+    assert set(d[:2].argmin(1)) == {2, 5}
+    assert areas[0] == pytest.approx(areas[1], rel=0.03) and areas[1] > 1.9 * areas[2]
+
+
+def test_candidates_turn_with_the_cloud():
+    p = table_points(2000)
+    R = C.random_rotation(np.random.default_rng(7))
+    u0, _ = C.candidate_ups(p, sources=("pca", "hull"))
+    u1, _ = C.candidate_ups(p @ R.T, sources=("pca", "hull"))
+    assert len(u0) == len(u1) <= C.MAX_CANDIDATES
+    # every candidate of the turned cloud is a turned candidate of the cloud (signs of axes aside)
+    assert C.angles_deg(u1[:, None], (u0 @ R.T)[None]).min(1).max() < 0.5
+
+
+def test_box_features_known_answers():
+    p = box_points()
+    r = np.linalg.norm([1.0, 0.5, 0.25])  # the corner: unit radius after normalisation
+    f = feats(p, [[0, 0, 1.0], [1.0, 0, 0]])
+    assert f["inside"][0] == 1 and f["inside"][1] == 1
+    assert f["margin"][0] == pytest.approx(0.5 / r, abs=0.02)  # on the 2 x 1 face: half the short side
+    assert f["margin"][1] == pytest.approx(0.25 / r, abs=0.02)  # on the 1 x 0.5 end
+    assert f["support_area"][0] == pytest.approx(2.0 / r**2, rel=0.05)
+    assert f["com_height_abs"][0] == pytest.approx(0.25 / r, abs=0.01)
+    assert f["com_height"][0] == pytest.approx(0.5, abs=0.01)
+    assert f["tip_deg"][0] == pytest.approx(np.degrees(np.arctan2(0.5, 0.25)), abs=2.0)
+    assert f["base_frac"][0] == pytest.approx(2.0 / 7.0, abs=0.03)  # the face's share of the area
+    assert f["sym_rot"][0] < 2.0 and f["sym_flip"][0] < 2.0  # a box is symmetric both ways
+
+
+def test_cone_features_known_answers():
+    p = cone_points()
+    f = feats(p, [[0, 0, 1.0], [0, 0, -1.0]])
+    assert f["inside"][0] == 1 and f["margin"][0] > 0.4  # on its base
+    # on its apex: a point (the contact band's tiny disc), it tips at the slightest push
+    assert f["margin"][1] < 0.03 and f["tip_deg"][1] < 5.0 < 20.0 < f["tip_deg"][0]
+    assert f["base_frac"][0] > 5 * f["base_frac"][1]
+    assert f["above_frac"][0] < 0.5 < f["above_frac"][1]  # the mass is low when it stands on its base
+    assert f["sym_rot"][0] < 2.0 and f["sym_flip"][0] > 2.0  # round, but not the same upside down
+
+
+def test_table_features_known_answers():
+    p = table_points()
+    f = feats(p, [[0, 0, 1.0], [0, 0, -1.0], [1.0, 0, 0]])
+    assert f["inside"][0] == 1 and f["inside"][1] == 1
+    # on its legs: the feet span 1.9 x 1.1 (outer edges), less wide than the top (2.0 x 1.2)
+    assert f["support_area"][0] < f["support_area"][1]
+    assert f["base_frac"][0] < 0.05 < f["base_frac"][1]  # only the feet touch; upside down the top does
+    assert f["com_height"][0] > 0.5 > f["com_height"][1]  # the top is heavy
+    assert f["margin"][2] < f["margin"][0]  # on its side it is narrower
+
+
+def test_procedural_coverage_in_known_poses():
+    from upright_jax.data.procedural import build_procedural
+
+    ds = build_procedural(16, 512, seed=0, scan="complete", progress=False)
+    out = C.prepare(ds.points, ds.up, None, seed=0, features=False, baselines=False)
+    hit = [C.angles_deg(u, t[None]).min() <= 10.0 for u, t in zip(out["ups"], out["true"])]
+    # geometry alone (principal axes and hull planes) covered 15 of these 16 on 2026-12-20
+    assert np.mean(hit) >= 0.8
+    assert all(len(u) <= C.MAX_CANDIDATES for u in out["ups"])
+    # no two candidates of a cloud within the de-duplication angle
+    for u in out["ups"]:
+        d = C.angles_deg(u[:, None], u[None]) + 180 * np.eye(len(u))
+        assert d.min() >= C.DEDUP_DEG
+
+
+def _toy(seed):
+    rng = np.random.default_rng(seed)
+    groups = rng.integers(4, 10, size=60)
+    x = rng.normal(size=(groups.sum(), len(C.FEATURES))).astype(np.float32)
+    g = np.zeros(groups.sum(), np.int32)
+    s = 0
+    for n in groups:  # in each shape the candidate with the largest margin is right
+        g[s + np.argmax(x[s: s + n, C.FEATURES.index("margin")])] = 3
+        s += n
+    return x, g, groups
+
+
+def test_ranker_is_deterministic_for_a_seed_and_learns():
+    x, g, groups = _toy(0)
+    a = C.Ranker(seed=1, n_estimators=40).fit(x, g, groups).score(x)
+    b = C.Ranker(seed=1, n_estimators=40).fit(x, g, groups).score(x)
+    np.testing.assert_array_equal(a, b)
+    xt, gt, gr = _toy(1)
+    sc = C.Ranker(seed=1, n_estimators=40).fit(x, g, groups).score(xt)
+    starts = np.concatenate([[0], np.cumsum(gr)[:-1]])
+    top = [gt[s + np.argmax(sc[s: s + n])] == 3 for s, n in zip(starts, gr)]
+    assert np.mean(top) > 0.8  # chance is about 1/7
+
+
+def test_ranker_save_load_round_trip(tmp_path):
+    x, g, groups = _toy(0)
+    r = C.Ranker(seed=0, n_estimators=20).fit(x, g, groups)
+    r.save(str(tmp_path / "ranker.txt"))
+    np.testing.assert_allclose(C.Ranker.load(str(tmp_path / "ranker.txt")).score(x), r.score(x), rtol=1e-6)

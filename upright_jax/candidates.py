@@ -1,0 +1,533 @@
+"""Candidate ups from geometry, per-candidate features, and a learned ranker over them (issue 31).
+
+For a cloud (N, 3) in any pose, ``candidate_ups`` lists at most ``MAX_CANDIDATES`` directions that
+should hold its true up:
+
+- the inward normals of the convex hull's support planes (``hull_planes``: hull faces whose
+  normals and offsets agree merged into one plane, ranked by area; for a scan, the hull of what is
+  seen) — the shape resting on that plane has this up;
+- the six signed principal axes (an axis of rotational symmetry is a principal axis, so it is one
+  of these; the symmetry is a feature, ``sym_rot``);
+- the shipped direction classifier's modes (``ClassifierDistribution``: its distribution over 218
+  directions, TTA 1, the modes ``networks.direction_modes`` finds);
+
+de-duplicated within ``DEDUP_DEG`` (a merged candidate keeps every source's flag).
+
+``candidate_features`` describes each candidate as if the shape stood on it: physics (does the
+centre of mass project inside the support polygon, the margin, the tipping angle, the support area,
+the height of the centre of mass, the flatness of the base), shape (symmetry about the vertical
+through the centroid, mass above and below), model (the classifier's mass within 20° of it, its rank
+among the modes), and where it came from.  Each shape's candidates are a query of ``Ranker``
+(LightGBM ``lambdarank``, listwise, seeded and deterministic), trained on graded relevance (3: within
+5° of the truth, 2: 10°, 1: 15°).
+
+``CandidatePredictor`` runs all of it as an orient-tool predictor (``predict``'s protocol).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: at most this many candidates a cloud
+MAX_CANDIDATES = 32
+#: candidates closer than this are one
+DEDUP_DEG = 5.0
+#: hull faces whose normals are within this and whose planes are within ``PLANE_TOL`` are one plane
+MERGE_DEG = 8.0
+PLANE_TOL = 0.02
+#: hull planes kept (largest first), classifier modes kept (and how far apart)
+N_HULL = 20
+N_MODES = 6
+MODE_SEPARATION_DEG = 30.0
+#: the band above the lowest point that counts as touching the ground, in units of the unit radius
+CONTACT_TOL = 0.02
+#: the classifier's probability within this of a candidate is its ``model_mass``
+MASS_RADIUS_DEG = 20.0
+#: relevance grades: within 5, 10, 15 degrees of the truth
+GRADES_DEG = (5.0, 10.0, 15.0)
+
+SOURCES = ("model", "pca", "hull")
+
+
+def unit(v) -> np.ndarray:
+    v = np.asarray(v, np.float64)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0)
+
+
+def angles_deg(u, v) -> np.ndarray:
+    """Angles (degrees) between the rows of u (..., 3) and v (..., 3), broadcast."""
+    return np.degrees(np.arccos(np.clip(np.sum(unit(u) * unit(v), -1), -1.0, 1.0)))
+
+
+def normalize_cloud(points) -> np.ndarray:
+    """Centred on the centroid, scaled to unit radius (float64)."""
+    p = np.asarray(points, np.float64)
+    p = p - p.mean(0)
+    r = np.linalg.norm(p, axis=1).max()
+    return p / (r if r > 0 else 1.0)
+
+
+# ----------------------------------------------------------------------------- candidates
+
+
+def hull_planes(points: np.ndarray, merge_deg: float = MERGE_DEG, plane_tol: float = PLANE_TOL):
+    """The convex hull's support planes: ``(ups (F, 3), areas (F,))``, largest first.  ``ups`` are
+    the inward normals (the up of the shape resting on that plane).  Hull faces are merged greedily,
+    largest first, into the first plane whose normal is within ``merge_deg`` and whose offset is
+    within ``plane_tol`` (unit-radius units), so a flat base sampled by many points is one plane."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    p = np.asarray(points, np.float64)
+    try:
+        hull = ConvexHull(p)
+    except (QhullError, ValueError):
+        return np.zeros((0, 3)), np.zeros(0)
+    nrm, off = hull.equations[:, :3], -hull.equations[:, 3]  # outward: n·x = off on the face
+    tri = p[hull.simplices]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    cos_m = np.cos(np.radians(merge_deg))
+    free = np.ones(len(area), bool)
+    by_area = np.argsort(-area, kind="stable")
+    cn, ca = [], []
+    for f in by_area:  # the largest free face seeds a plane; every free face near it joins
+        if not free[f]:
+            continue
+        join = free & (nrm @ nrm[f] >= cos_m) & (np.abs(off - off[f]) <= plane_tol)
+        free &= ~join
+        cn.append((area[join, None] * nrm[join]).sum(0))
+        ca.append(area[join].sum())
+    ca = np.asarray(ca)
+    order = np.argsort(-ca, kind="stable")
+    return -unit(np.asarray(cn)[order]), ca[order]
+
+
+def pca_axes(points: np.ndarray) -> np.ndarray:
+    """(3, 3): the principal axes as rows, greatest spread first."""
+    p = np.asarray(points, np.float64)
+    c = p - p.mean(0)
+    w, v = np.linalg.eigh(c.T @ c / len(p))
+    return v[:, np.argsort(w)[::-1]].T
+
+
+def dedup(ups: np.ndarray, tags: list[dict], deg: float = DEDUP_DEG, limit: int = MAX_CANDIDATES):
+    """Keep the first of candidates within ``deg`` of each other (merging their tags), at most
+    ``limit``: ``(ups (C, 3), tags)``."""
+    cos = np.cos(np.radians(deg))
+    keep_u, keep_t = [], []
+    for u, t in zip(unit(ups), tags):
+        if keep_u:
+            d = np.asarray(keep_u) @ u
+            j = int(np.argmax(d))
+            if d[j] >= cos:
+                for k, v in t.items():
+                    if k not in keep_t[j] or keep_t[j][k] is None:
+                        keep_t[j][k] = v
+                continue
+        if len(keep_u) >= limit:
+            continue
+        keep_u.append(u)
+        keep_t.append(dict(t))
+    return np.asarray(keep_u).reshape(-1, 3), keep_t
+
+
+def candidate_ups(points: np.ndarray, modes: tuple | None = None, sources=SOURCES, n_hull: int = N_HULL,
+                  limit: int = MAX_CANDIDATES):
+    """``(ups (C, 3), tags)`` for a cloud (N, 3), C ≤ ``limit``.  ``modes``: the classifier's
+    ``(ups (M, 3), masses (M,))`` in the cloud's frame (``ClassifierDistribution.modes``), or None.
+    ``sources``: which of ``model``, ``pca``, ``hull`` to use, in this order of priority; each tag
+    says which sources named the candidate (``model_rank``, ``pca_axis`` 0..2 (greatest spread
+    first), ``hull_rank`` and ``hull_area``)."""
+    p = normalize_cloud(points)
+    ups, tags = [], []
+    for s in sources:
+        if s == "model" and modes is not None:
+            for r, u in enumerate(np.asarray(modes[0])):
+                ups.append(u)
+                tags.append({"model_rank": r})
+        elif s == "pca":
+            for i, a in enumerate(pca_axes(p)):
+                for sg in (1.0, -1.0):
+                    ups.append(sg * a)
+                    tags.append({"pca_axis": i})
+        elif s == "hull":
+            hu, ha = hull_planes(p)
+            for r, (u, a) in enumerate(zip(hu[:n_hull], ha[:n_hull])):
+                ups.append(u)
+                tags.append({"hull_rank": r, "hull_area": float(a)})
+        elif s != "model":
+            raise ValueError(f"unknown candidate source {s!r}; expected one of {SOURCES}")
+    if not ups:
+        return np.zeros((0, 3)), []
+    return dedup(np.asarray(ups), tags, limit=limit)
+
+
+# ----------------------------------------------------------------------------- features
+
+
+def _frame(u: np.ndarray) -> np.ndarray:
+    """(3, 3) rows: two horizontal axes and ``u``, a right-handed frame."""
+    a = np.eye(3)[int(np.argmin(np.abs(u)))]
+    e1 = unit(np.cross(u, a))
+    return np.stack([e1, np.cross(u, e1), u])
+
+
+def support_polygon(xy: np.ndarray):
+    """The convex hull of 2-D contact points: ``(vertices (V, 2) counter-clockwise, area)``; fewer
+    than 3 points or collinear ones give their hull as a segment or point, area 0."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    xy = np.asarray(xy, np.float64)
+    if len(xy) >= 3:
+        try:
+            h = ConvexHull(xy)
+            return xy[h.vertices], float(h.volume)
+        except (QhullError, ValueError):
+            pass
+    return xy, 0.0
+
+
+def polygon_margin(poly: np.ndarray, q: np.ndarray) -> float:
+    """The signed distance from ``q`` (2,) to the boundary of a convex polygon (V, 2) listed
+    counter-clockwise: positive inside.  A degenerate polygon (segment, point) gives minus the
+    distance to its nearest point."""
+    if len(poly) < 3:
+        if len(poly) == 0:
+            return -1.0
+        if len(poly) == 1:
+            return -float(np.linalg.norm(q - poly[0]))
+        a, b = poly[np.argmin(poly @ (poly[1] - poly[0]))], poly[np.argmax(poly @ (poly[1] - poly[0]))]
+        t = np.clip((q - a) @ (b - a) / max((b - a) @ (b - a), 1e-18), 0, 1)
+        return -float(np.linalg.norm(q - (a + t * (b - a))))
+    a, b = poly, np.roll(poly, -1, axis=0)
+    e = b - a
+    n = np.stack([e[:, 1], -e[:, 0]], 1) / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-18)
+    d = ((a - q) * n).sum(1)  # outward normals (ccw): distance inside is positive
+    inside = float(d.min())
+    if inside >= 0:
+        return inside
+    # outside: distance to the nearest edge segment
+    t = np.clip(((q - a) * e).sum(1) / np.maximum((e * e).sum(1), 1e-18), 0, 1)
+    return -float(np.linalg.norm(a + t[:, None] * e - q, axis=1).min())
+
+
+FEATURES = (
+    # physics: the shape standing on the candidate
+    "inside", "margin", "tip_deg", "support_area", "com_height", "com_height_abs", "base_frac", "base_frac5", "base_spread",
+    # shape
+    "above_frac", "median_height", "skew", "height_ratio", "cos_pca0", "cos_pca1", "cos_pca2",
+    "sym_rot", "sym_mirror", "sym_flip", "top_frac",
+    # model
+    "model_mass", "model_logmass", "model_rank", "model_max",
+    # source
+    "is_model", "is_pca", "is_hull", "hull_rank", "hull_area", "pca_axis",
+    # relative to the shape's other candidates
+    "margin_rel", "area_rel", "mass_rel", "tip_rel", "n_candidates",
+)
+
+
+def _symmetry(p: np.ndarray, tree, floor: float, u: np.ndarray, frame: np.ndarray) -> tuple[float, float, float]:
+    """How well the cloud maps onto itself (mean nearest-neighbour distance over ``floor``, 1 =
+    as close as its own sampling) under: a half turn about the vertical ``u`` through the centroid;
+    the better of the mirrors in the two vertical planes through its horizontal principal axes; the
+    mirror in the horizontal plane (up and down look alike)."""
+    q = p @ frame.T  # (x, y, h)
+    xy = q[:, :2]
+    w, v = np.linalg.eigh(xy.T @ xy / len(xy))
+    a1 = v[:, 1] @ frame[:2]
+    rot = 2 * np.outer(u, u) - np.eye(3)  # half turn about u
+    mir = [np.eye(3) - 2 * np.outer(n, n) for n in (a1, np.cross(u, a1))]
+    flip = np.eye(3) - 2 * np.outer(u, u)
+
+    def err(m):
+        return float(tree.query(p @ m.T)[0].mean()) / floor
+
+    return err(rot), min(err(m) for m in mir), err(flip)
+
+
+def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], dist: tuple | None = None,
+                       n_sym: int = 256, seed: int = 0) -> np.ndarray:
+    """(C, len(FEATURES)) float32 for a cloud (N, 3) and its candidates (``candidate_ups``).
+    ``dist``: the classifier's ``(dirs (D, 3), p (D,))`` in the cloud's frame, or None (its
+    features are then 0).  The centre of mass is the centroid of the (surface) points."""
+    from scipy.spatial import cKDTree
+
+    p = normalize_cloud(points)
+    rng = np.random.default_rng(seed)
+    ps = p[rng.choice(len(p), size=min(n_sym, len(p)), replace=False)]
+    tree = cKDTree(ps)
+    floor = float(tree.query(ps, k=2)[0][:, 1].mean()) + 1e-9
+    ax = pca_axes(p)
+    cos_r = np.cos(np.radians(MASS_RADIUS_DEG))
+    rows = []
+    for u, t in zip(unit(ups), tags):
+        fr = _frame(u)
+        q = p @ fr.T
+        h = q[:, 2] - q[:, 2].min()
+        height = max(float(h.max()), 1e-9)
+        hc = -float(q[:, 2].min())  # the centroid's height above the ground
+        base = h <= CONTACT_TOL
+        poly, area = support_polygon(q[base, :2])
+        margin = polygon_margin(poly, np.zeros(2))
+        spread = np.sqrt(np.clip(np.linalg.eigvalsh(np.cov(q[:, :2].T)), 0, None))
+        hh = q[:, 2]
+        sd = float(hh.std()) + 1e-9
+        sr, sm, sf = _symmetry(ps, tree, floor, u, fr)
+        if dist is not None:
+            near = dist[0] @ u >= cos_r
+            mass = float(dist[1][near].sum())
+            mmax = float(dist[1][near].max()) if near.any() else 0.0
+        else:
+            mass, mmax = 0.0, 0.0
+        rows.append([
+            float(margin > 0), margin, float(np.degrees(np.arctan2(margin, max(hc, 1e-9)))), area, hc / height, hc,
+            float(base.mean()), float((h <= 2.5 * CONTACT_TOL).mean()), float(np.sqrt(area) / (spread.sum() + 1e-9)),
+            float((hh > 0).mean()), float(np.median(hh)) / height, float(((hh / sd) ** 3).mean()),
+            height / (2 * spread.max() + 1e-9), *np.abs(ax @ u),
+            sr, sm, sf, float((h >= height - CONTACT_TOL).mean()),
+            mass, float(np.log(mass + 1e-6)), float(t.get("model_rank", N_MODES + 1)), mmax,
+            float("model_rank" in t), float("pca_axis" in t), float("hull_rank" in t),
+            float(t.get("hull_rank", N_HULL + 1)), float(t.get("hull_area", 0.0)), float(t.get("pca_axis", -1)),
+            0.0, 0.0, 0.0, 0.0, float(len(ups))])
+    x = np.asarray(rows, np.float64).reshape(-1, len(FEATURES))
+    if len(x):
+        for name, src in (("margin_rel", "margin"), ("area_rel", "support_area"), ("mass_rel", "model_mass"),
+                          ("tip_rel", "tip_deg")):
+            j = FEATURES.index(src)
+            x[:, FEATURES.index(name)] = x[:, j] - x[:, j].max()
+    return x.astype(np.float32)
+
+
+def relevance(ups: np.ndarray, true_up: np.ndarray) -> np.ndarray:
+    """(C,) int grades of each candidate against the truth: 3 within 5°, 2 within 10°, 1 within
+    15°, else 0."""
+    a = angles_deg(ups, np.asarray(true_up)[None])
+    return sum((a <= g).astype(np.int32) for g in GRADES_DEG)
+
+
+# ----------------------------------------------------------------------------- the classifier
+
+
+class ClassifierDistribution:
+    """The shipped direction classifier's distribution over its grid, for clouds in any frame, TTA
+    1 (the principal frame without a sign flip, as ``eval.orient_copies`` runs copy 0): ``__call__``
+    (B, n, 3) normalized clouds → ``(dirs (B, D, 3), p (B, D), mode_ups (B, M, 3), mode_mass (B, M))``
+    in the clouds' frames.  Mode 0 is the shipped model's own answer at TTA 1."""
+
+    def __init__(self, checkpoint: str | None = None, n_modes: int = N_MODES,
+                 separation_deg: float = MODE_SEPARATION_DEG):
+        import functools
+
+        import jax
+
+        from .config import default_checkpoint
+        from .eval import load_model
+
+        self.config, self.network, _, self.params, self.checkpoint = load_model(checkpoint or default_checkpoint(False))
+        if self.config["model"]["kind"] != "direction":
+            raise ValueError(f"{self.checkpoint}: not a direction classifier")
+        self.n_points = int(self.config["env"]["n_points"])
+        settings = dict(self.config["direction"], directions=self.config["model"]["directions"])
+        self._fn = jax.jit(functools.partial(self._run, self.network, settings, int(n_modes),
+                                             float(separation_deg)))
+
+    @staticmethod
+    def _run(network, settings, k, sep, params, pts):
+        import jax.numpy as jnp
+
+        try:  # the model protocol's home (issue 31's refactor), else its old one
+            from .models import direction_distribution
+        except ImportError:
+            from .eval import direction_distribution
+        from .networks import direction_modes
+
+        m = pts.shape[0]
+        flips = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (m, 3, 3))
+        rot0, logp, grid = direction_distribution(network, params, settings, pts, flips)
+        ups, mass = direction_modes(logp, grid, k, separation_deg=sep, radius_deg=MASS_RADIUS_DEG)
+        return (jnp.einsum("mij,dj->mdi", rot0, grid), jnp.exp(logp), jnp.einsum("mij,mkj->mki", rot0, ups), mass)
+
+    def __call__(self, clouds, batch: int = 64):
+        import jax.numpy as jnp
+
+        clouds = np.asarray(clouds, np.float32)
+        outs = []
+        for s in range(0, len(clouds), batch):
+            x = clouds[s: s + batch]
+            pad = batch - len(x)
+            x = np.concatenate([x, np.repeat(x[-1:], pad, 0)]) if pad else x
+            outs.append([np.asarray(v)[: batch - pad] for v in self._fn(self.params, jnp.asarray(x))])
+        return tuple(np.concatenate([o[i] for o in outs]) for i in range(4))
+
+
+def model_inputs(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` of a cloud's points, centred and scaled to unit radius (what the classifier sees)."""
+    p = np.asarray(points)
+    return normalize_cloud(p[rng.choice(len(p), size=n, replace=len(p) < n)]).astype(np.float32)
+
+
+# ----------------------------------------------------------------------------- the ranker
+
+
+class Ranker:
+    """A listwise ranker over each shape's candidates: LightGBM's ``lambdarank`` on ``FEATURES``
+    (or the subset named by ``features``), seeded and deterministic (one thread, fixed row order).
+    ``fit(X, grades, group)``: ``group`` the number of candidates of each shape, in order."""
+
+    def __init__(self, seed: int = 0, n_estimators: int = 300, features=FEATURES, **params):
+        self.seed, self.n_estimators = int(seed), int(n_estimators)
+        self.features = tuple(features)
+        self._cols = [FEATURES.index(f) for f in self.features]
+        self.params = dict(learning_rate=0.05, num_leaves=15, min_child_samples=20, subsample=0.8, subsample_freq=1,
+                           colsample_bytree=0.8, reg_lambda=1.0, **params)
+        self.model = None
+
+    def _make(self):
+        import lightgbm as lgb
+
+        return lgb.LGBMRanker(objective="lambdarank", n_estimators=self.n_estimators, random_state=self.seed,
+                              deterministic=True, force_row_wise=True, n_jobs=1, verbose=-1,
+                              label_gain=[0, 1, 3, 7], lambdarank_truncation_level=8, **self.params)
+
+    def fit(self, x: np.ndarray, grades: np.ndarray, group) -> "Ranker":
+        self.model = self._make()
+        self.model.fit(np.asarray(x, np.float64)[:, self._cols], np.asarray(grades, np.int32), group=list(group))
+        return self
+
+    def score(self, x: np.ndarray) -> np.ndarray:
+        if self.model is None:
+            raise RuntimeError("Ranker.score before fit or load")
+        return np.asarray(self.model.predict(np.asarray(x, np.float64)[:, self._cols], num_threads=1))
+
+    def importances(self) -> dict:
+        """Total gain of each feature's splits, as a share of all."""
+        g = self.model.booster_.feature_importance(importance_type="gain")
+        g = g / max(g.sum(), 1e-12)
+        return {f: float(v) for f, v in sorted(zip(self.features, g), key=lambda t: -t[1])}
+
+    def save(self, path: str) -> None:
+        import json
+        import os
+
+        tmp = path + ".tmp"
+        self.model.booster_.save_model(tmp)
+        os.replace(tmp, path)
+        with open(path + ".json.tmp", "w") as f:
+            json.dump({"features": list(self.features), "seed": self.seed}, f)
+        os.replace(path + ".json.tmp", path + ".json")
+
+    @classmethod
+    def load(cls, path: str) -> "Ranker":
+        import json
+
+        import lightgbm as lgb
+
+        with open(path + ".json") as f:
+            meta = json.load(f)
+        r = cls(seed=meta["seed"], features=meta["features"])
+        booster = lgb.Booster(model_file=path)
+
+        class _Wrap:  # predict and booster_ as an LGBMRanker offers them
+            booster_ = booster
+
+            @staticmethod
+            def predict(x, num_threads=1):
+                return booster.predict(x, num_threads=num_threads)
+
+        r.model = _Wrap()
+        return r
+
+
+def shape_softmax(scores: np.ndarray, temperature: float = 1.0) -> np.ndarray:
+    s = np.asarray(scores, np.float64) / temperature
+    e = np.exp(s - s.max())
+    return e / e.sum()
+
+
+# ----------------------------------------------------------------------------- a collection, prepared
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A uniform rotation (3, 3): a normalised Gaussian quaternion."""
+    w, x, y, z = unit(rng.normal(size=4))
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, max_points: int = 2048,
+            rotations: str = "sphere", sources=SOURCES, features: bool = True, baselines: bool = True,
+            progress: str | None = None) -> dict:
+    """Every shape of a collection (S, N, 3) with true ups (S, 3), turned by its own rotation
+    (``sphere``: uniform, from ``default_rng([seed, i])``; ``none``: as stored), its candidates,
+    their features and grades, and the baselines on the same turned cloud: ``{"true" (S, 3),
+    "ups"/"x"/"grade": lists of (C_i, ...), "shipped" (S, 3) (the classifier's answer, TTA 1),
+    "identity", "pca_*", "resting_face" (S, 3)}``."""
+    from tqdm import tqdm
+
+    from .eval import stable_pose_up
+
+    s_n = len(points)
+    turned, true = [], []
+    for i in range(s_n):
+        rng = np.random.default_rng([seed, i])
+        R = random_rotation(rng) if rotations == "sphere" else np.eye(3)
+        p = np.asarray(points[i], np.float64)
+        if len(p) > max_points:
+            p = p[rng.choice(len(p), size=max_points, replace=False)]
+        turned.append(p @ R.T)
+        true.append(R @ unit(up[i]))
+    out = {"true": np.asarray(true), "ups": [], "x": [], "grade": [], "tags": []}
+    dist = None
+    if classifier is not None:
+        rng = np.random.default_rng([seed, 10**6])
+        dirs, prob, mu, mm = classifier(np.stack([model_inputs(p, classifier.n_points, rng) for p in turned]))
+        out["shipped"] = unit(mu[:, 0])
+    it = range(s_n) if progress is None else tqdm(range(s_n), desc=progress, unit="shape", dynamic_ncols=True)
+    base = {k: [] for k in ("identity", "pca_least_more", "pca_least_fewer", "pca_greatest_more",
+                            "pca_greatest_fewer", "resting_face")} if baselines else {}
+    for i in it:
+        p = turned[i]
+        modes = None if classifier is None else (mu[i], mm[i])
+        ups, tags = candidate_ups(p, modes, sources)
+        out["ups"].append(ups)
+        out["tags"].append(tags)
+        out["grade"].append(relevance(ups, out["true"][i]))
+        if features:
+            d = None if classifier is None else (dirs[i], prob[i])
+            out["x"].append(candidate_features(p, ups, tags, d, seed=i))
+        if baselines:
+            c = normalize_cloud(p)
+            base["identity"].append(np.array([0.0, 0.0, 1.0]))
+            ax = pca_axes(c)
+            for name, a in (("least", ax[2]), ("greatest", ax[0])):
+                more = np.sign((c @ a > 0).mean() - 0.5 + 1e-6)
+                base[f"pca_{name}_more"].append(a * more)
+                base[f"pca_{name}_fewer"].append(-a * more)
+            base["resting_face"].append(resting_face(ups, out["x"][-1]) if features else stable_pose_up(c))
+    out.update({k: np.asarray(v) for k, v in base.items()})
+    return out
+
+
+def resting_face(ups: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The hull's most probable resting face among the candidates (``eval.stable_pose_up`` on the
+    merged planes): of the hull planes the centre of mass projects inside, the one with the largest
+    area over the squared height of the centre of mass (the share of random drops that end on it);
+    the largest plane when none is stable."""
+    hull = x[:, FEATURES.index("is_hull")] > 0
+    if not hull.any():
+        return ups[0]
+    ok = hull & (x[:, FEATURES.index("inside")] > 0)
+    score = x[:, FEATURES.index("hull_area")] / np.maximum(x[:, FEATURES.index("com_height_abs")], 1e-6) ** 2
+    pick = ok if ok.any() else hull
+    return ups[np.flatnonzero(pick)[np.argmax(score[pick])]]
+
+
+def bootstrap_ci(hits: np.ndarray, n_boot: int = 2000, seed: int = 0) -> list[float]:
+    """95 % percentile bootstrap interval of a mean over shapes."""
+    h = np.asarray(hits, np.float64)
+    if len(h) == 0:
+        return [float("nan"), float("nan")]
+    rng = np.random.default_rng(seed)
+    m = h[rng.integers(0, len(h), size=(n_boot, len(h)))].mean(1)
+    return [float(np.percentile(m, 2.5)), float(np.percentile(m, 97.5))]
