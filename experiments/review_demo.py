@@ -278,7 +278,8 @@ def to_markdown(res: dict) -> str:
          f"{res['machine']}; the tool: `{res['tool_line']}`", "",
          f"- files: {s['files']}; **flagged (a person looks at them): {s['flagged']}**",
          f"- the answer right (within {RIGHT_DEG:g}°), no review: {f(s['answer'])}",
-         f"- the answer or an alternative right: {f(s['answer_or_alternative'])}",
+         f"- the answer or an alternative right: {f(s['answer_or_alternative'])} (what a review of every file, "
+         f"the page's toggle on, would give)",
          f"- of the flagged: the answer {f(s['flagged_answer'])}; the answer or an alternative "
          f"{f(s['flagged_answer_or_alternative'])}",
          f"- of the unflagged: the answer {f(s['unflagged_answer'])}",

@@ -653,6 +653,11 @@ class Handler(BaseHTTPRequestHandler):
 class ReviewServer(ThreadingHTTPServer):
     daemon_threads = True
 
+    def handle_error(self, request, client_address):
+        if isinstance(sys.exc_info()[1], (BrokenPipeError, ConnectionResetError)):
+            return  # a tab closed while its pictures were on the way
+        super().handle_error(request, client_address)
+
 
 def make_server(out_dir: str, port: int = 0, report: str | None = None, prerender: bool = True):
     """A ``ReviewServer`` on 127.0.0.1 (``port`` 0: a free one) for the report in ``out_dir``; not
