@@ -209,6 +209,24 @@ def cross_collection() -> str:
         provenance(d, [f])])
 
 
+def review() -> str:
+    f = "review_demo.json"
+    d = load(f)
+    s = d["summary"]
+
+    def cell(x):
+        lo, hi = x["ci95"]
+        return f"{x['rate']:.3f} [{lo:.2f}, {hi:.2f}] ({x['k']} of {x['n']})"
+
+    rows = [["files a person looks at (flagged, p_correct < 0.5)", cell(s["flagged_share"])],
+            ["right without a review (the answer)", cell(s["answer"])],
+            ["**right after reviewing the flagged files**", cell(s["after_review"])],
+            ["right if every file is reviewed (answer or an alternative)", cell(s["answer_or_alternative"])],
+            ["do nothing", cell(s["do_nothing"])]]
+    return "\n".join([f"{d['inputs']}, turned at random, right = within {d['right_within_deg']:g}°:", "",
+                      table(["", "rate [95 %] (count)"], rows), "", provenance(d, [f], "python experiments/review_demo.py")])
+
+
 TABLE1_FILES = ("table1_procedural_quick.json", "table1_procedural_local.json", "table1_sh3d_quick.json",
                 "table1_sh3d_local.json", "table1_sh3d_local512.json")
 
@@ -303,6 +321,7 @@ SECTIONS = {
     "orient_any_pose": ("Files in any pose", orient_any_pose),
     "orient_roughly_upright": ("Roughly upright files", orient_roughly_upright),
     "orient_axis_aligned": ("Files exported with another up axis", orient_axis_aligned),
+    "review": ("The review page", review),
     "cross_collection": ("Collections never seen in training", cross_collection),
     "table1": ("Table 1: scan types and BaseNet", table1),
     "table3": ("Table 3: angle-step strategies", table3),
