@@ -23,7 +23,7 @@ import warnings
 from .dataset import DatasetError, load_dataset, save_dataset, train_subset
 
 SOURCES = ("procedural", "modelnet", "modelnet-resampled", "modelnet-h5", "shapenet", "uprightrl-h5", "folder",
-           "sweethome3d", "flightgear", "zeroad")
+           "sweethome3d", "flightgear", "zeroad", "warzone", "megaglest", "kicad")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -97,7 +97,8 @@ def _build(a) -> int:
         if a.source in ("modelnet", "modelnet-resampled", "modelnet-h5", "shapenet", "folder", "uprightrl-h5") \
                 and not root:
             raise DatasetError(f"--source {a.source} needs --root")
-        if isinstance(root, list) and a.source not in ("flightgear", "sweethome3d", "zeroad"):
+        if isinstance(root, list) and a.source not in ("flightgear", "sweethome3d", "zeroad", "warzone", "megaglest",
+                                                       "kicad"):
             raise DatasetError(f"--source {a.source} takes one --root")
         try:
             if a.source == "folder":

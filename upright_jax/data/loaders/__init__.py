@@ -7,6 +7,9 @@
 ``sweethome3d``  the Sweet Home 3D furniture catalogs
 ``flightgear``   FlightGear's vehicle models (through ``upright_jax.data.ac3d``)
 ``zeroad``       0 A.D.'s buildings, vehicles, people, animals, plants and props (PMD meshes)
+``warzone``      Warzone 2100's buildings, map features and vehicle bodies (PIE meshes)
+``megaglest``    MegaGlest's units, buildings and map objects (G3D meshes)
+``kicad``        KiCad's electronic parts (VRML meshes)
 
 Axis conventions, as checked on the data (see each loader):
 
@@ -21,6 +24,9 @@ folder of meshes               declared rotate the declared axis to +Z
 Sweet Home 3D                  +Y up    after ``modelRotation`` and the catalog size; rotate
 FlightGear ``.ac``             +Y up    X along the fuselage, Z the wing span; rotate
 0 A.D. PMD                     +Y up    mirrored by the engine: x negated; rotate
+Warzone 2100 PIE               +Y up    rotate
+MegaGlest G3D                  +Y up    rotate (first frame of the standing animation)
+KiCad VRML                     +Z up    as it is (the board is the XY plane)
 =============================  =======  ==================================================
 
 Everything is importable from here (``from upright_jax.data.loaders import load_modelnet``);
@@ -28,6 +34,9 @@ Everything is importable from here (``from upright_jax.data.loaders import load_
 """
 
 from .zeroad import ZA_DEFAULT, ZA_ENV, ZA_HELP, category_of, load_zeroad, read_pmd, variant_group, zeroad_sources
+from .megaglest import MG_ENV, MG_HELP, load_megaglest, megaglest_sources, read_g3d
+from .kicad import KI_ENV, KI_HELP, kicad_sources, load_kicad, read_wrl
+from .warzone import WZ_ENV, WZ_HELP, load_warzone, read_pie, warzone_sources
 from .flightgear import FG_DEFAULT, FG_ENV, FG_EXCLUDE_OBJECTS, FG_HELP, flightgear_roots, load_flightgear
 from .meshes import (
     MESH_EXTENSIONS,
@@ -70,6 +79,9 @@ __all__ = [
     "flightgear_roots", "mesh_rng", "MESH_EXTENSIONS", "SH3D_ENV", "SH3D_DEFAULT", "SH3D_HELP", "FG_ENV",
     "FG_DEFAULT", "FG_HELP", "FG_EXCLUDE_OBJECTS", "LOADERS",
     "ZA_DEFAULT", "ZA_ENV", "ZA_HELP", "category_of", "load_zeroad", "read_pmd", "variant_group", "zeroad_sources",
+    "WZ_ENV", "WZ_HELP", "load_warzone", "read_pie", "warzone_sources",
+    "MG_ENV", "MG_HELP", "load_megaglest", "megaglest_sources", "read_g3d",
+    "KI_ENV", "KI_HELP", "kicad_sources", "load_kicad", "read_wrl",
 ]
 
 #: the CLI's sources (procedural is handled by the CLI itself)
@@ -83,4 +95,7 @@ LOADERS = {
     "sweethome3d": load_sweethome3d,
     "flightgear": load_flightgear,
     "zeroad": load_zeroad,
+    "warzone": load_warzone,
+    "megaglest": load_megaglest,
+    "kicad": load_kicad,
 }
