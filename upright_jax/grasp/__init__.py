@@ -20,6 +20,11 @@ Modules
 ``run``         one episode (approach, close, lift, transport and turn, lower, release, judge), the
                 object sets, the cases and the threaded runner
 ``render``      the offscreen keyframe strip (EGL or OSMesa)
+``arm``         the real arm (issue 34): the Franka Panda of ``gymnasium-robotics`` carrying the gripper,
+                its inverse kinematics, the reachability check in the selection's filter, the
+                arm's episode, settling and the at-rest verdict (``experiments/grasp_arm.py``)
+``depth``       the scene's own depth camera (MuJoCo rays: the arm and the table occlude) and the
+                full-cloud variant
 """
 
 from .grasps import Grasp, GripperSpec, projection_valid, sample_antipodal, select_grasp  # noqa: F401

@@ -56,6 +56,8 @@ ANGLE_TIE_DEG = 8.0
 INFERRED_QUALITY = 0.9
 #: an inferred grasp spans at least this (m): thinner regions are edges seen from the side
 MIN_INFERRED_WIDTH = 0.015
+#: with an arm, the selection checks at most this many candidates for reachability
+MAX_REACH_TRIES = 25
 
 
 def _unit(v):
@@ -329,24 +331,47 @@ def closing_plane_alignment(g: Grasp, up: np.ndarray) -> float:
 
 
 def select_grasp(cands: list, points: np.ndarray | None = None, up: np.ndarray | None = None,
-                 spec: GripperSpec | None = None, tie_deg: float = ANGLE_TIE_DEG):
+                 spec: GripperSpec | None = None, tie_deg: float = ANGLE_TIE_DEG, reachable=None,
+                 max_reach_tries: int = MAX_REACH_TRIES):
     """The grasp to execute, and why: ``(grasp or None, info)``.
 
     ``up`` None: the most confident candidate.  Otherwise the projection filter, then the angle
-    selection (see the module docstring)."""
+    selection (see the module docstring).  ``reachable`` (optional, ``grasp -> bool``: an arm's
+    reachability) joins the filter: the candidate the rule picks is checked, and while it is not
+    reachable it is rejected (``info["n_unreachable"]``) and the rule picks again among the rest,
+    at most ``max_reach_tries`` times (then ``info["reach_exhausted"]``)."""
     if not cands:
         return None, {"n_candidates": 0, "n_valid": 0}
     if up is None:
-        g = max(cands, key=lambda c: c.quality)
-        return g, {"n_candidates": len(cands), "n_valid": len(cands)}
+        info = {"n_candidates": len(cands), "n_valid": len(cands)}
+        order = sorted(cands, key=lambda c: -c.quality)
+        if reachable is None:
+            return order[0], info
+        info["n_unreachable"] = 0
+        for g in order[:max_reach_tries]:
+            if reachable(g):
+                return g, info
+            info["n_unreachable"] += 1
+        info["reach_exhausted"] = True
+        return None, info
     spec = spec or GripperSpec.from_xml()
     valid = [g for g in cands if projection_valid(g, points, up, spec)]
     info = {"n_candidates": len(cands), "n_valid": len(valid)}
     if not valid:
         return None, info
-    ang = np.array([math.degrees(math.acos(min(1.0, closing_plane_alignment(g, up)))) for g in valid])
-    best = ang.min()
-    k = max((i for i, a in enumerate(ang) if a <= best + tie_deg), key=lambda i: valid[i].quality)
-    g = valid[k]
-    info["plane_angle_deg"] = round(float(ang[k]), 2)
-    return g, info
+    ang = [math.degrees(math.acos(min(1.0, closing_plane_alignment(g, up)))) for g in valid]
+    if reachable is not None:
+        info["n_unreachable"] = 0
+    while valid:
+        best = min(ang)
+        k = max((i for i, a in enumerate(ang) if a <= best + tie_deg), key=lambda i: valid[i].quality)
+        g = valid[k]
+        if reachable is None or reachable(g):
+            info["plane_angle_deg"] = round(float(ang[k]), 2)
+            return g, info
+        info["n_unreachable"] += 1
+        if info["n_unreachable"] >= max_reach_tries:
+            break
+        del valid[k], ang[k]
+    info["reach_exhausted"] = True
+    return None, info

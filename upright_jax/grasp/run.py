@@ -45,8 +45,8 @@ PREGRASP_BACK = 0.10
 LIFT_DRIFT = (0.03, 20.0)
 TRANSIT_DRIFT = (0.05, 30.0)
 
-REASONS = ("success", "no_grasp", "grasp_missed", "lift_failed", "dropped_in_transit", "table_collision",
-           "wrong_up", "fell_over", "not_upright", "fell_off_table")
+REASONS = ("success", "no_grasp", "unreachable", "grasp_missed", "lift_failed", "dropped_in_transit", "table_collision",
+           "wrong_up", "fell_over", "not_upright", "fell_off_table", "not_at_rest")
 
 
 # ----------------------------------------------------------------------------- motion
@@ -341,6 +341,8 @@ def object_specs(set_name: str, sh3d_root: str | None = "auto") -> tuple:
 
 
 def spec_name(spec: dict) -> str:
+    if spec.get("label"):
+        return spec["label"]
     if spec["kind"] == "procedural":
         return f"{spec['category']}/{spec['seed']}-{spec['variant']}"
     return f"sh3d/{spec['id'].split('#')[-1]}"
@@ -359,11 +361,14 @@ def load_mesh(spec: dict):
 
         from ..data.loaders.sweethome3d import _sh3d_entries, parse_properties, sweethome3d_model
 
+        from ..data.loaders.sweethome3d import CATALOG_PROPERTIES
+
         with zipfile.ZipFile(spec["catalog"]) as z:
             props = {}
-            for n in z.namelist():
-                if n.endswith(".properties"):
-                    props.update(parse_properties(z.read(n)))
+            names = z.namelist()
+            inside = [c for c in CATALOG_PROPERTIES if c in names]  # the catalog's own file (a jar has many)
+            for n in inside or [n for n in names if n.endswith(".properties")]:
+                props.update(parse_properties(z.read(n)))
         entry = next((e for e in _sh3d_entries(props) if e["id"] == spec["id"]), None)
         if entry is None:
             raise S.GraspError(f"{spec['catalog']}: no entry {spec['id']!r}")
