@@ -214,3 +214,24 @@ def test_cli_builds_complete_and_partial(tmp_path, source, tree, capsys):
     assert cli_main(["build", "--source", source, "--root", str(tmp_path / "missing"), "--out",
                      str(tmp_path / "x.npz")]) == 2
     assert "missing" in capsys.readouterr().err and not os.path.exists(tmp_path / "x.npz")
+
+
+# ----------------------------------------------------------------------------- the near-duplicate prefilter
+
+
+def test_prefilter_keeps_a_copy_turned_about_up_and_drops_other_shapes():
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(__file__), "..", "experiments", "near_duplicates_prefiltered.py")
+    spec = importlib.util.spec_from_file_location("ndp", path)
+    ndp = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ndp)
+    rng = np.random.default_rng(0)
+    shapes = [cone("+z"), trimesh.creation.box(extents=[1, 1, 0.3]), trimesh.creation.box(extents=[0.3, 0.3, 1]),
+              trimesh.creation.icosphere(2), trimesh.creation.cylinder(0.5, 0.2)]
+    ref = [ndp.nd.normalise(trimesh.sample.sample_surface(s, 512, seed=k)[0], 256) for k, s in enumerate(shapes)]
+    turned = (ref[0] @ np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+              + rng.normal(0, 0.01, ref[0].shape))
+    lying = ref[2][:, [2, 1, 0]]  # the tall box on its side: not a copy in the upright frame
+    mask = ndp.prefilter_mask([turned, lying], ref, 1)
+    assert mask.sum(1).tolist() == [1, 1] and mask[0, 0] and not mask[1, 2]
