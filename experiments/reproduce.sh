@@ -24,6 +24,20 @@ python -m upright_jax.data build --source zeroad --root "$PKGS/0ad-data" --scan 
 J="$PKGS/sweethome3d/usr/share/sweethome3d/sweethome3d.jar"
 python -m upright_jax.data build --source sweethome3d --root "$J" --out data/sh3d_default.npz
 python -m upright_jax.data build --source sweethome3d --root "$J" --scan partial --n-points 1024 --scans-per-mesh 4 --out data/sh3d_default_partial.npz
+# three collections of other domains for the leave-one-collection-out yardstick (issue 31, 2026-12-20):
+# apt-get download warzone2100-data megaglest-data kicad-packages3d, dpkg -x each into $PKGS/<package> (KiCad: the
+# VRML files are enough, dpkg --fsys-tarfile kicad-packages3d_*.deb | tar x -C $PKGS/kicad-packages3d --wildcards '*.wrl')
+for c in warzone:warzone2100-data megaglest:megaglest-data kicad:kicad-packages3d; do n=${c%%:*}; r="$PKGS/${c#*:}"
+  python -m upright_jax.data build --source $n --root "$r" --out data/$n.npz
+  python -m upright_jax.data build --source $n --root "$r" --scan partial --n-points 1024 --scans-per-mesh 4 --out data/${n}_partial.npz
+  python experiments/montage_collection.py data/$n.npz --out assets/montage_$n.png
+done
+ALL="data/sh3d.npz data/sh3d_default.npz data/flightgear.npz data/zeroad.npz data/warzone.npz data/megaglest.npz data/kicad.npz"
+for n in warzone megaglest kicad; do
+  python experiments/near_duplicates_prefiltered.py data/$n.npz $(echo $ALL | tr ' ' '\n' | grep -v "/$n.npz") \
+    --keep-unique data/$n.npz data/${n}_unique.npz --keep-unique data/${n}_partial.npz data/${n}_partial_unique.npz \
+    --md results/near_duplicates_$n.md
+done
 python -m upright_jax.data build --source procedural --n-shapes 10000 --n-points 2048 --out data/procedural10k.npz
 python -m upright_jax.data build --source procedural --scan partial --n-shapes 4000 --n-points 1024 --out data/procedural_partial.npz
 python -m upright_jax.data build --source procedural --scan single --n-shapes 4000 --n-points 1024 --out data/procedural_single.npz
