@@ -23,7 +23,7 @@ that follow the release):
 - place as-is: the most confident reachable grasp, set down level (no upright);
 - model, ground truth, PCA axis: upright-guided grasp and upright placement, the up and the grasps
   from the partial scan of the scene's depth camera (the paper's perception);
-- model (full cloud), ground truth (full cloud): the same from the whole surface.
+- model (full cloud): the same from the whole surface (points and face normals sampled on the mesh).
 
 Writes only ``<out>.json``, ``<out>.md`` and (unless ``--no-frames``) ``--frames`` (default
 ``<out>_frames.png``).  CoACD decompositions are cached under ``--cache`` (default: the project's
@@ -76,7 +76,7 @@ def build_parser():
                    help="one case, ground truth and PCA only, no model and no frames (seconds)")
     p.add_argument("--cases", type=int, default=None, help="cases per set (default: all)")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--n-seeds", type=int, default=200, help="seed points of the antipodal sampler per cloud")
+    p.add_argument("--n-seeds", type=int, default=150, help="seed points of the antipodal sampler per cloud")
     p.add_argument("--pkgs", default=os.environ.get("PKGS", "/tmp/pkgs"),
                    help="where the Debian packages sweethome3d-furniture and sweethome3d are unpacked")
     p.add_argument("--out", default=os.path.join(REPO, "results", "grasp_place_arm"),
@@ -144,7 +144,7 @@ def pick(items: list, n: int | None) -> list:
 
 ROWS = (("place as-is", "partial", None, "level"), ("model", "partial", "model", "upright"),
         ("ground truth", "partial", "ground truth", "upright"), ("PCA axis", "partial", "PCA axis", "upright"),
-        ("model (full cloud)", "full", "model", "upright"), ("ground truth (full cloud)", "full", "ground truth", "upright"))
+        ("model (full cloud)", "full", "model", "upright"))
 
 
 def wilson(k: int, n: int, z: float = 1.96):

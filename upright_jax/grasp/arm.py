@@ -77,6 +77,8 @@ JOINT_ARMATURE = 0.1
 IK_TOL_M = 0.002
 IK_TOL_DEG = 1.0
 JOINT_MARGIN = 0.01
+#: the table's rolling friction (m: the resisting torque per newton of normal force)
+TABLE_ROLLING = 0.001
 #: the compliant wrist between flange and hand: a slide along the closing axis (m, N/m, N·s/m)
 WRIST_RANGE, WRIST_STIFFNESS, WRIST_DAMPING = 0.025, 300.0, 6.0
 #: the table: the top at TABLE_TOP, large enough for the arm's base beside the pick and place points
@@ -184,6 +186,10 @@ def arm_scene_xml(obj: S.ObjectModel, gripper_path=S.GRIPPER_XML, visual: bool =
     tx, ty, tz = ARM_TABLE_HALF
     table.set("size", f"{tx} {ty} {tz}")
     table.set("pos", f"{ARM_TABLE_CENTER[0]} {ARM_TABLE_CENTER[1]} {S.TABLE_TOP - tz}")
+    # rolling resistance on the table (condim 6: MuJoCo takes the larger condim and friction of the
+    # two geoms): a lying bottle comes to rest instead of rolling for seconds
+    table.set("condim", "6")
+    table.set("friction", f"0.8 0.005 {TABLE_ROLLING}")
     # the gripper: no free joint, mocap or weld; the hand goes onto the flange
     mocap = next(b for b in wb.findall("body") if b.get("name") == "gripper_target")
     wb.remove(mocap)
@@ -886,6 +892,12 @@ class ArmCase:
         return f"{self.name}@{self.pose}"
 
 
+#: the sampler's approaches for the lying cases (as the floating hand's: within 45° of straight
+#: down) and for arbitrary poses (side grasps too: an object may rest on its top)
+LYING_APPROACHES = dict(max_tilt_deg=45.0, turns_deg=(0.0, -20.0, 20.0, -40.0, 40.0))
+ANY_APPROACHES = dict(max_tilt_deg=80.0, turns_deg=(0.0, -25.0, 25.0, -50.0, 50.0, -75.0, 75.0))
+
+
 def make_arm_case(set_name: str, scene: ArmScene, pose: str, spec, seed: int, case_index: int,
                   n_seeds: int = 200, views=("partial", "full")) -> ArmCase:
     """``pose``: ``"lying@θ"`` (on its side, turned by θ about the vertical: the paper's cases) or
@@ -915,12 +927,13 @@ def make_arm_case(set_name: str, scene: ArmScene, pose: str, spec, seed: int, ca
     wanted, views = tuple(views), {}
     scan = scan_scene(scene.model, d, scene.object_vis_geom, true_up=up, rng=rng)
     table_z = S.TABLE_TOP + ARM_TABLE_MARGIN
+    appr = LYING_APPROACHES if pose.startswith("lying@") else ANY_APPROACHES
     views["partial"] = (scan, GR.sample_antipodal(scan.points, scan.normals, spec, rng=rng, eye=scan.eye,
-                                                  n_seeds=n_seeds, table_z=table_z))
+                                                  n_seeds=n_seeds, table_z=table_z, **appr))
     if "full" in wanted:
         full = full_cloud(scene.world_mesh(d), true_up=up, rng=rng)
         views["full"] = (full, GR.sample_antipodal(full.points, full.normals, spec, rng=rng, n_seeds=n_seeds,
-                                                   table_z=table_z))
+                                                   table_z=table_z, **appr))
     return ArmCase(set_name, scene.obj.name, pose, scene, _snapshot(d), bool(ok), drops, views,
                    round(angle_deg(up, [0.0, 0.0, 1.0]), 2))
 
