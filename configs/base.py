@@ -45,8 +45,8 @@ def get_config():
             "n_points": 2048,  # points the agent sees, resampled from the cache every draw
         },
         "model": {
-            # actor_critic | basenet | scorer (the value-greedy agent, scorer.py) | direction (the
-            # direction classifier: one pass, a distribution over directions_grid's up vectors)
+            # actor_critic | basenet | direction (the direction classifier: one pass, a distribution
+            # over directions_grid's up vectors); each is a class of upright_jax/models.py
             "kind": "actor_critic",
             "encoder": [64, 128, 1024],
             "fc": [512, 256, 128],
@@ -61,7 +61,9 @@ def get_config():
             # a 6-way head on the first pass: which signed axis of the observed (principal) frame
             # is up; trained with train.axis_coef, used by eval.coarse = "axis"
             "axis_head": False,
-            # the scorer's pooling over points: max (PointNet) | max_mean (max and mean concatenated)
+            # the one-pass networks' pooling over points: max (PointNet) | max_mean (max and mean
+            # concatenated: a max-pool sees the envelope, the same upright and upside down for a box,
+            # a mean sees where the points are)
             "pool": "max",
             # model.kind = "direction": the grid of up directions it scores (networks.direction_grid;
             # 3 = 218 directions about 14° apart, covering radius 12.6°)
@@ -135,23 +137,6 @@ def get_config():
             # (E.oracle_targets)
             "soft_tau_deg": 0.0,
         },
-        # model.kind = "scorer" (upright_jax/scorer.py): the tilt critic and its search
-        "scorer": {
-            "views": 4,  # tilted views of each drawn shape per update
-            "near_frac": 0.5,  # share of views tilted uniformly in [0, near_max_deg] ...
-            "near_max_deg": 45.0,  # ... the others at a uniform direction on the sphere
-            "candidates": 2,  # icosphere subdivisions of the look-around (162 directions for 2)
-            "top_k": 3,  # candidates refined by greedy moves of the action set
-            # a listwise term beside the regression: among one shape's views, the softmax over
-            # -V/τ should pick the most upright (target softmax(-θ/τ)); 0 = off
-            "rank_coef": 0.0,
-            "rank_tau_deg": 10.0,
-            # the views of a shape: independent tilts (False), or a near-upright view, its five
-            # rivals along the axes (upside down, four sides) and views - 6 uniform ones (True)
-            "rivals": False,
-            # the tilt regression covers views tilted by at most this (180 = all views)
-            "regress_max_deg": 180.0,
-        },
         # model.kind = "direction": cross-entropy against a soft target over the grid,
         # q_j ∝ exp(-(1 - cos θ_j) / (1 - cos tau_deg)), θ_j the angle of direction j from the true up
         "direction": {
@@ -168,7 +153,7 @@ def get_config():
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)
             "n_val": 256,  # validation samples (fixed rotations)
-            # how an episode's first frame is chosen at test time (eval.coarse_start): none | head
+            # how an episode's first frame is chosen at test time (models.coarse_start): none | head
             # (the auxiliary up head's guess) | snap (that guess snapped to a principal axis) | axis
             # (the axis head's choice); validation, eval and the orient tool use it
             "coarse": "none",

@@ -15,8 +15,7 @@ from orient_0ad import get_config as zeroad_config
 
 def furniture_finetune(c: dict, name: str, init_from: str) -> dict:
     """``c`` fine-tuned from ``init_from`` with Sweet Home 3D's weight (complete and partial) at 4.0:
-    a fresh optimiser, lr 3e-4 on its own cosine schedule, 5,000 updates.  Shared with
-    ``configs/orient_local_ft.py``."""
+    a fresh optimiser, lr 3e-4 on its own cosine schedule, 5,000 updates."""
     c["name"] = name
     for e in c["data"]["mixture"]:
         if e["source"] in ("sh3d", "sh3d_partial"):

@@ -1,4 +1,4 @@
-"""The direction classifier: the full-sphere first stage of the orient cascade (issue 8).
+"""The direction classifier: the full-sphere model of the orient tool (issue 8).
 
 One pass of a PointNet on the cloud seen in its principal frame (``env.start = "pca"``) gives a
 distribution over 218 up directions of that frame (``networks.direction_grid(3)``, about 14° apart:
@@ -6,8 +6,8 @@ the six signed axes, the edge and corner diagonals and what lies between), train
 against a soft target 10° wide (``a2c.make_direction_trainer``).  Supervised, so an update costs
 one network pass per cloud instead of a 20-step rollout.  Mirror images and small turns of the
 principal frame are augmentation; at test time the eight sign flips of the frame are averaged
-(``direction.symmetrize``).  Its answer is then refined by the hemisphere agent
-(``assets/models/orient_tilted``, the cascade, ``eval.refine_from``), which sees 256 points as it does.
+(``direction.symmetrize``).  (Until 2026-12-17 its answer was refined by the hemisphere agent,
+``assets/models/orient_tilted``: the cascade, retired since.)
 
 Data: the full-sphere model's mixture (procedural complete + partial, the Sweet Home 3D training
 split complete + partial); FlightGear is left out on purpose: all of it stays the held-out real

@@ -1,6 +1,6 @@
 """The hemisphere agent with local surface features and 0 A.D.'s shapes (issues 8 and 11):
-``assets/models/orient_tilted`` (the cascade's optional refiner, ``--refine``, and the model that
-``orient --roughly-upright --checkpoint assets/models/orient_tilted`` serves), retrained.
+``assets/models/orient_tilted`` (the model that ``orient --roughly-upright --checkpoint
+assets/models/orient_tilted`` serves), retrained.
 
 ``configs/orient_tilted.py`` (the paper's action space, episodes from the input frame, the mixture of
 procedural and Sweet Home 3D complete and partial clouds) with three changes, each of which helped

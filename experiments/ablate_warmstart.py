@@ -81,6 +81,7 @@ def main():
 
     from upright_jax.data.sources import get_dataset
     from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, summarize
+    from upright_jax.models import from_config
 
     rows = {}
     for name in args.only:
@@ -96,7 +97,7 @@ def main():
             print(f"{name}: trained in {time.time() - t0:.0f} s", flush=True)
         cfg, network, env_params, params, _ = load_model(wd, "latest")
         ds = get_dataset(cfg["data"], progress=False).select_split("train")
-        run = make_batch_eval(network, env_params, cfg["model"]["kind"], cfg["env"]["n_points"])
+        run = make_batch_eval(from_config(cfg, network, env_params, "none"))
         err = evaluate_errors(run, params, ds.points, ds.up, seed=0)
         s = {k: summarize(err[k]) for k in ("agent", "identity", "oracle")}
         rows[name] = dict(base=VARIANTS[name][0], change=VARIANTS[name][1], overrides=overrides(name), **s)

@@ -165,14 +165,12 @@ def main(argv=None) -> int:
     from upright_jax.data.dataset import atomic_write, atomic_write_text
     from upright_jax.data.sources import get_dataset, named_source
     from orient_files import auroc
-    from upright_jax.eval import (SELF_CHECK_SIGMA_DEG, evaluate_errors, kind_settings, load_model, make_batch_eval,
-                                  summarize)
+    from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, summarize
+    from upright_jax.models import SELF_CHECK_SIGMA_DEG, from_config
 
     t0 = time.time()
     config, network, env_params, params, ckpt = load_model(args.checkpoint)
-    run = make_batch_eval(network, env_params.replace(rotations="sphere"), config["model"]["kind"],
-                          config["env"]["n_points"], 1, config["eval"].get("coarse", "none"),
-                          scorer=kind_settings(config))
+    run = make_batch_eval(from_config(config, network, env_params).replace(rotations="sphere"))
     trained = sorted({e["source"] for e in config["data"].get("mixture", [])} or {config["data"]["source"]})
     rows = []
     for item in args.on:

@@ -157,7 +157,7 @@ def main(argv=None):
     fits, res = {}, {}
     for mode in args.modes:
         for tta in args.tta:
-            o = Orienter(checkpoint=ckpt, tta=tta, refine="none", roughly_upright="z" if mode == "roughly_upright" else None,
+            o = Orienter(checkpoint=ckpt, tta=tta, roughly_upright="z" if mode == "roughly_upright" else None,
                          axis_aligned=mode == "axis_aligned")
             kind = ROTATIONS[mode]
             c_fit, e_fit, _, _ = outcomes(o, fit_sets, kind, args.seed, bar)

@@ -1,12 +1,13 @@
-"""Direction classifiers alone and averaged (``networks.DirectionEnsemble``), each refined by the
-hemisphere agent, on the same rotated samples.
+"""Direction classifiers alone and averaged (``networks.DirectionEnsemble``), on the same rotated
+samples.
 
 Every sample draws as many points as the largest member sees; a member that sees fewer takes the
-first of them (a random subset), and so does the refiner.  Rows: each member alone, then the
-ensemble of all of them; each with the cascade (``eval.make_cascade_eval``), doing nothing and the
-oracle beside it.  Meant for the validation splits: the choice of what ships is made there.
+first of them (a random subset).  Rows: each member alone, then the ensemble of all of them
+(``eval.make_batch_eval``), doing nothing and the oracle beside it.  Meant for the validation
+splits: the choice of what ships is made there.  (Until 2026-12-20 each row was also refined by the
+hemisphere agent, the retired cascade: docs/history.md.)
 
-    python experiments/ensemble_direction.py --members assets/models/orient runs/orient_direction_512/best \\
+    python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad_ft/best \\
            --on sh3d:val sh3d_partial:val [--rotations sphere] [--md results/ensemble_direction_val.md]
 """
 
@@ -19,13 +20,17 @@ import platform
 import sys
 import time
 
-from cascade import REPO, fmt  # also puts the repository and experiments/ on sys.path
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [REPO, os.path.dirname(os.path.abspath(__file__))]
+
+
+def fmt(s):
+    return f"{s['acc15']:.3f} / {s['acc10']:.3f} / {s['acc5']:.3f}"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--members", nargs="+", required=True, help="direction classifiers (model.kind=direction)")
-    ap.add_argument("--second", default=os.path.join(REPO, "assets", "models", "orient_tilted"))
     ap.add_argument("--on", nargs="+", default=["sh3d:val", "sh3d_partial:val"], metavar="SOURCE:SPLIT")
     ap.add_argument("--rotations", nargs="+", default=["sphere"], choices=["hemisphere", "sphere"])
     ap.add_argument("--seed", type=int, default=0)
@@ -37,20 +42,18 @@ def main(argv=None) -> int:
     from upright_jax.checkpoint import CheckpointError, same_prediction_settings
     from upright_jax.config import save_json_atomic
     from upright_jax.data.dataset import atomic_write_text
-    from upright_jax.eval import (check_refiner, evaluate_errors, kind_settings, load_model, make_cascade_eval,
-                                  model_spec, summarize)
+    from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, summarize
+    from upright_jax.models import DirectionClassifier
     from upright_jax.networks import DirectionEnsemble, ensemble_params
 
     t0 = time.time()
     try:
         members = [load_model(m) for m in args.members]
-        c2, net2, env2, p2, d2 = load_model(args.second)
         for c, _, _, _, d in members:
             if c["model"]["kind"] != "direction":
                 raise CheckpointError(f"{d}: not a direction classifier (model.kind={c['model']['kind']!r})")
             if not same_prediction_settings(c, members[0][0]):
                 raise CheckpointError(f"{d}: its grid, symmetrisation or environment differ from {members[0][4]}'s")
-            check_refiner(c, c2, d2)
     except CheckpointError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -58,17 +61,17 @@ def main(argv=None) -> int:
     n = max(ns)
     big = max(range(len(ns)), key=ns.__getitem__)
     c1, env1 = members[big][0], members[big][2]
-    settings = kind_settings(c1)
+    settings = DirectionClassifier.settings_of(c1)
     names = [f"{os.path.relpath(d, REPO)} ({c['name']}, {c['env']['n_points']} points)" for c, _, _, _, d in members]
     variants = [(names[k], (k,)) for k in range(len(members))]
     variants.append(("ensemble of all" if len(members) > 1 else "the member", tuple(range(len(members)))))
 
     head = (f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; direction classifiers and their "
-            f"ensemble, refined by {os.path.relpath(d2, REPO)}; {n} points per sample (a member with fewer takes "
-            f"the first of them); TTA 1; within 15° / 10° / 5°")
+            f"ensemble; {n} points per sample (a member with fewer takes the first of them); TTA 1; "
+            f"within 15° / 10° / 5°")
     print(head)
-    md = [head, "", "| first stage | tested on | rotations | n | cascade | first stage alone | do nothing | oracle |",
-          "|---|---|---|---|---|---|---|---|"]
+    md = [head, "", "| model | tested on | rotations | n | model | do nothing | oracle |",
+          "|---|---|---|---|---|---|---|"]
     rows = []
     for label, idx in variants:
         net = DirectionEnsemble(members=tuple(members[k][1] for k in idx), n_points=tuple(ns[k] for k in idx))
@@ -76,13 +79,12 @@ def main(argv=None) -> int:
         for item in args.on:
             ds, split = dataset_for(item, c1)
             for rot in (["none"] if ds.prerotated else args.rotations):
-                run = make_cascade_eval((net, env1.replace(rotations=rot), "direction", "none", settings),
-                                        model_spec(c2, net2, env2), n, (1, 1), n_second=int(c2["env"]["n_points"]))
-                err = evaluate_errors(run, (params, p2), ds.points, ds.up, args.seed, 64)
+                model = DirectionClassifier(net, env1.replace(rotations=rot), settings, "none", n)
+                err = evaluate_errors(make_batch_eval(model), params, ds.points, ds.up, args.seed, 64)
                 s = {k: summarize(v) for k, v in err.items()}
                 rows.append({"first": label, "members": [args.members[k] for k in idx], "on": item,
                              "rotations": rot, "n": len(ds), **s})
-                line = (f"| {label} | {item} | {rot} | {len(ds)} | **{fmt(s['agent'])}** | {fmt(s['first'])} | "
+                line = (f"| {label} | {item} | {rot} | {len(ds)} | **{fmt(s['agent'])}** | "
                         f"{fmt(s['identity'])} | {fmt(s['oracle'])} |")
                 print(line, flush=True)
                 md.append(line)
@@ -91,7 +93,7 @@ def main(argv=None) -> int:
                f"({took:.0f} s)"]
     if args.json:
         save_json_atomic({"date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs",
-                          "members": args.members, "second": os.path.relpath(d2, REPO), "seconds": took,
+                          "members": args.members, "seconds": took,
                           "results": rows}, args.json)
     if args.md:
         atomic_write_text(args.md, "\n".join(md) + "\n")

@@ -26,8 +26,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from upright_jax.config import save_json_atomic  # noqa: E402
 from upright_jax.data.dataset import atomic_write_text
 from upright_jax.data.sources import get_dataset, named_source
-from upright_jax.eval import (COARSE_MODES, PCA_BASELINES, evaluate_errors, kind_settings, load_model, make_batch_eval, report,  # noqa: E402
+from upright_jax.eval import (PCA_BASELINES, evaluate_errors, load_model, make_batch_eval, report,  # noqa: E402
                               stable_pose_errors, summarize)
+from upright_jax.models import COARSE_MODES, from_config  # noqa: E402
 
 
 def dataset_for(item: str, config: dict):
@@ -49,7 +50,7 @@ def main():
                     help="start from the auxiliary head's one-shot guess (head), that guess snapped to a "
                          "principal axis (snap), or the axis head's choice (axis; axis_upper: among the axes "
                          "in the input's upper half, for inputs never upside down), then refine "
-                         "(eval.coarse_start); several run each; default: the model's eval.coarse")
+                         "(models.coarse_start); several run each; default: the model's eval.coarse")
     ap.add_argument("--baselines", action="store_true",
                     help="add the PCA-axis baseline (eval.pca_baselines) on the same samples")
     ap.add_argument("--pca-variant", default="pca_least_more", choices=list(PCA_BASELINES),
@@ -86,9 +87,8 @@ def main():
             for tta, coarse in [(t, c) for t in args.tta for c in args.coarse]:
                 ck = ("none" if ds.prerotated else rot, tta, coarse)
                 if ck not in runs:  # one compiled function per setting (and per cloud size)
-                    runs[ck] = make_batch_eval(network, env_params.replace(rotations=ck[0]), config["model"]["kind"],
-                                               config["env"]["n_points"], tta, coarse, args.baselines,
-                                               scorer=kind_settings(config), resample=args.tta_resample)
+                    model = from_config(config, network, env_params, coarse or "none").replace(rotations=ck[0])
+                    runs[ck] = make_batch_eval(model, tta=tta, with_points=args.baselines, resample=args.tta_resample)
                 run = runs[ck]
                 errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
                 rep = report(errors, ds.category, ds.category_names)

@@ -55,10 +55,6 @@ def build_parser():
                    help="the up model: a run directory or checkpoint folder (default: assets/models/orient, "
                         "else runs/orient)")
     p.add_argument("--which", default="best", choices=("best", "latest"))
-    p.add_argument("--refine", default="auto", metavar="auto|none|CKPT",
-                   help="a hemisphere agent that refines the up model's answer, as the orient tool does: auto "
-                        "(default) = what the shipped model's defaults.json names when no --checkpoint is given "
-                        "(since 2026-12-17: none), none otherwise")
     p.add_argument("--tta", type=int, default=4, help="test-time copies of each scan for the model (default 4)")
     p.add_argument("--sets", nargs="+", default=["bottles", "objects"], choices=("bottles", "objects"))
     p.add_argument("--quick", action="store_true", help="a short run: 8 cases per set")
@@ -100,10 +96,7 @@ def main(argv=None) -> int:
         return 2
     n_cases = 8 if args.quick and args.cases is None else args.cases
     spec = GR.GripperSpec.from_xml()
-    from upright_jax.config import resolve_refine
-
-    refine = resolve_refine(args.refine, args.checkpoint)
-    estimators = {"model": ModelUp(ckpt, which=args.which, tta=args.tta, seed=args.seed, refine=refine),
+    estimators = {"model": ModelUp(ckpt, which=args.which, tta=args.tta, seed=args.seed),
                   "ground truth": TruthUp(),
                   "PCA axis": PCAUp()}
     try:
@@ -274,7 +267,6 @@ def goals_line(s: dict) -> str:
 def format_markdown(rep: dict) -> str:
     out = [f"# Grasp-and-place (issue 10), {rep['date']}", "",
            f"`{rep['command']}`; up model `{rep['checkpoint']}`"
-           + (f", refined by `{os.path.relpath(rep['model']['refine'], REPO)}` (the cascade)" if rep['model'].get('refine') else "")
            + f" ({rep['model'].get('dir', '')}, tta "
            f"{rep['model'].get('tta')}); {rep['n_episodes']} episodes on {rep['workers']} threads in "
            f"{rep['timings_s']['total_s']} s." + (" **ORACLE normals.**" if rep["oracle_normals"] else ""), ""]

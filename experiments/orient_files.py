@@ -204,14 +204,11 @@ def calibration(conf, err) -> list[dict]:
     return rows
 
 
-def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str, extra=(),
-            refine: str | None = None) -> tuple[dict, float, str]:
+def run_cli(folder: str, out: str, checkpoint: str | None, tta: int, report: str, extra=()) -> tuple[dict, float, str]:
     cmd = [sys.executable, "-m", "upright_jax.orient", folder, "--out", out, "--tta", str(tta), "--report", report,
            "--no-progress", *extra]
     if checkpoint:
         cmd += ["--checkpoint", checkpoint]
-    if refine:
-        cmd += ["--refine", refine]
     t0 = time.time()
     r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
     wall = time.time() - t0
@@ -244,14 +241,14 @@ def score_set(rows, rep):
                 pca_best=best, pca=pca_s, failed=failed, err=err, conf=conf, p_correct=pc, any_err=any_err)
 
 
-def signal_scores(files: dict, checkpoint, tta: int, refine: str | None = None) -> dict:
+def signal_scores(files: dict, checkpoint, tta: int) -> dict:
     """The confidence's two parts, in process on the same files (``--signals``): for each of
     ``confidence``, ``agreement`` (TTA spread) and ``self_check`` (auxiliary head at the final
     state), the AUROC for ≤15° and the calibration table."""
     from upright_jax.orient import Orienter, read_document
     from upright_jax.orient.core import check_points
 
-    o = Orienter(checkpoint=checkpoint, tta=tta, refine=refine or "auto")
+    o = Orienter(checkpoint=checkpoint, tta=tta)
     clouds, truth = [], []
     for rows in files.values():
         for r in rows:
@@ -265,9 +262,7 @@ def signal_scores(files: dict, checkpoint, tta: int, refine: str | None = None) 
     preds = o.predict(clouds)
     err = np.array([angle_deg(p["up"], t) for p, t in zip(preds, truth)])
     out = {}
-    for k in ("confidence", "agreement", "self_check", "first_confidence", "refine_confidence"):
-        if k not in preds[0]:  # the last two: only for the cascade (--refine)
-            continue
+    for k in ("confidence", "agreement", "self_check"):
         sc = np.array([float(p[k]) for p in preds])
         out[k] = {"auroc15": auroc(sc, err <= 15), "calibration": calibration(sc, err)}
     return out
@@ -304,7 +299,6 @@ def fmt_acc(s):
 def to_markdown(res: dict) -> str:
     L = [f"# `python -m upright_jax.orient` on real files ({res['date']})", "",
          f"Checkpoint: `{res['checkpoint']}`"
-         + (f", refined by `{res['refine']}` (the cascade)" if res.get("refine") else "")
          + f"; TTA K = {res['tta']}; seed {res['seed']}; "
          + {"sphere": "files turned by uniform random rotations; ",
             "cube": "files turned by random turns between signed axes (the 24 of the cube); "}[res.get("rotations", "sphere")]
@@ -373,7 +367,6 @@ def write_text(path: str, text: str) -> None:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
-    ap.add_argument("--refine", default=None, help="passed to the tool's --refine (default: the tool's, auto)")
     ap.add_argument("--max-files", type=int, default=0, help="at most N meshes per collection (0: all)")
     ap.add_argument("--tta", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
@@ -427,11 +420,11 @@ def main():
     folder = os.path.join(tmp, "files")
     print(f"wrote {sum(len(v) for v in files.values())} files to {folder}; running the tool ...", flush=True)
     rep, wall, line = run_cli(folder, os.path.join(tmp, "out"), args.checkpoint, args.tta,
-                              os.path.join(tmp, "report.json"), refine=args.refine, extra=tool_flags)
+                              os.path.join(tmp, "report.json"), extra=tool_flags)
     print(f"  {line}  [{wall:.1f} s wall]", flush=True)
 
     res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"],
-           "refine": rep["summary"].get("refine"), "tta": args.tta,
+           "tta": args.tta,
            "seed": args.seed, "rotations": args.rotations, "axis_aligned": bool(args.axis_aligned),
            "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
            + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,
@@ -461,7 +454,7 @@ def main():
 
     if args.signals:
         print("scoring the confidence's parts in process ...", flush=True)
-        res["signals"] = signal_scores(files, args.checkpoint, args.tta, args.refine)
+        res["signals"] = signal_scores(files, args.checkpoint, args.tta)
 
     if not args.skip_speed:
         d = os.path.join(tmp, "speed")
@@ -471,7 +464,7 @@ def main():
             print(f"speed: {args.speed_files} meshes of {faces:.0f} faces, TTA {k} ...", flush=True)
             out_k = os.path.join(d, f"out{k}")
             srep, swall, sline = run_cli(os.path.join(d, "in"), out_k, args.checkpoint, k,
-                                         os.path.join(d, f"report{k}.json"), refine=args.refine, extra=tool_flags)
+                                         os.path.join(d, f"report{k}.json"), extra=tool_flags)
             res["speed"].append({"tta": k, "files": args.speed_files, "faces": faces, "seconds": swall,
                                  "files_per_s": args.speed_files / swall, "line": sline,
                                  "failed": srep["summary"]["failed"]})

@@ -164,12 +164,12 @@ class Model:
         return ds
 
     def run_for(self, rotations: str):
-        from upright_jax.eval import kind_settings, make_batch_eval
+        from upright_jax.eval import make_batch_eval
+        from upright_jax.models import from_config
 
         if rotations not in self._runs:
-            self._runs[rotations] = make_batch_eval(
-                self.network, self.env_params.replace(rotations=rotations), self.kind, self.config["env"]["n_points"],
-                self.tta, self.config["eval"].get("coarse", "none"), self.baselines, scorer=kind_settings(self.config))
+            model = from_config(self.config, self.network, self.env_params).replace(rotations=rotations)
+            self._runs[rotations] = make_batch_eval(model, tta=self.tta, with_points=self.baselines)
         return self._runs[rotations]
 
     def errors(self, ds, rotations: str = "hemisphere", seed: int = 0, batch: int = 64) -> dict:

@@ -47,16 +47,17 @@ def main(argv=None) -> int:
     from upright_jax.config import save_json_atomic
     from upright_jax.data.dataset import atomic_write
     from upright_jax.data.sources import get_dataset, named_source
-    from upright_jax.eval import draw_sample, evaluate_errors, greedy_rollout, load_model, orient_copies
+    from upright_jax.eval import draw_sample, evaluate_errors, load_model
+    from upright_jax.models import Agent, from_config, greedy_rollout
 
     config, network, env_params, params, ck = load_model(args.checkpoint)
-    if config["model"]["kind"] != "actor_critic":
+    model = from_config(config, network, env_params).replace(rotations="sphere")
+    if not isinstance(model, Agent):
         print("error: refine_ceiling needs a turning agent (model.kind = actor_critic)", file=sys.stderr)
         return 2
-    env_params = env_params.replace(rotations="sphere")
+    env_params = model.env_params
     npts = int(config["env"]["n_points"])
     draw = functools.partial(draw_sample, env_params=env_params, n_points=npts)
-    coarse = config["eval"].get("coarse", "none")
 
     @jax.jit
     def run(params, pts, up, keys):
@@ -72,7 +73,7 @@ def main(argv=None) -> int:
             rot0 = jax.vmap(partial_turn)(d, jnp.ones(d.shape[0]))  # the frame that shows d as +z
             u, _, _ = greedy_rollout(network, params, env_params, st.points, rot0)
             out[name] = E.angle_deg(u, up_obs)
-        own = orient_copies(network, env_params, "actor_critic", coarse, config["scorer"], params, st.points[:, None])
+        own = model.orient(params, st.points[:, None])
         out["own_first_guess"] = E.angle_deg(own["up"], up_obs)
         return out
 
@@ -89,7 +90,7 @@ def main(argv=None) -> int:
         r = results[item]
         print(item, len(ds), " ".join(f"{k} {r[k]['acc15']:.3f}" for k in cols), flush=True)
     head = ("| tested on | n | do nothing | best principal axis, alone | the agent from its own first guess "
-            f"(`{coarse}`) | the agent from the best principal axis | the agent from the true up |")
+            f"(`{model.coarse}`) | the agent from the best principal axis | the agent from the true up |")
     lines = [f"{time.strftime('%Y-%m-%d')} {os.uname().machine} {os.cpu_count()} CPUs; model {ck} "
              f"({config['name']}); sphere rotations, seed {args.seed}, TTA 1; within 15° / within 5°", "", head,
              "|---|---|---|---|---|---|---|"]

@@ -48,10 +48,8 @@ python experiments/oracle_ceiling.py --json results/oracle_ceiling.json | tee re
 # the warm-start ablation behind quick's recipe (10 short runs, about 50 minutes)
 python experiments/ablate_warmstart.py --json results/ablation_warmstart.json | tee results/ablation_warmstart.txt
 
-# quick, guided (oracle imitation) and A2C alone, on the procedural library
+# quick (guided: oracle imitation) and BaseNet, on the procedural library
 python -m upright_jax.train --config configs/quick.py --workdir runs/quick
-python -m upright_jax.train --config configs/quick_a2c.py --workdir runs/quick_a2c
-python -m upright_jax.train --config configs/quick_sh3d.py --workdir runs/quick_sh3d
 python -m upright_jax.train --config configs/basenet.py --workdir runs/basenet
 
 python experiments/eval_suite.py --checkpoint runs/quick --per-category --json results/quick.json \
@@ -61,14 +59,10 @@ python experiments/failure_modes.py --checkpoint runs/quick | tee results/failur
 python experiments/render_examples.py --checkpoint runs/quick --data sh3d --split all --n 8 --out assets/examples_sh3d.png
 python experiments/eval_suite.py --checkpoint runs/quick --tta 4 --json results/quick_tta4.json \
   --on procedural:test sh3d:all flightgear:all | tee results/quick_tta4.txt
-python experiments/eval_suite.py --checkpoint runs/quick_a2c --json results/quick_a2c.json \
-  --on procedural:test sh3d:all flightgear:all | tee results/quick_a2c.txt
-python experiments/eval_suite.py --checkpoint runs/quick_sh3d --json results/quick_sh3d.json \
-  --on sh3d:test flightgear:all procedural:test | tee results/quick_sh3d.txt
 
 # throughput
 python experiments/bench_train.py --json results/bench_train.json | tee results/bench_train.txt
-# time to accuracy: quick and quick_a2c one after another (about 45 minutes), with the Sweet Home 3D
+# time to accuracy: quick (about 30 minutes), with the Sweet Home 3D
 # validation split scored at every kept checkpoint after training
 python experiments/time_to_accuracy.py
 python experiments/eval_suite.py --checkpoint runs/basenet --json results/basenet.json \
@@ -95,16 +89,6 @@ python experiments/eval_suite.py --checkpoint assets/models/orient_agent --on sh
 # where the shipped agent loses its points: episodes started from the true up, the best principal axis, its own guess
 python experiments/refine_ceiling.py
 python experiments/axis_ranker.py
-# the value-greedy agent (issue 8, not shipped): its last recipe, stopped by hand after update 2,000
-# (about 21 min with other jobs on the machine); the three earlier recipes are this config with
-#   -o scorer.views=4 -o scorer.rivals=False -o scorer.rank_coef=0 -o scorer.regress_max_deg=180 -o model.pool=max -o train.num_envs=64
-#   -o scorer.rank_coef=1 -o scorer.regress_max_deg=180 -o model.pool=max
-#   -o scorer.rank_coef=1 -o scorer.regress_max_deg=180
-python -m upright_jax.train --config configs/orient_scorer.py --workdir runs/orient_scorer -o train.stop_at_update=2000
-python experiments/eval_suite.py --checkpoint runs/orient_scorer --on sh3d:val sh3d_partial:val flightgear:val \
-  --rotations sphere --tta 1 --md results/scorer_val.md --json results/scorer_val.json
-python experiments/ablate_scorer.py regress=runs/orient_scorer_regress rivals_max=runs/orient_scorer_rivals_max \
-  rivals_maxmean=runs/orient_scorer_rivals_maxmean rivals_maxmean_regress60=runs/orient_scorer
 # the orient tool on real files, its calibration and speed; renders
 python experiments/orient_files.py --checkpoint assets/models/orient_agent --signals
 python experiments/render_orient.py   # the shipped system (2026-12-16)
@@ -121,54 +105,27 @@ python experiments/qualitative.py --checkpoint assets/models/orient_agent --on s
 python experiments/table3.py --quick                       # 3 agents x ~10 min, procedural single scans
 python experiments/table1.py --quick --source procedural   # 3 agents x ~10 min + 3 BaseNets x ~3 min
 python experiments/table1.py --quick --source sh3d         # the same on Sweet Home 3D
-# the hemisphere model that orient --roughly-upright ships and that refines the full-sphere model (40 min)
+# the hemisphere model (orient --checkpoint assets/models/orient_tilted; 40 min; retrained below)
 python -m upright_jax.train --config configs/orient_tilted.py --workdir runs/orient_tilted_mix
 python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_tilted_mix/best', 'assets/models/orient_tilted')"
 python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on sh3d:test sh3d_partial:test flightgear:all \
   flightgear_partial:all procedural:test --rotations hemisphere --tta 1 4 \
   --md assets/models/orient_tilted/evaluation.md --json assets/models/orient_tilted/evaluation.json
-# the cascade of 2026-12-14: the full-sphere agent refined by the hemisphere model
-python experiments/cascade.py --first assets/models/orient_agent --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
-  flightgear_partial:all procedural:test --rotations sphere --tta 1 4 --md results/cascade.md --json results/cascade.json
-python experiments/cascade.py --first assets/models/orient_agent --on sh3d:val sh3d_partial:val sh3d:test sh3d_partial:test flightgear:all \
-  flightgear_partial:all procedural:test --rotations sphere --tta 4 --tta-second 1 --md results/cascade_tool.md --json results/cascade_tool.json
-python experiments/orient_files.py --checkpoint assets/models/orient_agent --refine assets/models/orient_tilted \
-  --signals --out results/orient_files_cascade   # the cascade of 2026-12-14
-# the shipped first stage since 2026-12-16: the direction classifier (62 min), refined by orient_tilted
+# the direction classifier (62 min; shipped from 2026-12-16)
 python -m upright_jax.train --config configs/orient_direction.py --workdir runs/orient_direction
-# (its 9,000-update run, results/cascade_direction_9k_val.md: -o train.num_updates=9000 --workdir runs/orient_direction_9k)
-python experiments/cascade.py --first runs/orient_direction/best --on sh3d:val sh3d_partial:val --rotations sphere --tta 1 \
-  --md results/cascade_direction_val.md --json results/cascade_direction_val.json
-python experiments/cascade.py --first runs/orient_direction/best --on sh3d:test sh3d_partial:test flightgear:test flightgear:all \
-  flightgear_partial:all procedural:test procedural_partial:test --rotations sphere hemisphere --tta 1 \
-  --md results/cascade_direction.md --json results/cascade_direction.json
 python experiments/eval_suite.py --checkpoint runs/orient_direction/best --rotations sphere hemisphere --tta 1 --baselines \
   --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
        procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
   --md results/evaluation_orient_direction.md --json results/evaluation_orient_direction.json
-python experiments/orient_files.py --checkpoint runs/orient_direction/best --refine assets/models/orient_tilted \
-  --signals --out results/orient_files_direction   # the tool's default of 2026-12-16
 # 512 points against 256, the first 4,000 updates of the same schedule and seed (about 25 min)
 python experiments/ablate_orient.py --config configs/orient_direction.py --reference runs/orient_direction --stop 4000 \
   --only points_512 --workdir runs/ablate_direction --out ablation_direction
-# 512 points, fine-tuned from the plain classifier (91 min), and ensembles, chosen on validation (not shipped)
-python -m upright_jax.train --config configs/orient_direction_512.py --workdir runs/orient_direction_512
-python experiments/ensemble_direction.py --members runs/orient_direction/best runs/orient_direction_512/best runs/orient_direction_512/checkpoints \
-  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_val.md --json results/ensemble_direction_val.json
-python experiments/ensemble_direction.py --members runs/orient_direction/best runs/orient_direction_512/checkpoints \
-  --on sh3d:val sh3d_partial:val --md results/ensemble_direction_pair_val.md --json results/ensemble_direction_pair_val.json
 python experiments/tiebreak_direction.py --checkpoint runs/orient_direction/best   # the resting pose as the up-or-down tie-breaker
-# the shipped first stage since 2026-12-17: local surface features (issue 8). The ablation (two 4,000-update
+# the shipped classifier since 2026-12-17: local surface features (issue 8). The ablation (two 4,000-update
 # runs, about 30 min), the full run (52 min), the choice on validation, the export, the test splits
 python experiments/ablate_orient.py --config configs/orient_direction.py --reference runs/orient_direction --stop 4000 \
   --only local_shape local_two_scales --workdir runs/ablate_direction --out ablation_direction_local
 python -m upright_jax.train --config configs/orient_local.py --workdir runs/orient_local
-python experiments/cascade.py --first runs/orient_local/best --on sh3d:val sh3d_partial:val --rotations sphere --tta 1 4 \
-  --md results/cascade_local_val.md --json results/cascade_local_val.json
-for m in runs/orient_direction/best runs/orient_local/best; do   # a second draw of the validation samples, and the procedural ones
-  python experiments/cascade.py --first $m --on procedural:val procedural_partial:val sh3d:val sh3d_partial:val --rotations sphere \
-    --seed 1 --tta 1 --md results/cascade_$(basename $(dirname $m))_val_seed1.md --json results/cascade_$(basename $(dirname $m))_val_seed1.json
-done
 python experiments/ensemble_direction.py --members runs/orient_direction/best runs/orient_local/best --on sh3d:val sh3d_partial:val \
   --md results/ensemble_local_val.md --json results/ensemble_local_val.json
 python experiments/tiebreak_direction.py --checkpoint runs/orient_local/best --weights 0 --stem tiebreak_local_val
@@ -178,9 +135,7 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val
   --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_val.md --json results/roughly_upright_val.json
 python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on sh3d:val sh3d_partial:val procedural:val flightgear:val \
   --rotations hemisphere --tta 1 --md results/roughly_upright_val_tilted.md --json results/roughly_upright_val_tilted.json
-python experiments/cascade.py --first assets/models/orient --first-coarse axis_upper --on sh3d:val sh3d_partial:val procedural:val flightgear:val \
-  --rotations hemisphere --tta 1 --md results/roughly_upright_val_cascade.md --json results/roughly_upright_val_cascade.json
-python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'on the validation splits the classifier alone scored at least the cascade: results/cascade_local_val.md, results/cascade_orient_local_val_seed1.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md'}, 'assets/models/orient/defaults.json')"
+python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md'}, 'assets/models/orient/defaults.json')"
 TESTS="sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test"
 python experiments/eval_suite.py --checkpoint assets/models/orient --on $TESTS --rotations hemisphere --tta 1 --coarse none axis_upper \
   --md results/roughly_upright_test.md --json results/roughly_upright_test.json
@@ -189,13 +144,10 @@ python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $
 # 0 A.D., a real collection the model of 2026-12-17 never saw
 python experiments/eval_suite.py --checkpoint assets/models/orient --on zeroad:all zeroad_partial:all zeroad:test zeroad_partial:test \
   --rotations sphere --tta 1 --per-category --md results/zeroad_unseen_orient_local.md --json results/zeroad_unseen_orient_local.json
-python experiments/cascade.py --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all \
-  procedural:test procedural_partial:test --rotations sphere hemisphere --tta 1 --md results/cascade_local.md --json results/cascade_local.json
 python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
   --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
        procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all \
   --md assets/models/orient/evaluation.md --json assets/models/orient/evaluation.json
-python experiments/orient_files.py --refine assets/models/orient_tilted --signals --out results/orient_files_local_cascade
 python experiments/orient_files.py --signals --out results/orient_files_local   # the tool's default since 2026-12-17
 python experiments/error_curves.py --on sh3d:test procedural:test sh3d_partial:test --rotations hemisphere sphere --tag orient_local
 # time to accuracy of quick_local (issue 12: quick's warm start with local features, ten minutes)
@@ -218,22 +170,22 @@ for scan in complete partial single; do
   python experiments/qualitative.py --checkpoint runs/table1_procedural_quick/agent_$scan \
     --basenet runs/table1_procedural_quick/basenet_$scan --on $src:test --rotations hemisphere --tag table1_$scan
 done
-# ship_ensemble A B WHY TAG EVAL: the direction classifiers A and B averaged as assets/models/orient, served alone
-# (WHY: the validation table that chose it) and kept to the upper half for roughly upright inputs; then its
+# ship_ensemble A B TAG EVAL: the direction classifiers A and B averaged as assets/models/orient, served alone
+# and kept to the upper half for roughly upright inputs; then its
 # roughly-upright validation and test figures (results/roughly_upright_TAG_{val,test}), its full evaluation
 # (EVAL.md, EVAL.json), the tool on real files (results/orient_files_TAG) and the grasp experiment
 ship_ensemble() {
   python -c "from upright_jax.checkpoint import export_ensemble; export_ensemble(['$1', '$2'], 'assets/models/orient')"
-  python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see $3', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md, results/roughly_upright_$4_val.md'}, 'assets/models/orient/defaults.json')"
+  python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_val.md, results/roughly_upright_$3_val.md'}, 'assets/models/orient/defaults.json')"
   python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:val sh3d_partial:val procedural:val flightgear:val zeroad:val \
-    --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_$4_val.md --json results/roughly_upright_$4_val.json
+    --rotations hemisphere --tta 1 --coarse none axis_upper --md results/roughly_upright_$3_val.md --json results/roughly_upright_$3_val.json
   python experiments/eval_suite.py --checkpoint assets/models/orient --rotations sphere hemisphere --tta 1 --baselines \
     --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test \
          procedural_partial:test sh3d_single_sphere:test flightgear_single_sphere:all zeroad:test zeroad_partial:test \
-    --md $5.md --json $5.json
+    --md $4.md --json $4.json
   python experiments/eval_suite.py --checkpoint assets/models/orient --on sh3d:test sh3d_partial:test flightgear:test flightgear:all flightgear_partial:all procedural:test procedural_partial:test zeroad:test zeroad_partial:test \
-    --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_$4_test.md --json results/roughly_upright_$4_test.json
-  python experiments/orient_files.py --signals --out results/orient_files_$4
+    --rotations hemisphere --tta 1 --coarse axis_upper --md results/roughly_upright_$3_test.md --json results/roughly_upright_$3_test.json
+  python experiments/orient_files.py --signals --out results/orient_files_$3
   python experiments/grasp_place.py --no-progress
 }
 # 0 A.D. in the mixture (issue 8): the same recipe as orient_local (55 min), then the shipped ensemble of the two
@@ -245,7 +197,7 @@ for m in runs/orient_0ad/best runs/orient_local/best; do
 done
 python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad/best --on sh3d:val sh3d_partial:val \
   flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_0ad_val.md --json results/ensemble_0ad_val.json
-ship_ensemble runs/orient_local/best runs/orient_0ad/best results/ensemble_0ad_val.md ens results/evaluation_orient_ens2   # shipped until the fine-tune below
+ship_ensemble runs/orient_local/best runs/orient_0ad/best ens results/evaluation_orient_ens2   # shipped until the fine-tune below
 # geometric ambiguity of each collection, beside the shipped model (then orient_local + orient_0ad; issue 8)
 python experiments/ambiguity.py --on sh3d flightgear:all zeroad procedural:test --out results/ambiguity
 python -m upright_jax.eval --data sh3d --split train --rotations sphere --max-samples 600   # its fit on training furniture (README)
@@ -260,11 +212,7 @@ python experiments/ensemble_direction.py --members runs/orient_local/best runs/o
 python -m upright_jax.train --config configs/orient_0ad_ft.py --workdir runs/orient_0ad_ft
 python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad_ft/best --on sh3d:val sh3d_partial:val \
   flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_ft_val.md --json results/ensemble_ft_val.json
-ship_ensemble runs/orient_local/best runs/orient_0ad_ft/best results/ensemble_ft_val.md ft assets/models/orient/evaluation
-# the same fine-tune of the first member (issue 8; tried, not shipped)
-python -m upright_jax.train --config configs/orient_local_ft.py --workdir runs/orient_local_ft
-python experiments/ensemble_direction.py --members runs/orient_local_ft/best runs/orient_0ad_ft/best --on sh3d:val sh3d_partial:val \
-  flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val --md results/ensemble_ft2_val.md --json results/ensemble_ft2_val.json
+ship_ensemble runs/orient_local/best runs/orient_0ad_ft/best ft assets/models/orient/evaluation
 # time to accuracy with the direction classifier (issue 12; the README's main command)
 python experiments/time_to_accuracy.py --configs quick_direction --workdir runs/time_to_accuracy_direction \
   --out results/time_to_accuracy_quick_direction   # its Sweet Home 3D validation curve: --also-val's default
@@ -283,13 +231,10 @@ python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $
   --md results/tilted_local_val_old.md --json results/tilted_local_val_old.json
 python experiments/eval_suite.py --checkpoint assets/models/orient --on $VAL5 --rotations hemisphere --tta 1 --coarse axis_upper \
   --md results/tilted_local_val_classifier.md --json results/tilted_local_val_classifier.json
-python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad_ft/best --second runs/orient_tilted_local/best \
-  --on sh3d:val sh3d_partial:val flightgear:val flightgear_partial:val zeroad:val zeroad_partial:val procedural:val \
-  --md results/ensemble_tilted_local_val.md --json results/ensemble_tilted_local_val.json
 python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $TESTH --rotations hemisphere --tta 1 \
   --md results/evaluation_orient_tilted_old_same.md --json results/evaluation_orient_tilted_old_same.json
 python -c "from upright_jax.checkpoint import export_model; export_model('runs/orient_tilted_local/best', 'assets/models/orient_tilted')"
-python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'refine': 'none', 'why': 'see results/ensemble_ft_val.md, results/ensemble_tilted_local_val.md', 'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_ft_val.md, results/tilted_local_val.md, results/tilted_local_val_classifier.md'}, 'assets/models/orient/defaults.json')"
+python -c "from upright_jax.config import save_json_atomic; save_json_atomic({'roughly_upright': 'orient', 'why_roughly_upright': 'see results/roughly_upright_ft_val.md, results/tilted_local_val.md, results/tilted_local_val_classifier.md'}, 'assets/models/orient/defaults.json')"
 python experiments/eval_suite.py --checkpoint assets/models/orient_tilted --on $TESTH --rotations hemisphere --tta 1 4 \
   --md assets/models/orient_tilted/evaluation.md --json assets/models/orient_tilted/evaluation.json
 # grasp determinism: two runs and one on a single worker give the same cases (compare the JSONs but for wall_s)

@@ -2,7 +2,7 @@
 resting pose (a physical prior, Fu et al. 2008) supply it?
 
 On the same rotated samples as the evaluation (``eval.make_batch_eval``, the shipped classifier
-alone, TTA 1), the classifier's distribution over its grid (``eval.direction_distribution``) is
+alone, TTA 1), the classifier's distribution over its grid (``models.direction_distribution``) is
 split into *modes*: the most probable directions at least ``--separation`` degrees apart, each
 refined by the probability-weighted mean within 20° (``networks.decode_direction``) and scored by
 its probability; the first mode is the classifier's answer.  A later mode is the most probable
@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 
 import paper_common as C  # noqa: E402
 
-NEAR_DEG = 20.0  # a mode's refinement radius (as eval.direction_ups)
+NEAR_DEG = 20.0  # a mode's refinement radius (as models.direction_ups)
 PRIOR_DEG = 30.0  # a mode agrees with the resting pose within this angle
 
 
@@ -74,17 +74,17 @@ def main(argv=None):
     import jax.numpy as jnp
 
     from eval_suite import dataset_for
-    from upright_jax.eval import (direction_distribution, evaluate_errors, kind_settings, load_model,
-                                  make_batch_eval, stable_pose_up)
+    from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, stable_pose_up
+    from upright_jax.models import DirectionClassifier, direction_distribution, from_config
     from upright_jax.networks import direction_grid
 
     t0 = time.time()
     config, net, env, params, folder = load_model(args.checkpoint)
-    if config["model"]["kind"] != "direction":
-        raise SystemExit(f"error: {folder}: not a direction classifier (model.kind={config['model']['kind']!r})")
-    settings, n = kind_settings(config), int(config["env"]["n_points"])
-    env = env.replace(rotations=args.rotations)
-    run = make_batch_eval(net, env, "direction", n, 1, "none", with_points=True, scorer=settings)
+    model = from_config(config, net, env, "none").replace(rotations=args.rotations)
+    if not isinstance(model, DirectionClassifier):
+        raise SystemExit(f"error: {folder}: not a direction classifier (model.kind={model.kind!r})")
+    settings = model.settings
+    run = make_batch_eval(model, with_points=True)
     @jax.jit
     def dist(params, pts, up, keys):  # on the drawn samples, batched by evaluate_errors as the evaluation is
         flips = jnp.broadcast_to(jnp.eye(3), (pts.shape[0], 3, 3))

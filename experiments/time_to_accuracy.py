@@ -1,6 +1,6 @@
 """Time to accuracy: validation accuracy within 15° and within 5° against wall-clock seconds.
 
-    python experiments/time_to_accuracy.py [--configs quick quick_a2c] [--minutes M] [--quick]
+    python experiments/time_to_accuracy.py [--configs quick ...] [--minutes M] [--quick]
            [--workdir runs/time_to_accuracy] [--out results/time_to_accuracy] [--plot-only] [-o KEY=VALUE ...]
            [--also-val sh3d:val ...] [--val-repeats 4]
 
@@ -8,20 +8,21 @@ Trains each config in turn on this machine (``python -m upright_jax.train``, one
 ``WORKDIR/<config>``), then reads each run's ``metrics.jsonl``: its ``wall_s`` is the training wall
 time from the first update (data loading and start-up are not counted; the first update's compile
 and the validation runs are), and ``val_acc15``/``val_acc5`` are on the config's validation split
-(the procedural one for ``quick`` and ``quick_a2c``).  Prints, and writes to ``OUT.md`` and
+(the procedural one for ``quick``).  Prints, and writes to ``OUT.md`` and
 ``OUT.json``, the time each run first reaches 0.80 and 0.90 within 15°, with its best and last
 validation accuracy; plots both curves to ``OUT.png``.
 
 ``--also-val SOURCE:SPLIT ...`` (default ``sh3d:val``, the Sweet Home 3D validation split, which
-neither default config trains on; the table says whether a run's training sources hold it): every run keeps a checkpoint at each of its validations
+the default config does not train on; the table says whether a run's training sources hold it): every run keeps a checkpoint at each of its validations
 (``checkpoint.every`` = ``eval.every``, all kept), and after training each one is evaluated on those
 sets, hemisphere rotations, each cloud ``--val-repeats`` times under other rotations, beside doing
 nothing and the oracle on the same samples.  The scoring is after training, outside its wall time;
-``quick`` and ``quick_a2c`` already save at every validation, so for them the saves are the same too
+``quick`` already saves at every validation, so for it the saves are the same too
 (a config that saves less often gets one save per validation more).  ``--also-val`` with no set turns it off.
 
 ``--minutes M`` gives every run the same time limit (``train.time_limit_minutes``; default: each
-config's own, 29 min for ``quick`` and 12 min for ``quick_a2c``, about 45 min in all).  ``--quick``
+config's own, 29 min for ``quick``).  (``quick_a2c``, A2C without the warm start, was retired on
+2026-12-20: ``results/archive/quick_a2c.txt``, ``results/time_to_accuracy.md``.)  ``--quick``
 is a short check: 3 minutes a run and a validation every 50 updates, written to
 ``OUT_quick.*``.  ``-o`` overrides apply to every config.  ``--plot-only`` reads existing workdirs
 without training.  The load average is recorded: numbers taken while other jobs share the CPU
@@ -70,7 +71,8 @@ def also_val_curves(workdir: str, rows: list[dict], sets: list[str], repeats: in
 
     from upright_jax.checkpoint import saved_steps
     from upright_jax.data.sources import get_dataset, mixture_entries, named_source
-    from upright_jax.eval import evaluate_errors, kind_settings, load_model, make_batch_eval, summarize
+    from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, summarize
+    from upright_jax.models import from_config
 
     ckdir = os.path.join(workdir, "checkpoints")
     wall = {r["update"]: r["wall_s"] for r in rows}
@@ -79,8 +81,7 @@ def also_val_curves(workdir: str, rows: list[dict], sets: list[str], repeats: in
         raise SystemExit(f"error: {ckdir} holds no checkpoint at a logged update; train with "
                          f"checkpoint.every = eval.every and checkpoint.keep={KEEP_ALL}")
     config, network, env_params, params, _ = load_model(ckdir, step=steps[0])
-    run = make_batch_eval(network, env_params, config["model"]["kind"], config["env"]["n_points"],
-                          coarse=config["eval"].get("coarse", "none"), scorer=kind_settings(config))
+    run = make_batch_eval(from_config(config, network, env_params))
     data = {}
     for item in sets:
         source, _, split = item.partition(":")
@@ -206,7 +207,7 @@ def plot(runs: list[dict], path: str, title: str) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--configs", nargs="+", default=["quick", "quick_a2c"])
+    ap.add_argument("--configs", nargs="+", default=["quick"])
     ap.add_argument("--minutes", type=float, default=None, help="time limit of every run (default: each config's own)")
     ap.add_argument("--quick", action="store_true",
                     help=f"short runs ({QUICK['minutes']:.0f} min each, {' '.join(QUICK['overrides'])})")

@@ -1,5 +1,5 @@
 """The direction classifier (model.kind = "direction"): its grid, its soft targets, its decoding,
-its invariance to the principal axes' signs, its training and its place in the cascade."""
+its invariance to the principal axes' signs, its training and its answer through ``models``."""
 
 import os
 
@@ -11,7 +11,7 @@ import pytest
 from upright_jax import env as E
 from upright_jax.a2c import direction_targets, make_trainer
 from upright_jax.config import load_config
-from upright_jax.eval import direction_ups, kind_settings, make_cascade_eval, model_spec
+from upright_jax.models import DirectionClassifier, direction_ups
 from upright_jax.networks import SIGN_VECTORS, decode_direction, direction_grid, direction_sign_perms
 
 
@@ -63,7 +63,7 @@ def test_symmetrized_answer_does_not_depend_on_the_axes_signs():
     tr = make_trainer(c)
     ts = tr.init(jax.random.PRNGKey(0))
     pts = jnp.asarray(np.random.default_rng(2).normal(size=(3, 64, 3)) * [1.0, 0.6, 0.3], jnp.float32)
-    settings = kind_settings(c)
+    settings = DirectionClassifier.settings_of(c)
     assert settings["symmetrize"] and settings["directions"] == 2
     answers = []
     for f in range(4):
@@ -110,22 +110,6 @@ def test_needs_a_principal_frame_start():
         make_trainer(c)
 
 
-def test_cascade_runs_with_a_direction_first_stage():
-    c1 = _tiny_direction()
-    c2 = load_config("tiny")  # a hemisphere agent, as the refiner must be
-    t1, t2 = make_trainer(c1), make_trainer(c2)
-    p1, p2 = t1.init(jax.random.PRNGKey(0)), t2.init(jax.random.PRNGKey(1))
-    run = make_cascade_eval(model_spec(c1, t1.network, t1.env_params), model_spec(c2, t2.network, t2.env_params),
-                            64, tta=(4, 1))
-    rng = np.random.default_rng(4)
-    pts = jnp.asarray(rng.normal(size=(5, 128, 3)), jnp.float32)
-    up = jnp.broadcast_to(jnp.asarray([0, 0, 1.0], jnp.float32), (5, 3))
-    out = run((p1.params, p2.params), pts, up, jax.random.split(jax.random.PRNGKey(2), 5))
-    for k in ("agent", "first", "second", "identity", "oracle"):
-        v = np.asarray(out[k])
-        assert v.shape == (5,) and np.all((v >= 0) & (v <= 180.0001)), k
-
-
 class _OneHot:
     """A classifier that puts all its mass on one grid direction of the observed frame."""
 
@@ -137,7 +121,7 @@ class _OneHot:
 
 
 def test_check_is_the_confidence_of_the_mass_near_the_answer():
-    from upright_jax.eval import SELF_CHECK_SIGMA_DEG
+    from upright_jax.models import SELF_CHECK_SIGMA_DEG
     from upright_jax.orient.predict import CONF_SIGMA_DEG
 
     assert SELF_CHECK_SIGMA_DEG == CONF_SIGMA_DEG
@@ -161,7 +145,7 @@ def test_input_axes_answer_exactly_the_signed_axis_with_the_most_mass():
     answer is exactly one of the input frame's six signed axes, the one nearest the classifier's
     mass; turning the cloud by a rotation between axes turns the answer with it; and a trained
     classifier's answers are signed axes whatever the cloud."""
-    from upright_jax.eval import INPUT_AXES
+    from upright_jax.models import INPUT_AXES
 
     g = direction_grid(2)
     j = int(np.argmax(g @ [0.0, 0.0, 1.0]))
@@ -179,13 +163,13 @@ def test_input_axes_answer_exactly_the_signed_axis_with_the_most_mass():
     c = _tiny_direction()
     tr = make_trainer(c)
     ts = tr.init(jax.random.PRNGKey(0))
-    up, _ = direction_ups(tr.network, ts.params, kind_settings(c), jnp.asarray(rng.normal(size=(4, 64, 3)), jnp.float32),
+    up, _ = direction_ups(tr.network, ts.params, DirectionClassifier.settings_of(c), jnp.asarray(rng.normal(size=(4, 64, 3)), jnp.float32),
                           jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (4, 3, 3)), axes=True)
     assert all(any(np.array_equal(u, a) for a in INPUT_AXES) for u in np.asarray(up))
 
 
 def test_input_axes_is_refused_for_an_agent():
-    from upright_jax.eval import coarse_start
+    from upright_jax.models import coarse_start
 
     c = load_config("tiny")
     tr = make_trainer(c)
@@ -205,30 +189,22 @@ def _save_untrained(config, wd):
     return wd
 
 
-def test_eval_cli_scores_the_cascade_and_the_first_stage_on_the_same_samples(tmp_path, tiny_data_path):
+def test_eval_cli_lists_the_misses_worst_first(tmp_path, tiny_data_path):
     import json
 
     from upright_jax.eval import main
 
     first = _save_untrained(_tiny_direction(), str(tmp_path / "direction"))
-    second = _save_untrained(load_config("tiny"), str(tmp_path / "agent"))
-    out, alone = str(tmp_path / "cascade.json"), str(tmp_path / "alone.json")
+    alone = str(tmp_path / "alone.json")
     common = ["--checkpoint", first, "--data", tiny_data_path, "--split", "all", "--rotations", "sphere"]
-    assert main(common + ["--refine", second, "--json", out]) == 0
-    assert main(common + ["--refine", "none", "--json", alone, "--misses"]) == 0
-    rep, rep1 = json.load(open(out)), json.load(open(alone))
+    assert main(common + ["--json", alone, "--misses"]) == 0
+    rep1 = json.load(open(alone))
     # --misses lists exactly the samples more than 15° off, worst first
     errs = [m["err_deg"] for m in rep1["misses"]]
     assert len(errs) == round((1 - rep1["acc15"]) * rep1["n"]) and all(e > 15 for e in errs)
     assert errs == sorted(errs, reverse=True) and all(m["name"] for m in rep1["misses"])
-    assert rep["refine"] == second and rep1["refine"] is None
-    # the cascade's "first stage alone" row is the first stage scored by itself, on the same samples
-    for k in ("acc15", "acc5", "mean_err_deg", "n"):
-        assert np.isclose(rep["baselines"]["first_stage_alone"][k], rep1[k], atol=1e-4), k
-    assert rep["baselines"]["identity"] == rep1["baselines"]["identity"]
-    # --baselines scores one model; a refiner that is not a hemisphere agent is refused
-    assert main(common + ["--refine", second, "--baselines"]) == 2
-    assert main(common + ["--refine", first]) == 2
+    with pytest.raises(SystemExit):  # the cascade is retired: no such option
+        main(common + ["--refine", "none"])
 
 
 def test_ensemble_averages_the_members_distributions_on_their_own_points():
@@ -250,7 +226,7 @@ def test_ensemble_averages_the_members_distributions_on_their_own_points():
     moved = pts.at[:, 32:].set(pts[:, 32:] * 3.0 + 1.0)  # the points it does not see
     np.testing.assert_allclose(np.asarray(one.apply(ensemble_params([pa]), moved)),
                                np.asarray(jax.nn.log_softmax(net.apply(pa, pts[:, :32]))), atol=1e-5)
-    settings = kind_settings(c)
+    settings = DirectionClassifier.settings_of(c)
     flips = jnp.broadcast_to(jnp.eye(3), (2, 3, 3))
     up_e = direction_ups(ens, ensemble_params([pa, pb]), settings, pts, flips)[0]
     np.testing.assert_allclose(np.linalg.norm(np.asarray(up_e), axis=-1), 1.0, atol=1e-5)
@@ -290,7 +266,7 @@ def test_exported_ensemble_loads_as_one_model(tmp_path):
     want = DirectionEnsemble(members=(one, one), n_points=(32, 64)).apply(ensemble_params(params), pts)
     np.testing.assert_allclose(np.asarray(network.apply(p, pts)), np.asarray(want), atol=1e-5)
     flips = jnp.broadcast_to(jnp.eye(3), (2, 3, 3))
-    up = direction_ups(network, p, kind_settings(config), pts, flips)[0]
+    up = direction_ups(network, p, DirectionClassifier.settings_of(config), pts, flips)[0]
     np.testing.assert_allclose(np.linalg.norm(np.asarray(up), axis=-1), 1.0, atol=1e-5)
     odd = _tiny_direction()
     odd["direction"]["symmetrize"] = False
@@ -376,7 +352,7 @@ def test_upper_half_keeps_the_answer_above_the_horizon_and_leaves_upper_answers_
     base = rng.normal(size=(64, 3)) * [1.0, 0.6, 0.3]
     pts = jnp.asarray(np.stack([base @ _rotation(s).T for s in range(32)]), jnp.float32)
     flips = jnp.broadcast_to(jnp.asarray(E.SIGN_FLIPS)[0], (32, 3, 3))
-    settings = kind_settings(c)
+    settings = DirectionClassifier.settings_of(c)
     up, _ = direction_ups(tr.network, ts.params, settings, pts, flips)
     up_u, check_u = direction_ups(tr.network, ts.params, settings, pts, flips, upper=True)
     up, up_u = np.asarray(up), np.asarray(up_u)
@@ -552,7 +528,7 @@ def test_alternatives_leave_the_answer_alone_and_name_the_other_side():
     """``direction_ups(alternatives=A)`` gives the same answer and check as without; when the sign
     flips split the mass between +z and -z of the frame, the first alternative is the opposite of
     the answer with half the mass; with ``axes`` the alternatives are other signed axes."""
-    from upright_jax.eval import INPUT_AXES
+    from upright_jax.models import INPUT_AXES
 
     g = direction_grid(2)
     j = int(np.argmax(g @ [0.0, 0.0, 1.0]))

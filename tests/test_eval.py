@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from upright_jax import env as E
-from upright_jax.eval import PCA_BASELINES, pca_baselines, robust_mean
+from upright_jax.eval import PCA_BASELINES, pca_baselines
+from upright_jax.models import BaseNet, robust_mean
 
 
 def test_antiparallel_vectors_give_180_degrees_not_nan():
@@ -76,7 +77,7 @@ def test_tta_through_make_batch_eval_on_a_perfect_predictor_changes_nothing():
     params = E.make_params((4.0,), t_max=3, rotations="sphere")
     out = {}
     for k in (1, 3):  # K spins about z, turned back and combined robustly
-        run = make_batch_eval(_ReadsTheUp(), params, "basenet", n_points=8, tta=k)
+        run = make_batch_eval(BaseNet(_ReadsTheUp(), params), n_points=8, tta=k)
         out[k] = evaluate_errors(run, None, pts, up, seed=0, batch=6)
         assert np.all(out[k]["agent"] < 0.05), (k, out[k]["agent"])
         np.testing.assert_array_equal(out[k]["agreement"], 1.0)
@@ -92,7 +93,7 @@ def test_axis_upper_first_guess_picks_the_axis_heads_best_axis_in_the_upper_half
     rotation."""
     from upright_jax.a2c import SIGNED_AXES, make_trainer
     from upright_jax.config import load_config
-    from upright_jax.eval import episode_start
+    from upright_jax.models import episode_start
 
     cfg = load_config("tiny", ["env.start=pca", "env.rotations=sphere", "model.axis_head=True", "train.axis_coef=1.0"])
     tr = make_trainer(cfg)
@@ -120,63 +121,6 @@ def test_axis_upper_first_guess_picks_the_axis_heads_best_axis_in_the_upper_half
     allowed = np.where(cand[..., 2] >= 0, logits, -np.inf)
     expect = cand[np.arange(32), allowed.argmax(-1)]
     np.testing.assert_allclose(up_upper, expect, atol=1e-5)
-
-
-def test_refine_from_turns_the_cloud_to_the_first_answer_and_its_answer_back():
-    """``eval.refine_from``: a predictor that reads the true up off the cloud gives it back in the
-    input frame whatever the first answer was (the turn there and back is consistent), and a real
-    network refining a first answer ``R ẑ`` of the cloud ``R P`` gives ``R`` times its answer on
-    ``P`` from ``ẑ`` (the cloud it sees is the same)."""
-    from upright_jax.a2c import make_trainer, partial_turn
-    from upright_jax.config import load_config
-    from upright_jax.eval import orient_copies, refine_from
-
-    rng = np.random.default_rng(1)
-    up = rng.normal(size=(5, 3)).astype(np.float32)
-    up /= np.linalg.norm(up, axis=-1, keepdims=True)
-    up0 = rng.normal(size=(5, 3)).astype(np.float32)  # first answers, wrong by up to 180°
-    up0 /= np.linalg.norm(up0, axis=-1, keepdims=True)
-    pts = jnp.asarray(np.repeat(up[:, None], 16, axis=1))
-    params = E.make_params((4.0,), t_max=3, rotations="hemisphere")
-    for tta in (1, 3):
-        copies = jnp.broadcast_to(pts[:, None], (5, tta, 16, 3))
-        o = refine_from(_ReadsTheUp(), params, "basenet", "none", None, None, copies, jnp.asarray(up0))
-        assert np.asarray(o["ups"]).shape == (5, tta, 3)
-        np.testing.assert_allclose(np.asarray(o["up"]), up, atol=1e-5)
-
-    tr = make_trainer(load_config("tiny"))
-    net_params = jax.jit(tr.init)(jax.random.PRNGKey(0)).params
-    k1, k2 = jax.random.split(jax.random.PRNGKey(2))
-    clouds = jax.random.normal(k1, (4, 64, 3)) * jnp.array([1.0, 0.6, 0.3])
-    u = jax.random.normal(k2, (4, 3))
-    u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
-    R = jax.vmap(partial_turn)(u, jnp.ones(4))
-    moved = jnp.einsum("bij,bnj->bni", R, clouds)  # R p
-    refine = jax.jit(lambda c, u0: refine_from(tr.network, tr.env_params, "actor_critic", "none", None, net_params,
-                                               c[:, None], u0)["up"])  # one compile for both calls
-    at_z = refine(clouds, jnp.broadcast_to(E.Z, (4, 3)))
-    plain = jax.jit(lambda c: orient_copies(tr.network, tr.env_params, "actor_critic", "none", None, net_params,
-                                            c[:, None])["up"])(clouds)
-    np.testing.assert_allclose(np.asarray(at_z), np.asarray(plain), atol=1e-5)  # from ẑ: no turn at all
-    turned = refine(moved, u)
-    np.testing.assert_allclose(np.asarray(turned), np.asarray(jnp.einsum("bij,bj->bi", R, at_z)), atol=1e-4)
-
-
-def test_cascade_eval_scores_each_stage_on_the_same_samples():
-    from upright_jax.eval import evaluate_errors, make_batch_eval, make_cascade_eval
-
-    up, pts = _up_clouds()
-    sphere = E.make_params((4.0,), t_max=3, rotations="sphere")
-    hemi = E.make_params((4.0,), t_max=3, rotations="hemisphere")
-    model = (_ReadsTheUp(), sphere, "basenet", "none", None)
-    run = make_cascade_eval(model, (_ReadsTheUp(), hemi, "basenet", "none", None), n_points=8, tta=(1, 2))
-    err = evaluate_errors(run, (None, None), pts, up, seed=0, batch=6)
-    for k in ("agent", "first", "second"):
-        assert np.all(err[k] < 0.05), (k, err[k])
-    one = evaluate_errors(make_batch_eval(_ReadsTheUp(), sphere, "basenet", n_points=8), None, pts, up, seed=0, batch=6)
-    for k in ("identity", "oracle"):  # the samples are make_batch_eval's
-        np.testing.assert_array_equal(err[k], one[k])
-    assert err["identity"].max() > 20.0
 
 
 def test_tta_resamples_draw_other_points_of_the_same_cloud_under_the_same_rotation():

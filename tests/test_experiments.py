@@ -117,6 +117,7 @@ def test_time_to_accuracy_scores_each_kept_checkpoint_at_its_logged_wall_time(tm
     from upright_jax.config import load_config
     from upright_jax.data.sources import get_dataset, named_source
     from upright_jax.eval import evaluate_errors, load_model, make_batch_eval
+    from upright_jax.models import Agent
 
     wd = str(tmp_path / "run")
     config = load_config("tiny")
@@ -134,7 +135,7 @@ def test_time_to_accuracy_scores_each_kept_checkpoint_at_its_logged_wall_time(tm
     pts, up = np.tile(ds.points, (2, 1, 1)), np.tile(ds.up, (2, 1))
     for p in out["curve"]:
         _, network, env_params, params, _ = load_model(os.path.join(wd, "checkpoints"), step=p["update"])
-        run = make_batch_eval(network, env_params, "actor_critic", config["env"]["n_points"])
+        run = make_batch_eval(Agent(network, env_params), config["env"]["n_points"])
         err = evaluate_errors(run, params, pts, up, seed=12345, batch=min(64, len(pts)))
         assert p["val_acc15"] == pytest.approx(float((err["agent"] <= 15).mean()))
         assert p["val_acc5"] == pytest.approx(float((err["agent"] <= 5).mean()))

@@ -529,7 +529,7 @@ def test_model_path_batches_compile_once_and_match_the_rollout(tiny_checkpoints,
 
     from upright_jax import env as E
     from upright_jax.a2c import rollout
-    from upright_jax.eval import greedy_rollout
+    from upright_jax.models import greedy_rollout
     from upright_jax.orient.predict import ModelPredictor
 
     pred = ModelPredictor(tiny_checkpoints[start], tta=2)
@@ -591,71 +591,6 @@ def test_roughly_upright_keeps_the_axis_heads_guess_to_the_upper_half(tiny_check
     assert pred.coarse == "axis_upper"
     r = o.orient_points(tilted_shape().vertices)
     assert np.isclose(np.linalg.norm(r.up), 1.0) and 0 <= r.confidence <= 1
-
-
-def test_refine_runs_the_cascade_and_refuses_a_model_that_cannot_refine(tiny_checkpoints, tmp_path):
-    """``ModelPredictor(refine=)``: the first model's answer (K copies), refined by a hemisphere
-    model on the first copy from the frame that puts it at +z (``eval.refine_from``); the
-    confidence is the lower of the two; a full-sphere model is refused as the second,
-    and so is ``--refine`` beside ``--roughly-upright``.  ``refine="auto"`` with a given checkpoint
-    refines nothing."""
-    import jax
-    import jax.numpy as jnp
-
-    from upright_jax.a2c import make_trainer
-    from upright_jax.checkpoint import Checkpointer, CheckpointError
-    from upright_jax.config import load_config
-    from upright_jax.eval import refine_from
-    from upright_jax.orient.predict import ModelPredictor
-
-    cfg = load_config("tiny", ["env.rotations=hemisphere"])
-    wd = str(tmp_path / "tiny_hemi")
-    ck = Checkpointer(wd)
-    ck.save(jax.jit(make_trainer(cfg).init)(jax.random.PRNGKey(1)), cfg, best=True)
-    ck.close()
-    first = ModelPredictor(tiny_checkpoints["pca"], tta=2)
-    second = ModelPredictor(wd, tta=2)
-    both = ModelPredictor(tiny_checkpoints["pca"], tta=2, refine=wd)
-    assert both.refine and first.refine is None
-    o = Orienter(both, batch_size=4)
-    flips = (np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0]))
-    meshes = [tilted_shape().vertices @ R.T for R in flips]
-    clouds = jnp.asarray(np.stack([o.sample(m) for m in meshes]))
-    out = both(clouds)
-    u1 = first(clouds)["up"]
-    expect = jax.jit(lambda c, u: refine_from(second.network, second.env_params, "actor_critic", "none", None,
-                                              second.params, c[:, :1], u)["up"])(clouds, u1)  # its first copy
-    np.testing.assert_allclose(np.asarray(out["up"]), np.asarray(expect), atol=1e-5)
-    np.testing.assert_allclose(np.asarray(out["first_up"]), np.asarray(u1), atol=1e-6)
-    assert not np.allclose(np.asarray(out["up"]), np.asarray(second(clouds)["up"]), atol=1e-3)  # started elsewhere
-    np.testing.assert_allclose(np.asarray(out["confidence"]),
-                               np.minimum(np.asarray(out["first_confidence"]), np.asarray(out["refine_confidence"])))
-    np.testing.assert_allclose(np.asarray(out["first_confidence"]), np.asarray(first(clouds)["confidence"]), atol=1e-5)
-    res = o.orient_clouds(meshes)  # the same batch shape: no new compile
-    np.testing.assert_allclose(np.stack([r.up for r in res]), np.asarray(out["up"]), atol=1e-5)
-    assert "first_up" in res[0].extra
-    with pytest.raises(CheckpointError, match="refining model must be an agent trained under hemisphere"):
-        ModelPredictor(tiny_checkpoints["pca"], refine=tiny_checkpoints["identity"])
-    # a second model that sees fewer points refines from the first of them; one that sees more is refused
-    n1 = both.n_points
-    for n2, name in ((n1 // 2, "fewer"), (n1 * 2, "more")):
-        c = load_config("tiny", ["env.rotations=hemisphere", f"env.n_points={n2}"])
-        ck = Checkpointer(str(tmp_path / name))
-        ck.save(jax.jit(make_trainer(c).init)(jax.random.PRNGKey(1)), c, best=True)
-        ck.close()
-    small = ModelPredictor(tiny_checkpoints["pca"], tta=2, refine=str(tmp_path / "fewer"))
-    s2 = ModelPredictor(str(tmp_path / "fewer"), tta=1)
-    expect = jax.jit(lambda c, u: refine_from(s2.network, s2.env_params, "actor_critic", "none", None,
-                                              s2.params, c[:, :1, :n1 // 2], u)["up"])(clouds, u1)
-    np.testing.assert_allclose(np.asarray(small(clouds)["up"]), np.asarray(expect), atol=1e-5)
-    on_all = jax.jit(lambda c, u: refine_from(s2.network, s2.env_params, "actor_critic", "none", None,
-                                              s2.params, c[:, :1], u)["up"])(clouds, u1)
-    assert not np.allclose(np.asarray(expect), np.asarray(on_all), atol=1e-4)  # it saw only its points
-    with pytest.raises(CheckpointError, match="more than the first model's"):
-        ModelPredictor(tiny_checkpoints["pca"], refine=str(tmp_path / "more"))
-    with pytest.raises(OrientError, match="--refine cannot be combined"):
-        Orienter(checkpoint=tiny_checkpoints["pca"], refine=wd, roughly_upright="z")
-    assert Orienter(checkpoint=tiny_checkpoints["pca"], tta=1).refine is None  # auto: only for the shipped model
 
 
 def test_cli_end_to_end_with_a_model(tiny_checkpoints, tmp_path):
@@ -788,10 +723,8 @@ def test_the_tool_reports_p_correct_from_the_models_calibration(tmp_path):
         orienter(0.5)
 
 
-def test_cli_refuses_axis_aligned_with_roughly_upright_or_a_refinement(tmp_path, capsys):
+def test_cli_refuses_axis_aligned_with_roughly_upright(tmp_path, capsys):
     d = _folder(tmp_path, 1)
     rc = cli_main([str(d), "--out", str(tmp_path / "o"), "--axis-aligned", "--roughly-upright", "z", "--no-progress"])
     assert rc == 2 and "--axis-aligned cannot be combined with --roughly-upright" in capsys.readouterr().err
-    rc = cli_main([str(d), "--out", str(tmp_path / "o"), "--axis-aligned", "--refine", "some/model", "--no-progress"])
-    assert rc == 2 and "--axis-aligned cannot be combined with --refine" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # nothing written

@@ -1,6 +1,6 @@
 """The shipped models (assets/models/orient, the full-sphere direction classifier, served alone
 as its defaults.json says, for roughly upright inputs too; assets/models/orient_tilted, the
-hemisphere agent that refines it on request; assets/models/orient_agent, the
+hemisphere agent; assets/models/orient_agent, the
 full-sphere agent the experiments of 2026-12-13/14 ran): they load offline, within their size
 budget, and the tool's default stands known shapes upright from upside down and from on their
 side."""
@@ -48,37 +48,27 @@ def orienter():
 
     o = Orienter(tta=4)  # what the tool runs by default; loaded and compiled once for the module
     assert os.path.realpath(o.checkpoint) == os.path.realpath(MODEL)
-    assert shipped_defaults()["refine"] == "none" and o.refine is None  # chosen on validation, 2026-12-17
+    assert set(shipped_defaults()) == {"roughly_upright", "why_roughly_upright"}  # the cascade's keys retired
     return o
 
 
-def test_auto_refine_follows_the_shipped_models_defaults(tmp_path, monkeypatch):
-    """``refine="auto"``: the refinement the shipped model's ``defaults.json`` names; without the
-    file, the hemisphere model (the models shipped before it existed); never with a checkpoint
-    given or for roughly upright inputs."""
+def test_roughly_upright_inputs_follow_the_shipped_models_defaults(tmp_path, monkeypatch):
+    """``default_checkpoint(roughly_upright=True)``: the model the shipped model's ``defaults.json``
+    names; without the file, the hemisphere model (the models shipped before it existed)."""
     from upright_jax import config as cfg
 
     (tmp_path / "orient").mkdir()
     (tmp_path / "orient_tilted").mkdir()
     monkeypatch.setattr(cfg, "shipped_models_dir", lambda: tmp_path)
-    assert cfg.resolve_refine("auto", None) == str(tmp_path / "orient_tilted")
-    # roughly upright inputs: the hemisphere model without the file, else what the file names
     assert cfg.default_checkpoint(roughly_upright=True) == str(tmp_path / "orient_tilted")
-    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "none", "roughly_upright": "orient"}')
-    assert cfg.resolve_refine("auto", None) is None
+    assert cfg.default_checkpoint() == str(tmp_path / "orient")
+    (tmp_path / "orient" / "defaults.json").write_text('{"roughly_upright": "orient"}')
     assert cfg.default_checkpoint(roughly_upright=True) == str(tmp_path / "orient")
-    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "orient_tilted"}')
-    assert cfg.resolve_refine("auto", None) == str(tmp_path / "orient_tilted")
-    (tmp_path / "other").mkdir()  # any model shipped beside it; one not in the checkout: none
-    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "other"}')
-    assert cfg.resolve_refine("auto", None) == str(tmp_path / "other")
-    (tmp_path / "orient" / "defaults.json").write_text('{"refine": "missing"}')
-    assert cfg.resolve_refine("auto", None) is None
-    assert cfg.resolve_refine("auto", "some/run") is None and cfg.resolve_refine("auto", None, "yes") is None
-    assert cfg.resolve_refine("none", None) is None and cfg.resolve_refine("x/y", None) == "x/y"
+    (tmp_path / "orient" / "defaults.json").write_text('{"roughly_upright": "missing"}')  # not in the checkout
+    assert cfg.default_checkpoint(roughly_upright=True) == str(tmp_path / "orient")
     (tmp_path / "orient" / "defaults.json").write_text('["none"]')
     with pytest.raises(cfg.ConfigError, match="defaults.json.*JSON object"):
-        cfg.resolve_refine("auto", None)
+        cfg.default_checkpoint(roughly_upright=True)
 
 
 @pytest.mark.parametrize("category,k", KNOWN)
@@ -122,9 +112,9 @@ def test_shipped_model_is_calibrated_for_every_way_the_tool_runs_it():
             assert np.all(np.diff(p) >= 0) and 0.0 <= p.min() and p.max() <= 1.0 and cal.n > 1000
 
 
-def test_shipped_tilted_model_refines_on_request_and_roughly_upright_inputs_use_the_classifier():
-    """``assets/models/orient_tilted``: the hemisphere agent that refines the classifier on request
-    (``--refine``), within its size budget, trained under hemisphere rotations without FlightGear.
+def test_shipped_tilted_model_loads_and_roughly_upright_inputs_use_the_classifier():
+    """``assets/models/orient_tilted``: the hemisphere agent, within its size budget, trained under
+    hemisphere rotations without FlightGear.
     ``orient --roughly-upright`` without a checkpoint uses what ``defaults.json`` names: since
     2026-12-17 the shipped classifier itself, its answer kept to the upper half."""
     import json
@@ -143,7 +133,7 @@ def test_shipped_tilted_model_refines_on_request_and_roughly_upright_inputs_use_
     assert os.path.realpath(tool_default(roughly_upright=True)) == os.path.realpath(MODEL)
     o = Orienter(roughly_upright="y")
     assert os.path.realpath(o.checkpoint) == os.path.realpath(MODEL)
-    assert o.predictor.kind == "direction" and o.predictor.coarse == "axis_upper" and o.refine is None
+    assert o.predictor.kind == "direction" and o.predictor.coarse == "axis_upper"
 
 
 def test_axis_aligned_inputs_get_an_exact_quarter_or_half_turn():
@@ -155,7 +145,7 @@ def test_axis_aligned_inputs_get_an_exact_quarter_or_half_turn():
     from upright_jax.orient import FixedUp, Orienter, OrientError
 
     o = Orienter(tta=4, axis_aligned=True)
-    assert o.predictor.coarse == "input_axes" and o.refine is None
+    assert o.predictor.coarse == "input_axes"
     for category, k in KNOWN:
         pts, _ = trimesh.sample.sample_surface(make_mesh(category, shape_seed(0, k)), 2048, seed=0)
         for i in (0, 5, 10, 17, 22):  # the identity, then on a side, upside down and the like
@@ -170,8 +160,6 @@ def test_axis_aligned_inputs_get_an_exact_quarter_or_half_turn():
                 assert np.abs(a["up"]).max() == pytest.approx(1.0, abs=1e-6) and not np.allclose(a["up"], r.up)
     with pytest.raises(OrientError, match="--roughly-upright"):
         Orienter(axis_aligned=True, roughly_upright="z")
-    with pytest.raises(OrientError, match="--refine"):
-        Orienter(axis_aligned=True, refine=os.path.join(os.path.dirname(MODEL), "orient_tilted"))
     with pytest.raises(OrientError, match="orient_tilted.*direction classifier"):
         Orienter(checkpoint=os.path.join(os.path.dirname(MODEL), "orient_tilted"), axis_aligned=True)
     with pytest.raises(OrientError, match="direction classifier"):

@@ -447,7 +447,7 @@ def test_a_run_that_fails_closes_its_checkpoints_and_resumes(tmp_path, tiny_data
 
 
 def test_robust_tta_mean_ignores_a_flipped_copy():
-    from upright_jax.eval import robust_mean
+    from upright_jax.models import robust_mean
 
     z = np.array([0.0, 0.0, 1.0])
     tilt = np.array([np.sin(np.radians(3)), 0.0, np.cos(np.radians(3))])
@@ -480,6 +480,7 @@ def test_full_sphere_mixture_run_with_axis_head_exports_and_serves(tmp_path):
     from upright_jax.a2c import SIGNED_AXES, axis_targets
     from upright_jax.checkpoint import export_model
     from upright_jax.eval import evaluate_errors, load_model, make_batch_eval
+    from upright_jax.models import Agent
 
     up = jnp.array([[0.1, 0.2, -0.9], [0.8, 0.1, 0.2], [-0.2, -0.9, 0.1]])
     np.testing.assert_array_equal(np.asarray(axis_targets(up)), [5, 0, 3])
@@ -515,7 +516,7 @@ def test_full_sphere_mixture_run_with_axis_head_exports_and_serves(tmp_path):
     from upright_jax.data import load_dataset
 
     ds = load_dataset(mix[1]["source"])
-    run = make_batch_eval(network, env_params, "actor_critic", 64, tta=2, coarse="axis")
+    run = make_batch_eval(Agent(network, env_params, coarse="axis"), 64, tta=2)
     err = evaluate_errors(run, p2, ds.points[:8], ds.up[:8], batch=8)
     assert err["agent"].shape == (8,) and np.all(np.isfinite(err["agent"]))
     with pytest.raises(ValueError, match="axis_head"):

@@ -6,14 +6,13 @@ batch of shapes and rotations, the rollout of ``t_max`` steps (``lax.scan`` over
 ``vmap``-ped environments), the n-step returns, the losses, the gradient and the optimiser step —
 as one compiled function.  Metrics leave it as arrays.
 
-The supervised BaseNet (``make_supervised_trainer``) and the critic of the value-greedy agent
-(``make_scorer_trainer``, scorer.py) have the same interface.
+The supervised BaseNet (``make_supervised_trainer``) and the direction classifier
+(``make_direction_trainer``) have the same interface.
 """
 
 from __future__ import annotations
 
 import copy
-import functools
 import json
 from typing import Any, NamedTuple
 
@@ -284,8 +283,6 @@ def make_trainer(config: dict, axis_name: str | None = None, cache: bool = True)
 def _build_trainer(config: dict, axis_name: str | None = None):
     if config["model"]["kind"] == "basenet":
         return make_supervised_trainer(config, axis_name)
-    if config["model"]["kind"] == "scorer":
-        return make_scorer_trainer(config, axis_name)
     if config["model"]["kind"] == "direction":
         return make_direction_trainer(config, axis_name)
     env_params = env_params_from(config)
@@ -471,62 +468,6 @@ def make_direction_trainer(config: dict, axis_name: str | None = None):
         ce = -(direction_targets(target, grid, tau) * logp).sum(-1).mean()
         err = E.angle_deg(decode_direction(logp, grid), target)
         return ce, dict(loss=ce, acc15=(err <= 15.0).mean(), err_deg=err.mean())
-
-    update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
-    return Trainer(network, env_params, optimizer, jax.jit(init), update)
-
-
-def make_scorer_trainer(config: dict, axis_name: str | None = None):
-    """The ``Trainer`` of ``model.kind = "scorer"``: L1 regression of each view's tilt / 180°, and
-    with ``scorer.rank_coef`` > 0 a listwise term: among the ``scorer.views`` views of one shape, a
-    softmax over ``-V / τ`` should pick the most upright (soft target ``softmax(-θ / τ)``).
-    The views are independent tilts (``tilted_view``), or with ``scorer.rivals`` a near-upright
-    view and its five rivals along the axes (``rival_views``).  The regression covers the views
-    tilted by at most ``scorer.regress_max_deg``."""
-    from .scorer import rival_views, tilted_view
-
-    env_params = env_params_from(config)
-    network = make_network(config["model"], env_params.num_actions)
-    tc, sc = config["train"], config["scorer"]
-    optimizer = make_optimizer(tc)
-    batch, n_points, views = int(tc["num_envs"]), int(config["env"]["n_points"]), int(sc["views"])
-    near_frac, near_max = float(sc["near_frac"]), float(sc["near_max_deg"])
-    rank_coef, rank_tau = float(sc.get("rank_coef", 0.0)), float(sc.get("rank_tau_deg", 10.0))
-    rivals = bool(sc.get("rivals", False))
-    regress_max = float(sc.get("regress_max_deg", 180.0))
-    if rivals and views < 6:
-        raise ValueError(f"scorer.rivals needs scorer.views >= 6 (the view and its five rivals), got {views}")
-    view = functools.partial(tilted_view, near_frac=near_frac, near_max_deg=near_max)
-
-    def init(key):
-        k_init, k_state = jax.random.split(key)
-        params = network.init(k_init, jnp.zeros((1, n_points, 3), jnp.float32))
-        return TrainState(params, optimizer.init(params), jnp.zeros((), jnp.int32), k_state)
-
-    def loss_fn(params, key, pts, up, step):
-        if rivals:
-            keys = jax.random.split(key, pts.shape[0])
-            m, theta = jax.vmap(rival_views, in_axes=(0, 0, None, None))(keys, up, views, near_max)
-        else:
-            keys = jax.random.split(key, pts.shape[0] * views).reshape(pts.shape[0], views, 2)
-            m, theta = jax.vmap(jax.vmap(view, in_axes=(0, None)))(keys, up)  # (B, V, 3, 3), (B, V)
-        obs = jnp.einsum("bni,bvji->bvnj", pts, m).reshape(-1, pts.shape[1], 3)  # rows: M p
-        pred = network.apply(params, obs).reshape(theta.shape)
-        err = jnp.abs(pred - theta)
-        # the regression only where the tilt is not beyond regress_max: the views that a cloud's
-        # axes make hard to tell apart (upside down, on a side) would otherwise all be pulled to
-        # their median tilt; those are ordered by the ranking term alone
-        w = (theta <= regress_max).astype(jnp.float32)
-        loss = (w * err / 180.0).sum() / jnp.maximum(w.sum(), 1.0)
-        near = theta < 15.0  # the error where the refinement must be finest
-        metrics = dict(tilt_err_deg=err.mean(), near_err_deg=(err * near).sum() / jnp.maximum(near.sum(), 1))
-        if rank_coef > 0:  # which of a shape's views is the most upright: a softmax over -V / τ
-            logp = jax.nn.log_softmax(-pred / rank_tau, axis=-1)
-            target = jax.nn.softmax(-theta / rank_tau, axis=-1)
-            rank = -(target * logp).sum(-1).mean()
-            loss = loss + rank_coef * rank
-            metrics["rank_ce"] = rank
-        return loss, dict(loss=loss, **metrics)
 
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, config.get("augment"))
     return Trainer(network, env_params, optimizer, jax.jit(init), update)

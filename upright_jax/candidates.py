@@ -310,7 +310,7 @@ def relevance(ups: np.ndarray, true_up: np.ndarray) -> np.ndarray:
 
 class ClassifierDistribution:
     """The shipped direction classifier's distribution over its grid, for clouds in any frame, TTA
-    1 (the principal frame without a sign flip, as ``eval.orient_copies`` runs copy 0): ``__call__``
+    1 (the principal frame without a sign flip, as ``models.Model.orient`` runs copy 0): ``__call__``
     (B, n, 3) normalized clouds → ``(dirs (B, D, 3), p (B, D), mode_ups (B, M, 3), mode_mass (B, M))``
     in the clouds' frames.  Mode 0 is the shipped model's own answer at TTA 1."""
 
@@ -338,7 +338,7 @@ class ClassifierDistribution:
         try:  # the model protocol's home (issue 31's refactor), else its old one
             from .models import direction_distribution
         except ImportError:
-            from .eval import direction_distribution
+            from .models import direction_distribution
         from .networks import direction_modes
 
         m = pts.shape[0]

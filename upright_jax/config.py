@@ -138,6 +138,13 @@ def to_json(cfg: dict) -> str:
     return json.dumps(cfg, sort_keys=True, indent=1)
 
 
+#: the defaults of retired config sections, which the fingerprint still counts: a run made while they
+#: existed keeps its fingerprint (the tilt scorer's, retired 2026-12-20: docs/history.md)
+RETIRED_DEFAULTS = {"scorer.views": 4, "scorer.near_frac": 0.5, "scorer.near_max_deg": 45.0, "scorer.candidates": 2,
+                    "scorer.top_k": 3, "scorer.rank_coef": 0.0, "scorer.rank_tau_deg": 10.0, "scorer.rivals": False,
+                    "scorer.regress_max_deg": 180.0}
+
+
 def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minutes", "train.stop_at_update",
                                    "train.devices")) -> str:
     """Hash of the settings that define a run (its length, and the devices it trains on, may change
@@ -145,6 +152,8 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
     flat = {k: v for k, v in flatten(cfg).items() if k not in ignore}
     if not flat.get("model.edge") and flat.get("model.edge_k") == 16:  # the default, unused: as before the key existed
         flat.pop("model.edge_k", None)
+    if not any(k.startswith("scorer.") for k in flat):  # the retired tilt scorer's section: as when it existed
+        flat.update(RETIRED_DEFAULTS)
     for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout", "model.dropout"):  # unset: the fingerprint of runs made before they existed
         if not flat.get(k):
             flat.pop(k, None)
@@ -195,9 +204,8 @@ def default_checkpoint(roughly_upright: bool = False) -> str:
 
 def shipped_defaults() -> dict:
     """How the shipped full-sphere model is served: ``assets/models/orient/defaults.json``, written
-    when it was chosen (``{"refine": "none" | "orient_tilted", "roughly_upright": "orient" |
-    "orient_tilted", "why": ...}``); ``{}`` where there is none (the models shipped before it existed
-    were refined by ``orient_tilted``, which also served roughly upright inputs)."""
+    when it was chosen (``{"roughly_upright": "orient" | "orient_tilted", "why_roughly_upright": ...}``);
+    ``{}`` where there is none (before it existed ``orient_tilted`` served roughly upright inputs)."""
     path = shipped_models_dir() / "orient" / "defaults.json"
     if not path.exists():
         return {}
@@ -209,26 +217,3 @@ def shipped_defaults() -> dict:
     if not isinstance(out, dict):
         raise ConfigError(f"{path}: expected a JSON object, got {type(out).__name__}")
     return out
-
-
-def default_refine(checkpoint: str | None, roughly_upright: str | None) -> str | None:
-    """What ``refine="auto"`` resolves to: when the shipped full-sphere model is used (no
-    ``checkpoint``) without ``roughly_upright``, the model its ``defaults.json`` names beside it in
-    ``assets/models`` (``"orient_tilted"`` where the file is missing or says nothing), where that
-    model is in this checkout, or nothing if it says ``"none"``; otherwise None."""
-    if checkpoint or roughly_upright:
-        return None
-    name = shipped_defaults().get("refine", "orient_tilted")
-    if name == "none":
-        return None
-    d = shipped_models_dir() / str(name)  # a model shipped beside it
-    return str(d) if d.is_dir() else None
-
-
-def resolve_refine(refine: str | None, checkpoint: str | None, roughly_upright: str | None = None) -> str | None:
-    """A ``--refine`` value as the tool, ``eval`` and the grasp experiment read it: ``"auto"`` is
-    ``default_refine(checkpoint, roughly_upright)``, None or ``"none"`` no refinement, anything
-    else the refining model's path."""
-    if refine == "auto":
-        return default_refine(checkpoint, roughly_upright)
-    return None if refine in (None, "none") else refine

@@ -354,7 +354,7 @@ class ActorCritic(nn.Module):
 
 
 class OnePassNet(nn.Module):
-    """The trunk of the one-pass networks (BaseNet, the tilt critic, the direction classifier):
+    """The trunk of the one-pass networks (BaseNet, the direction classifier):
     a PointNet encoder (its ``pool``), then an FC stack; each subclass puts its head on ``trunk``.
     The submodules are named ``encoder`` and ``fc``, as the checkpoints have them."""
 
@@ -383,19 +383,6 @@ class BaseNet(OnePassNet):
     def __call__(self, points: jax.Array) -> jax.Array:
         up = nn.Dense(3, name="head")(self.trunk(points))
         return up / (jnp.linalg.norm(up, axis=-1, keepdims=True) + 1e-8)
-
-
-class TiltScorer(OnePassNet):
-    """The uprightness critic of ``scorer.py``: PointNet + FC regression of the cloud's tilt from
-    upright, in degrees (0 = upright, 180 = upside down).
-
-    ``pool = "max_mean"`` concatenates the mean over points of the last per-point layer to its
-    max: a max-pool sees the shape's envelope, which is the same upright and upside down for a
-    box-like cabinet, while a mean sees where the points (the mass) are."""
-
-    @nn.compact
-    def __call__(self, points: jax.Array) -> jax.Array:
-        return 180.0 * nn.Dense(1, name="head")(self.trunk(points))[:, 0]
 
 
 def direction_grid(k: int) -> np.ndarray:
@@ -476,7 +463,7 @@ class DirectionEnsemble(nn.Module):
     points are in random order, as the evaluation and the orient tool sample them), so a 256-point
     and a 512-point classifier can vote on one 512-point sample.  Its parameters are the members',
     under ``member_0``, ``member_1``, ... (``ensemble_params``).  All members see the cloud in one
-    frame, the principal frame of all its points (``eval.direction_ups``): the frame that makes
+    frame, the principal frame of all its points (``models.direction_ups``): the frame that makes
     their distributions over the grid comparable; a member that sees fewer points would compute a
     slightly different frame from them alone."""
 
@@ -511,8 +498,6 @@ def make_network(model_cfg: dict, num_actions: int):
                            axis_head=bool(model_cfg.get("axis_head", False)), **common)
     if kind == "basenet":
         return BaseNet(**common)
-    if kind == "scorer":
-        return TiltScorer(pool=model_cfg.get("pool", "max"), **common)
     if kind == "direction" and model_cfg.get("members"):
         members = model_cfg["members"]
         nets = tuple(make_network({**model_cfg, "local_scales": [], "edge": [], **{k: v for k, v in m.items() if k != "n_points"}, "members": []},
@@ -521,4 +506,4 @@ def make_network(model_cfg: dict, num_actions: int):
     if kind == "direction":
         return DirectionNet(num_directions=len(direction_grid(model_cfg.get("directions", 3))),
                             pool=model_cfg.get("pool", "max"), dropout=float(model_cfg.get("dropout", 0.0)), **common)
-    raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic', 'basenet', 'scorer' or 'direction'")
+    raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic', 'basenet' or 'direction'")

@@ -120,7 +120,7 @@ def plot_curve(rows: list[dict], path: str, title: str) -> None:
     plt.close(fig)
 
 
-_VAL_RUNS: dict = {}  # (id of a cached Trainer, coarse, scorer) → (that Trainer, its validation function)
+_VAL_RUNS: dict = {}  # (id of a cached Trainer, coarse, the model's settings) → (that Trainer, its validation function)
 
 
 def init_params(path: str, template):
@@ -148,7 +148,8 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
     ``train.devices`` > 1 (0: all) trains data-parallel (``parallel.make_steps``); in a multi-host
     run every process calls this, and process 0 alone validates and writes metrics and plots."""
     from .checkpoint import Checkpointer, restore
-    from .eval import evaluate_errors, kind_settings, make_batch_eval, summarize
+    from .eval import evaluate_errors, make_batch_eval, summarize
+    from .models import from_config
 
     primary = parallel.is_primary()
     progress = progress and primary
@@ -209,17 +210,14 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
         weights = steps.place(train_pool.weights) if len(entries) > 1 else None
         n_val = min(config["eval"]["n_val"], len(val_ds))
         vsel = np.linspace(0, len(val_ds) - 1, n_val).astype(int)
-        val_key = (id(trainer), config["eval"].get("coarse", "none"), json.dumps(kind_settings(config), sort_keys=True))
+        val_model = from_config(config, network, env_params)
+        val_key = (id(trainer), val_model.coarse, json.dumps(val_model.settings, sort_keys=True))
         # the same (cached) trainer validates with the same compiled function
-        val_run = memo(_VAL_RUNS, val_key, lambda: (trainer, make_batch_eval(
-            network, env_params, config["model"]["kind"], config["env"]["n_points"], coarse=val_key[1],
-            scorer=kind_settings(config))))[1]
+        val_run = memo(_VAL_RUNS, val_key, lambda: (trainer, make_batch_eval(val_model)))[1]
 
         def steps_per_update(step):  # environment steps (network passes on a cloud) per update
             if config["model"]["kind"] in ("basenet", "direction"):
                 return tc["num_envs"]
-            if config["model"]["kind"] == "scorer":
-                return tc["num_envs"] * config["scorer"]["views"]
             if step < trainer.pretrain_updates:
                 return config["oracle"]["pretrain_batch"]
             return tc["num_envs"] * env_params.t_max

@@ -143,25 +143,22 @@ class ModelUp:
     ``backend="local"``: the same here with ``eval.load_model``, ``env.init_state`` +
     ``env.start_state`` (the PCA frame and its ``tta`` sign variants, or ``tta`` spins about z for
     a model that starts from the input frame), ``data.dataset.normalize_cloud`` and
-    ``a2c.rollout(greedy=True)``, combined by ``eval.robust_mean``.  ``"auto"``: the orient API
-    when it imports and loads the checkpoint, else local.  ``refine``: a hemisphere agent that
-    refines the answer (the cascade, ``orient.Orienter(refine=)``; the orient API only)."""
+    ``a2c.rollout(greedy=True)``, combined by ``models.robust_mean``.  ``"auto"``: the orient API
+    when it imports and loads the checkpoint, else local."""
 
     name = "model"
 
     def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, seed: int = 0, backend: str = "auto",
-                 batch: int = 64, refine: str | None = None):
+                 batch: int = 64):
         if backend not in ("auto", "orient", "local"):
             raise GraspError(f"unknown backend {backend!r}; expected auto, orient or local")
         self.checkpoint, self.which, self.tta, self.seed, self.batch = checkpoint, which, max(1, int(tta)), seed, batch
-        self.backend, self.refine = backend, refine
-        if refine and backend == "local":
-            raise GraspError("refine needs the orient API backend (backend='orient' or 'auto')")
+        self.backend = backend
         self._loaded = None
 
     def describe(self) -> dict:
         L = self._load()
-        return {"checkpoint": str(self.checkpoint), "refine": self.refine, "dir": str(L["dir"]), "tta": self.tta,
+        return {"checkpoint": str(self.checkpoint), "dir": str(L["dir"]), "tta": self.tta,
                 "start": L["start"],
                 "backend": L["backend"], "n_points": L["n_points"], "note": L.get("note", "")}
 
@@ -179,13 +176,13 @@ class ModelUp:
                 from ..orient import Orienter
 
                 o = Orienter(checkpoint=self.checkpoint, which=self.which, tta=self.tta, seed=self.seed,
-                             batch_size=self.batch, refine=self.refine or "none")
+                             batch_size=self.batch)
                 pr = o.predictor
                 self._loaded = dict(backend="orient", orienter=o, dir=getattr(pr, "checkpoint", self.checkpoint),
                                     start=getattr(getattr(pr, "env_params", None), "start", "?"), n_points=o.n_points)
                 return self._loaded
             except Exception as e:  # noqa: BLE001 - auto: fall back to the local path, and say why
-                if self.backend == "orient" or self.refine:
+                if self.backend == "orient":
                     raise GraspError(f"the orient API could not load {self.checkpoint}: {e}") from e
                 note = f"orient API unavailable ({type(e).__name__}: {e}); local inference"
         from ..eval import load_model
@@ -221,7 +218,7 @@ def _make_local(network, env_params, tta: int):
 
     from .. import env as E
     from ..a2c import rollout
-    from ..eval import robust_mean, spin_z
+    from ..models import robust_mean, spin_z
 
     @jax.jit
     def run(params, clouds):

@@ -1,8 +1,8 @@
-"""Stand a folder of meshes and scans upright with the shipped models: the full-sphere model
-(``assets/models/orient``), whose answer the hemisphere model (``assets/models/orient_tilted``)
-refines on request (``--refine``; the default ``auto`` follows the shipped model's ``defaults.json``).
+"""Stand a folder of meshes and scans upright with the shipped model (``assets/models/orient``, the
+direction classifier) or any other (``--checkpoint``: ``assets/models/orient_agent``, the full-sphere
+agent; ``assets/models/orient_tilted``, the hemisphere agent; a training run).
 
-    python -m upright_jax.orient INPUT... --out DIR [--checkpoint CKPT] [--refine auto|none|CKPT] [--up z|y]
+    python -m upright_jax.orient INPUT... --out DIR [--checkpoint CKPT] [--up z|y]
            [--roughly-upright z|y | --axis-aligned] [--tta K] [--report report.json] [--suffix S] [--split] [--rest-on-ground]
            [--dry-run] [--write-alternatives] [--shard K/N]
 

@@ -34,11 +34,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "another up convention, or lying on a side or upside down); the answer is chosen among "
                         "them, so the turn is an exact quarter or half turn (needs a direction classifier, as the "
                         "default model)")
-    p.add_argument("--refine", default="auto", metavar="DIR",
-                   help="a hemisphere model that refines the model's answer (the cascade): 'auto' (default) is what "
-                        "the shipped full-sphere model's defaults.json names when it is used without "
-                        "--roughly-upright (since 2026-12-17: none), and none otherwise; 'none' turns it off; "
-                        "assets/models/orient_tilted is the shipped hemisphere model")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input, each its own sample of the "
                    "surface (and, for an agent, another sign variant of its principal frame or spin about z, as "
                    "it was trained), their answers combined; default 4")
@@ -86,7 +81,7 @@ def main(argv=None, orienter=None) -> int:
             raise OrientError(f"--tta must be at least 1, got {args.tta}")
         rep_path = report_path(args)
         rep = orient_files(args.inputs, args.out, orienter, checkpoint=args.checkpoint, up=args.up, tta=args.tta,
-                           roughly_upright=args.roughly_upright, refine=args.refine, axis_aligned=args.axis_aligned,
+                           roughly_upright=args.roughly_upright, axis_aligned=args.axis_aligned,
                            suffix=args.suffix, split=args.split, rest_on_ground=args.rest_on_ground,
                            dry_run=args.dry_run, shard=args.shard, report=rep_path,
                            write_alternatives=args.write_alternatives,

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import geometry as G
-from ..config import default_checkpoint, resolve_refine  # the tool's defaults, shared with eval
+from ..config import default_checkpoint  # the tool's default model, shared with eval
 from .fileio import SUPPORTED, InputError, read_document, sniff
 
 #: a predicted tilt below this is "already upright": the file is left unrotated
@@ -48,7 +48,7 @@ class OrientResult:
     ``alternatives``: for a direction classifier, its next answers, most probable first, each
     ``{"up", "rotation", "mass"}`` at least 45° from ``up`` and from each other (``mass``: the
     model's probability near that up, averaged over the TTA copies; not calibrated); for a planar
-    input, the plane's other side (``mass`` None); empty for other models and for the cascade.
+    input, the plane's other side (``mass`` None); empty for other models.
     """
 
     up: np.ndarray
@@ -112,25 +112,17 @@ class Orienter:
     guess, or have been trained under the paper's hemisphere rotations, for which +z is already
     the prior.
 
-    ``refine``: a hemisphere model that refines the model's answer (the cascade,
-    ``ModelPredictor(refine=)``): ``"auto"`` (the default) is what the shipped full-sphere model's
-    ``defaults.json`` names when it is used without ``roughly_upright`` (``config.default_refine``;
-    since 2026-12-17 nothing: the classifier alone was as good on the validation splits), and
-    nothing otherwise; ``None`` or ``"none"``: no refinement; a path: that checkpoint.  It cannot
-    be combined with ``roughly_upright``.
-
     ``axis_aligned``: every input's up is one of the six signed axes of its own frame; the answer is
     chosen among them (``choose_among_axes``), so the turn is exact.  It needs a direction
-    classifier and excludes ``roughly_upright`` and a refinement.
+    classifier and excludes ``roughly_upright``.
 
     ``calibration``: the model folder's fit for this mode and TTA (``predict.load_calibration``),
-    which turns each confidence into ``p_correct``; None without one, and for a cascade.
+    which turns each confidence into ``p_correct``; None without one.
     """
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
                  up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG,
-                 roughly_upright: str | None = None, refine: str | None = "auto", axis_aligned: bool = False,
-                 alternatives: int = ALTERNATIVES):
+                 roughly_upright: str | None = None, axis_aligned: bool = False, alternatives: int = ALTERNATIVES):
         if up not in ("z", "y"):
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
         if roughly_upright not in (None, "z", "y"):
@@ -138,25 +130,17 @@ class Orienter:
         if axis_aligned and roughly_upright:
             raise OrientError("--axis-aligned cannot be combined with --roughly-upright (an input whose up is an axis "
                               "of its frame and within 90 degrees of +z is already upright)")
-        if axis_aligned and refine not in ("auto", None, "none"):
-            raise OrientError("--axis-aligned cannot be combined with --refine (the refinement would turn the answer "
-                              "off the axis); pass --refine none")
-        refine = None if axis_aligned else resolve_refine(refine, checkpoint, roughly_upright)
-        if refine and roughly_upright:
-            raise OrientError("--refine cannot be combined with --roughly-upright (which already keeps the answer "
-                              "to the upper half; pass --refine none)")
         if predictor is None:
             ckpt = checkpoint or default_checkpoint(roughly_upright is not None)
-            for d in (ckpt, refine):
-                if d and not os.path.isdir(d):
-                    hint = (" (the shipped model is not in this checkout; pass --checkpoint RUN_DIR, a training "
-                            "workdir or a checkpoint folder)" if checkpoint is None and d == ckpt else "")
-                    raise OrientError(f"{d}: no such checkpoint directory{hint}")
+            if not os.path.isdir(ckpt):
+                hint = (" (the shipped model is not in this checkout; pass --checkpoint RUN_DIR, a training "
+                        "workdir or a checkpoint folder)" if checkpoint is None else "")
+                raise OrientError(f"{ckpt}: no such checkpoint directory{hint}")
             from ..checkpoint import CheckpointError
             from .predict import ModelPredictor
 
             try:
-                predictor = ModelPredictor(ckpt, which, tta, refine=refine, alternatives=alternatives)
+                predictor = ModelPredictor(ckpt, which, tta, alternatives=alternatives)
             except CheckpointError as e:
                 raise OrientError(str(e)) from e
         if roughly_upright and hasattr(predictor, "set_coarse"):
@@ -166,7 +150,6 @@ class Orienter:
         self.axis_aligned = bool(axis_aligned)
         self.predictor = predictor
         self.checkpoint = getattr(predictor, "checkpoint", None)
-        self.refine = getattr(predictor, "refine", None)
         self.n_points = int(predictor.n_points)
         self.tta = int(getattr(predictor, "tta", 1))
         self.up_axis = up
@@ -178,8 +161,8 @@ class Orienter:
         # the prior's frame: its rows turn input coordinates so that the prior axis is +z
         self.prior = None if roughly_upright is None else G.rotation_to(G.AXES[roughly_upright], "z")
         self.mode = "roughly_upright" if roughly_upright else "axis_aligned" if axis_aligned else "sphere"
-        self.calibration = None  # a cascade's confidence is another quantity: not calibrated
-        if self.checkpoint and not self.refine:
+        self.calibration = None
+        if self.checkpoint:
             from .predict import load_calibration
 
             try:
@@ -304,7 +287,7 @@ class Orienter:
 
 def merge_alternatives(answer, alt_ups, alt_mass, n: int, separation_deg: float = ALTERNATIVE_SEPARATION_DEG):
     """The next ``n`` answers of a direction classifier, from its K TTA copies' own (``alt_ups``
-    (K, A, 3), ``alt_mass`` (K, A); ``eval.direction_ups``): most massive first, every copy's
+    (K, A, 3), ``alt_mass`` (K, A); ``models.direction_ups``): most massive first, every copy's
     candidate joins the first kept answer within ``separation_deg`` of it, or starts a new one;
     those near ``answer`` are its own.  Each answer is the mass-weighted mean of its candidates,
     with their mass summed and divided by K (the mean over copies: a copy without a candidate there
@@ -341,23 +324,26 @@ def merge_alternatives(answer, alt_ups, alt_mass, n: int, separation_deg: float 
 def choose_among_axes(predictor) -> None:
     """For ``axis_aligned``: the model's answer is chosen among the six signed axes of each input's
     own frame (``eval.coarse = "input_axes"``), so the turn is exactly a quarter or half turn.  Only
-    a direction classifier (the shipped ``assets/models/orient``) scores every direction; any other
-    model is refused."""
-    if getattr(predictor, "kind", None) != "direction" or not hasattr(predictor, "set_coarse"):
+    a direction classifier (the shipped ``assets/models/orient``) scores every direction
+    (``models.Model.axes_coarse``); any other model is refused."""
+    model = getattr(predictor, "model", None)
+    if model is None or model.axes_coarse() is None or not hasattr(predictor, "set_coarse"):
         raise OrientError(f"{getattr(predictor, 'checkpoint', predictor)}: --axis-aligned needs a direction "
                           f"classifier (model.kind = direction, as assets/models/orient), not "
                           f"{getattr(predictor, 'kind', type(predictor).__name__)!r}")
-    predictor.set_coarse("input_axes")
+    predictor.set_coarse(model.axes_coarse())
 
 
 def keep_to_upper_half(predictor) -> None:
     """For ``roughly_upright``: a ``ModelPredictor`` whose answer can be kept to the upper half
-    (``eval.coarse = "axis_upper"``) is switched to it: a direction classifier's distribution (the
-    shipped ``assets/models/orient``), or an agent's first guess by its axis head.  One trained
-    under hemisphere rotations already assumes it.  Any other model is refused."""
-    if predictor.kind == "direction" or predictor.coarse in ("axis", "axis_upper"):
-        predictor.set_coarse("axis_upper")
-    elif predictor.rotations != "hemisphere":
+    (``models.Model.upper_half_coarse``) is switched to it: a direction classifier's distribution
+    (the shipped ``assets/models/orient``), or an agent's first guess by its axis head
+    (``eval.coarse = "axis_upper"``).  One trained under hemisphere rotations already assumes it.
+    Any other model is refused."""
+    coarse = predictor.model.upper_half_coarse()
+    if coarse is not None:
+        predictor.set_coarse(coarse)
+    else:
         raise OrientError(f"{predictor.checkpoint}: --roughly-upright needs a direction classifier, a model whose "
                           f"first guess is its axis head (eval.coarse = axis) or one trained under hemisphere "
                           f"rotations; this one starts from {predictor.coarse!r} under {predictor.rotations!r} rotations")
@@ -442,7 +428,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                  up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
                  rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
                  progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None,
-                 refine: str | None = "auto", axis_aligned: bool = False, write_alternatives: bool = False) -> dict:
+                 axis_aligned: bool = False, write_alternatives: bool = False) -> dict:
     """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
     (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
 
@@ -475,7 +461,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                           f"choose another --out, or give --suffix S to name the outputs STEM+S+EXT")
     if orienter is None:
         orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size,
-                            roughly_upright=roughly_upright, refine=refine, axis_aligned=axis_aligned)
+                            roughly_upright=roughly_upright, axis_aligned=axis_aligned)
     if write_alternatives and (split or dry_run):
         raise OrientError("--write-alternatives cannot be combined with --split or --dry-run")
 
@@ -613,7 +599,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "entries_failed": failed, "skipped": len(skipped),
         "already_upright": sum(1 for e in entries if e["already_upright"]),
         "seconds": round(seconds, 3), "files_per_s": round(len(plan) / seconds, 3) if seconds > 0 else None,
-        "checkpoint": orienter.checkpoint, "refine": getattr(orienter, "refine", None), "tta": orienter.tta,
+        "checkpoint": orienter.checkpoint, "tta": orienter.tta,
         "up_axis": orienter.up_axis,
         "roughly_upright": getattr(orienter, "roughly_upright", None),
         "axis_aligned": bool(getattr(orienter, "axis_aligned", False)), "out": out,

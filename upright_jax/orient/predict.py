@@ -7,8 +7,8 @@ radius.  It returns ``up`` (B, 3) (unit, in the clouds' frame), ``confidence`` (
 with ``np.asarray`` when it needs them, so loading the next batch overlaps with the network).
 It has the attributes ``n_points`` (n) and ``tta`` (K).
 
-``ModelPredictor`` is the trained agent; ``FixedUp`` and ``FunctionPredictor`` are stand-ins for
-tests and for other methods (a PCA baseline, say).
+``ModelPredictor`` is a trained model of any kind (``models.Model``); ``FixedUp`` and
+``FunctionPredictor`` are stand-ins for tests and for other methods (a PCA baseline, say).
 """
 
 from __future__ import annotations
@@ -150,122 +150,62 @@ def load_calibration(model_dir: str | None, mode: str, tta: int) -> Calibration 
         raise ValueError(f"{path}: not a calibration file ({type(e).__name__}: {e})") from None
 
 
-def _confidence(o: dict) -> dict:
-    """``orient_copies``'s outputs (B, K, ...) → the predictor's ``up``, ``ups``, ``confidence``,
-    ``agreement`` and ``self_check`` (see ``ModelPredictor``)."""
-    import jax.numpy as jnp
-
-    from .. import env as E
-
-    ups, up = o["ups"], o["up"]
-    spread = E.angle_deg(ups, up[:, None])  # (B, K): each copy against the consensus
-    check = o["check_deg"]
-    s2 = 2.0 * CONF_SIGMA_DEG**2
-    return {"up": up, "ups": ups,
-            "confidence": jnp.exp(-(spread**2 + check**2) / s2).mean(axis=1),
-            "agreement": jnp.exp(-spread**2 / s2).mean(axis=1),
-            "self_check": jnp.exp(-check**2 / s2).mean(axis=1)}
-
-
-def _predict(network, env_params, kind, coarse, scorer, params, clouds, alternatives=0):
+def _predict(model, params, clouds, alternatives=0):
     """The jitted body of ``ModelPredictor``: (B, K, n, 3) → dict of (B, ...) arrays; the model runs
-    exactly as in evaluation (``eval.orient_copies``).  A direction classifier with
-    ``alternatives`` also gives each copy's next answers (``alt_ups``, ``alt_mass``)."""
-    from ..eval import orient_copies
-
-    o = orient_copies(network, env_params, kind, coarse, scorer, params, clouds, alternatives=alternatives)
-    return {**_confidence(o), "steps": o["moves"][:, 0], **{k: o[k] for k in ("alt_ups", "alt_mass") if k in o}}
-
-
-def _predict_cascade(first, second, params, clouds, n_second=None):
-    """The jitted body of ``ModelPredictor`` with ``refine``: the first model's answer refined by the
-    second (``eval.refine_from``, as ``eval.make_cascade_eval`` scores it with ``tta = (K, 1)``),
-    which refines the first of the K copies only.  The confidence is the
-    lower of the two models' (the second cannot see a first answer that is upside down: it only
-    turns within the upper half), both are returned (``first_confidence``, ``refine_confidence``);
-    ``agreement`` and ``self_check`` are the second's, ``steps`` both models' turns, ``first_up``
-    the first model's answer.  ``n_second``: the points the second model sees, of each copy's
-    first ones (``refine_from(n_points=)``), where it takes fewer than the first."""
-    import jax.numpy as jnp
-
-    from ..eval import orient_copies, refine_from
-
-    p1, p2 = params
-    o1 = orient_copies(*first, p1, clouds)
-    c1 = _confidence(o1)
-    o2 = refine_from(*second, p2, clouds[:, :1], o1["up"], n_points=n_second)  # one copy: more gained nothing (results/cascade.md)
-    c2 = _confidence(o2)
-    return {**c2, "confidence": jnp.minimum(c1["confidence"], c2["confidence"]),
-            "first_confidence": c1["confidence"], "refine_confidence": c2["confidence"],
-            "steps": o1["moves"][:, 0] + o2["moves"][:, 0], "first_up": o1["up"]}
+    exactly as in evaluation (``models.Model.orient``).  A model that names its next answers (the
+    direction classifier) with ``alternatives`` also gives each copy's (``alt_ups``, ``alt_mass``)."""
+    o = model.orient(params, clouds, alternatives=alternatives)
+    return {**{k: o[k] for k in ("up", "ups", "confidence", "agreement", "self_check")}, "steps": o["moves"][:, 0],
+            **{k: o[k] for k in ("alt_ups", "alt_mass") if k in o}}
 
 
 class ModelPredictor:
-    """A trained checkpoint (``eval.load_model``) as a jitted, batched predictor.
+    """A trained checkpoint (``eval.load_model``) as a jitted, batched predictor: its
+    ``models.Model`` (``model``), whatever its kind.
 
     Test-time augmentation, as ``eval.make_batch_eval``: copy ``i`` of a cloud (its own sample of
     points) is spun about the input's z axis by ``360°·i/K`` (a model whose episodes start from the
     input frame, ``env.start = "identity"``) or starts from the ``i mod 4``-th sign variant of its
-    principal frame (``env.start = "pca"``); every copy is oriented by the greedy agent, the K
-    predicted up vectors are turned back to the input frame and combined by ``eval.robust_mean``.
+    principal frame (``env.start = "pca"``); every copy is oriented, the K predicted up vectors are
+    turned back to the input frame and combined by ``models.robust_mean``.
 
-    Confidence: the mean over the copies of ``exp(-(d_i² + a_i²) / 2σ²)``, σ = 10°, where ``d_i``
-    is the angle of copy i's prediction from the consensus (the TTA agreement, 0 when K = 1) and
-    ``a_i`` the angle between the auxiliary head's up estimate at copy i's final state and +Z
-    (the agent's own check that what it ended on looks upright; for the value-greedy agent,
-    ``model.kind = "scorer"``, the critic's tilt of its final view).  Both parts are also returned
-    (``agreement``, ``self_check``).  A model whose config sets ``eval.coarse`` starts every copy
-    from that first guess (``eval.coarse_start``), as its validation did; ``coarse`` replaces it.
+    Confidence (``models.confidence``): the mean over the copies of ``exp(-(d_i² + a_i²) / 2σ²)``,
+    σ = 10°, where ``d_i`` is the angle of copy i's prediction from the consensus (the TTA
+    agreement, 0 when K = 1) and ``a_i`` the model's own check of copy i (for the agent, the angle
+    between the auxiliary head's up estimate at its final state and +Z: its check that what it
+    ended on looks upright).  Both parts are also returned (``agreement``, ``self_check``).  A
+    model whose config sets ``eval.coarse`` starts every copy from that first guess, as its
+    validation did; ``coarse`` replaces it.
 
-    ``refine``: a second checkpoint, an agent trained under hemisphere rotations, that refines this
-    one's answer (the cascade, ``eval.refine_from``): the copies are turned so that the answer is
-    at +z and oriented again by it; the confidence is then the lower of the two models'.  One of another
-    kind, or one that sees more points than this one, raises ``CheckpointError``; one that sees fewer
-    refines from the first of each copy's points (they are drawn independently).
-
-    ``alternatives`` = A: a direction classifier without ``refine`` also returns each copy's next A
-    answers (``alt_ups`` (B, K, A, 3) in the input frame, ``alt_mass`` (B, K, A)); the orient tool
-    merges them over the copies (``core.merge_alternatives``).  Other models ignore it.
+    ``alternatives`` = A: a model that names its next answers (the direction classifier) also
+    returns each copy's next A answers (``alt_ups`` (B, K, A, 3) in the input frame, ``alt_mass``
+    (B, K, A)); the orient tool merges them over the copies (``core.merge_alternatives``).  Other
+    models return none.
     """
 
     def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None,
-                 refine: str | None = None, alternatives: int = 0):
+                 alternatives: int = 0):
         from ..eval import load_model
+        from ..models import from_config
 
         self.config, self.network, self.env_params, self.params, self.checkpoint = load_model(checkpoint, which)
-        self.kind = self.config["model"]["kind"]
+        self.model = from_config(self.config, self.network, self.env_params, coarse)
+        self.kind = self.model.kind
         self.n_points = int(self.config["env"]["n_points"])
         self.rotations = self.config["env"]["rotations"]
         self.tta = max(1, int(tta))
-        # a direction classifier alone can name its next answers (``eval.direction_ups``)
-        self.alternatives = int(alternatives) if self.kind == "direction" and not refine else 0
-        self.refine, self._second = None, None
-        if refine:
-            from ..eval import check_refiner, model_spec
-
-            c2, net2, env2, p2, d2 = load_model(refine, which)
-            check_refiner(self.config, c2, d2)
-            self.refine = d2
-            self._second = (model_spec(c2, net2, env2), p2)
-            self._n_second = int(c2["env"]["n_points"])
-        self.set_coarse(coarse or self.config["eval"].get("coarse", "none"))
+        self.alternatives = int(alternatives)
+        self.set_coarse(self.model.coarse)
 
     def set_coarse(self, coarse: str) -> None:
-        """Start every copy from this first guess (``eval.coarse_start``) from now on."""
+        """Start every copy from this first guess (``eval.coarse``) from now on."""
         import jax
 
-        from ..eval import kind_settings
-
         self.coarse = coarse
-        first = (self.network, self.env_params, self.kind, self.coarse, kind_settings(self.config))  # coarse: as set
-        if self._second is None:
-            self._fn = jax.jit(functools.partial(_predict, *first, alternatives=self.alternatives))
-            self._params = self.params
-        else:
-            self._fn = jax.jit(functools.partial(_predict_cascade, first, self._second[0], n_second=self._n_second))
-            self._params = (self.params, self._second[1])
+        self.model = self.model.replace(coarse=coarse)
+        self._fn = jax.jit(functools.partial(_predict, self.model, alternatives=self.alternatives))
 
     def __call__(self, clouds):
         import jax.numpy as jnp
 
-        return self._fn(self._params, jnp.asarray(clouds, jnp.float32))
+        return self._fn(self.params, jnp.asarray(clouds, jnp.float32))
