@@ -235,3 +235,18 @@ def test_prefilter_keeps_a_copy_turned_about_up_and_drops_other_shapes():
     lying = ref[2][:, [2, 1, 0]]  # the tall box on its side: not a copy in the upright frame
     mask = ndp.prefilter_mask([turned, lying], ref, 1)
     assert mask.sum(1).tolist() == [1, 1] and mask[0, 0] and not mask[1, 2]
+
+
+# ----------------------------------------------------------------------------- the real packages (when unpacked)
+
+REAL = {"warzone": "/tmp/pkgs/warzone2100-data", "megaglest": "/tmp/pkgs/megaglest-data",
+        "kicad": "/tmp/pkgs/kicad-packages3d"}
+
+
+@pytest.mark.parametrize("source", sorted(REAL))
+def test_real_package_smoke(source):
+    if not os.path.isdir(REAL[source]):
+        pytest.skip(f"{REAL[source]} not unpacked")
+    ds = quiet(loaders.LOADERS[source], REAL[source], max_shapes=8, n_points=N, progress=False)
+    assert len(ds) >= 6 and len(set(ds.name.tolist())) == len(ds)
+    np.testing.assert_allclose(ds.up, np.broadcast_to([0.0, 0.0, 1.0], ds.up.shape))
