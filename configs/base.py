@@ -85,6 +85,15 @@ def get_config():
             # model.kind = "direction": the fraction of the FC stack's outputs zeroed in training
             # (networks.FCStack, as PointNet's classifier does); 0 = none; evaluation never drops
             "dropout": 0.0,
+            # the agent's encoder (model.kind = "actor_critic"): pointnet (the paper's, run on the
+            # observed cloud at every step) | vn (networks.VNActorCritic: a Vector Neuron encoder whose
+            # features turn with the cloud, so each episode encodes its cloud once and every step turns
+            # the features by the accumulated rotation; model.encoder then counts vector channels and
+            # model.local_scales adds networks.vn_inputs' local vectors)
+            "encoder_type": "pointnet",
+            # encoder_type = "vn": the pool over points, max (networks.VNEncoder: per channel the point furthest
+            # along a learned direction, gradient at the winners only) | mean (gradient at every point)
+            "vn_pool": "max",
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update
@@ -132,6 +141,10 @@ def get_config():
             "pretrain_near_frac": 0.5,
             # ... to within this fraction of their initial tilt (uniform in [0, near_max])
             "pretrain_near_max": 0.25,
+            # ... on pretrain_batch / pretrain_views drawn clouds, each rotated once and seen in
+            # pretrain_views states along its way to upright; an encode-once encoder
+            # (model.encoder_type = "vn") encodes each cloud once for all of them; 1 = one state per cloud
+            "pretrain_views": 1,
             # imitation targets (warm start and DAgger): 0 = the oracle's action (one-hot); > 0 = a
             # softmax over the actions' resulting errors with this temperature in degrees
             # (E.oracle_targets)

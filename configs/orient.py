@@ -27,8 +27,7 @@ def get_config():
     c["augment"].update(noise_std=0.01, scale=0.15, density=1.5)
     c["env"].update(n_points=256, rotations="sphere", step_degrees=[4.0, 16.0], start="pca")
     c["model"].update(encoder=[64, 128, 256], fc=[1024, 512], lstm=512)
-    c["train"].update(num_envs=32, num_updates=16000, lr=1e-3, lr_schedule="cosine", grad_clip=1.0,
-                      time_limit_minutes=105.0)
+    c["train"].update(num_envs=32, num_updates=16000, lr=1e-3, lr_schedule="cosine", grad_clip=1.0)
     c["train"]["aux_up_coef"] = 3.0
     c["oracle"].update(imitation_coef=5.0, imitation_final=5.0, pretrain_updates=14000, pretrain_batch=256,
                        pretrain_near_max=1.0, soft_tau_deg=1.0)

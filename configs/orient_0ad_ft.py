@@ -20,7 +20,7 @@ def furniture_finetune(c: dict, name: str, init_from: str) -> dict:
     for e in c["data"]["mixture"]:
         if e["source"] in ("sh3d", "sh3d_partial"):
             e["weight"] = 4.0
-    c["train"].update(init_from=init_from, num_updates=5000, lr=3e-4, time_limit_minutes=25.0)
+    c["train"].update(init_from=init_from, num_updates=5000, lr=3e-4)
     return c
 
 

@@ -12,6 +12,6 @@ def get_config():
     c["model"]["axis_head"] = True
     c["train"]["axis_coef"] = 1.0
     c["eval"]["coarse"] = "axis"
-    c["train"].update(num_updates=12000, time_limit_minutes=80.0)
+    c["train"].update(num_updates=12000)
     c["oracle"]["pretrain_updates"] = 10500
     return c

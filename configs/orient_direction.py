@@ -24,8 +24,7 @@ def get_config():
     c = orient_config()
     c["name"] = "orient_direction"
     c["model"].update(kind="direction", encoder=[64, 128, 512], fc=[512, 256], pool="max_mean", directions=3)
-    c["train"].update(num_envs=64, num_updates=20000, lr=1e-3, lr_schedule="cosine", grad_clip=1.0,
-                      time_limit_minutes=75.0, aux_up_coef=0.0)
+    c["train"].update(num_envs=64, num_updates=20000, lr=1e-3, lr_schedule="cosine", grad_clip=1.0, aux_up_coef=0.0)
     c["oracle"].update(imitation_coef=0.0, imitation_final=0.0, pretrain_updates=0)
     c["direction"].update(tau_deg=10.0, jitter_deg=10.0, reflect=True, symmetrize=True)
     c["eval"].update(every=500, n_val=400, val_sources=["sh3d", "sh3d_partial"], coarse="none")

@@ -21,7 +21,7 @@ def get_config():
         {"source": "sh3d_partial", "weight": 1.5},
     ]
     c["augment"].update(noise_std=0.01, scale=0.15, density=1.5)
-    c["train"].update(num_updates=7000, time_limit_minutes=40.0)
+    c["train"].update(num_updates=7000)
     c["oracle"]["pretrain_updates"] = 6000
     c["eval"].update(every=500, n_val=400, val_sources=["sh3d", "sh3d_partial"])
     c["checkpoint"]["every"] = 500

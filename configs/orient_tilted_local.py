@@ -16,7 +16,7 @@ elsewhere and none of which that agent had:
   came from its warm start (update 5,500 of a 6,000-update warm start), as ``quick``'s did
   (``results/time_to_accuracy.md``), so the rollout phase is dropped.
 
-Stopped at 65 minutes of wall time on 2 CPU cores whatever the count.  FlightGear stays out of
+Its shipped run was stopped at 65 minutes of wall time on 2 CPU cores; the config now runs its full count.  FlightGear stays out of
 training.  The best checkpoint is chosen on the Sweet Home 3D validation split (complete and
 partial), never on a test split; whether it replaces anything is decided by the rule in
 ``results/tilted_local_rule.md``, written before it was trained.
@@ -33,7 +33,7 @@ def get_config():
         {"source": "zeroad", "weight": 1.0},
         {"source": "zeroad_partial", "weight": 1.0},
     ]
-    c["train"].update(num_updates=14000, time_limit_minutes=65.0)
+    c["train"].update(num_updates=14000)
     c["oracle"]["pretrain_updates"] = 14000
     c["eval"].update(every=1000)
     c["checkpoint"]["every"] = 1000

@@ -5,7 +5,7 @@ half of them turned part of the way toward upright, uniformly along the path), t
 updates with the A2C loss plus DAgger (cross-entropy on the oracle's targets at the visited
 states, weight 5).  The imitation targets are soft (a softmax over the actions' resulting errors,
 τ = 1°), and an auxiliary head regresses the up vector (weight 3).  Evaluation uses the best
-validation checkpoint.  Trains in under 30 minutes of wall time on 2 cores."""
+validation checkpoint.  A fixed 6,000 updates, no wall-clock limit (about 30 minutes on 2 cores)."""
 
 from base import get_config as base_config
 
@@ -16,8 +16,7 @@ def get_config():
     c["data"].update(source="procedural", n_shapes=4000, stored_points=1024)
     c["env"].update(n_points=256)
     c["model"].update(encoder=[64, 128, 256], fc=[1024, 512], lstm=512)
-    c["train"].update(num_envs=32, num_updates=6000, lr=1e-3, lr_schedule="cosine", grad_clip=1.0,
-                      time_limit_minutes=29.0)
+    c["train"].update(num_envs=32, num_updates=6000, lr=1e-3, lr_schedule="cosine", grad_clip=1.0)
     c["train"]["aux_up_coef"] = 3.0
     # imitation of the greedy oracle: a warm start on single states, then DAgger beside A2C
     c["oracle"].update(imitation_coef=5.0, imitation_final=5.0, pretrain_updates=4800, pretrain_batch=256,
