@@ -10,7 +10,7 @@ import trimesh
 
 from upright_jax.orient import FixedUp, Orienter, orient_files
 from upright_jax.orient.__main__ import main as cli_main
-from upright_jax.orient.fileio import sniff
+from upright_jax.orient.core import sniff
 
 Z = np.array([0.0, 0.0, 1.0])
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -14,7 +15,7 @@ import numpy as np
 
 from . import geometry as G
 from ..config import default_checkpoint  # the tool's default model, shared with eval
-from .fileio import SUPPORTED, InputError, read_document, sniff
+from .fileio import SUPPORTED, InputError, read_document
 
 #: a predicted tilt below this is "already upright": the file is left unrotated
 UPRIGHT_DEG = 2.0
@@ -356,10 +357,36 @@ def _extra(p: dict) -> dict:
 # ----------------------------------------------------------------------------- files
 
 
+_NUMBER = re.compile(rb"^[\s,;]*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?([\s,;]+[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?){2,}[\s,;]*$")
+
+
+def sniff(path: str, size: int = 4096) -> str | None:
+    """Why a file found by searching a folder is not a shape at all, or None.  Only extensions that
+    other kinds of files share are checked: a ``.txt`` that is not a numeric table of at least three
+    columns (the ``LICENSE.txt`` or ``README.txt`` beside downloaded models) and a binary ``.obj`` (a
+    compiled object file).  A broken file of a shape format (an empty PLY, a garbled STL) passes, so
+    that reading it fails and is reported.  It reads at most ``size`` bytes."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".txt", ".obj"):
+        return None
+    try:
+        with open(path, "rb") as f:
+            head = f.read(size)
+    except OSError:
+        return None  # reading it fails and is reported
+    if ext == ".obj":
+        return "binary content, not a Wavefront OBJ" if b"\0" in head else None
+    rows = [r.strip() for r in head.splitlines()[:-1 if len(head) == size else None]]
+    rows = [r for r in rows if r and not r.startswith((b"#", b"//"))]
+    if not rows or not all(_NUMBER.match(r) for r in rows[:20]):
+        return "not a numeric table of at least 3 columns"
+    return None
+
+
 def discover(inputs) -> tuple[list[tuple[str, str]], list[str], list[str]]:
     """``([(file, root)], errors, skipped)``: the files of the inputs (folders searched recursively
     for supported extensions), each with the folder its output path is relative to.  A file found
-    by searching a folder whose content is not a shape of its extension (``fileio.sniff``: a
+    by searching a folder whose content is not a shape of its extension (``sniff``: a
     ``LICENSE.txt`` or ``README.txt`` beside the models, a compiled ``.obj``) is skipped and named
     in ``skipped``; a file named explicitly is always taken (and fails if it is not a shape)."""
     found, errors, skipped = [], [], []

@@ -758,32 +758,6 @@ class ArrayDocument(Document):
         return [path]
 
 
-_NUMBER = re.compile(rb"^[\s,;]*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?([\s,;]+[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?){2,}[\s,;]*$")
-
-
-def sniff(path: str, size: int = 4096) -> str | None:
-    """Why a file found by searching a folder is not a shape at all, or None.  Only extensions that
-    other kinds of files share are checked: a ``.txt`` that is not a numeric table of at least three
-    columns (the ``LICENSE.txt`` or ``README.txt`` beside downloaded models) and a binary ``.obj`` (a
-    compiled object file).  A broken file of a shape format (an empty PLY, a garbled STL) passes, so
-    that reading it fails and is reported.  It reads at most ``size`` bytes."""
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in (".txt", ".obj"):
-        return None
-    try:
-        with open(path, "rb") as f:
-            head = f.read(size)
-    except OSError:
-        return None  # reading it fails and is reported
-    if ext == ".obj":
-        return "binary content, not a Wavefront OBJ" if b"\0" in head else None
-    rows = [r.strip() for r in head.splitlines()[:-1 if len(head) == size else None]]
-    rows = [r for r in rows if r and not r.startswith((b"#", b"//"))]
-    if not rows or not all(_NUMBER.match(r) for r in rows[:20]):
-        return "not a numeric table of at least 3 columns"
-    return None
-
-
 def read_document(path: str) -> Document:
     """Read one supported file.  Raises ``InputError`` for an unknown format, an empty or
     unreadable file."""
