@@ -47,3 +47,34 @@ def test_clouds_use_the_principal_axes_and_a_sphere_has_none():
     sphere = trimesh.creation.icosphere(3)
     ev = axis_evidence(sphere.vertices @ Rotation.random(random_state=1).as_matrix().T, sphere.faces)
     assert ev["pca_off_deg"] is None and not ev["aligned"]
+
+
+def test_the_shipped_model_takes_an_axis_for_a_file_in_its_own_frame_and_the_free_answer_otherwise():
+    import os
+
+    from upright_jax.orient import Orienter
+
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    o = Orienter(checkpoint=os.path.join(repo, "assets", "models", "orient"), tta=1, batch_size=2)
+    assert o.frame_evidence and o.axis_calibration is not None
+    table = shapes()["table"]
+    quarter = Rotation.from_euler("x", 90, degrees=True).as_matrix()  # exported +Y up
+    stored = table.vertices @ quarter.T
+    turned = table.vertices @ Rotation.random(random_state=5).as_matrix().T
+    preds = o.predict([o.sample(stored, table.faces), o.sample(turned, table.faces)])
+    for v, p in zip((stored, turned), preds):
+        kind, nrm = "solid", None
+        extra = {k: np.asarray(x).tolist() for k, x in p.items() if k not in ("up", "confidence", "steps")}
+        free = o._finish(p["up"], p["confidence"], p["steps"], kind, nrm, extra, axis_frame=False)
+        chosen = o._finish(p["up"], p["confidence"], p["steps"], kind, nrm, extra, o.frame_is_evidence(v, table.faces))
+        if v is stored:
+            assert chosen.axis_frame
+            # exactly one of the six signed axes, the one the axis-aligned mode picks from the same pass
+            assert np.count_nonzero(np.abs(chosen.up) > 1 - 1e-9) == 1
+            np.testing.assert_allclose(chosen.up, np.asarray(p["axis_up"]), atol=1e-6)
+            assert all(np.count_nonzero(np.abs(a["up"]) > 1 - 1e-9) == 1 for a in chosen.alternatives)
+            assert chosen.p_correct == o.axis_calibration(chosen.confidence)
+        else:
+            assert not chosen.axis_frame
+            np.testing.assert_array_equal(chosen.up, free.up)
+            assert chosen.p_correct == free.p_correct

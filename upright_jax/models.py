@@ -118,6 +118,14 @@ class Model:
         ups = jnp.einsum("bki,kij->bkj", got["up"].reshape(b, k, 3), spins)  # back to the input frame: A_iᵀ u
         out = {"up": robust_mean(ups), "ups": ups, "check_deg": got["check"].reshape(b, k),
                "moves": got["moves"].reshape(b, k), **alt}
+        if "axis_up" in got:  # the axis choice beside the answer (``DirectionClassifier``, ``with_axes``)
+            ax_ups = jnp.einsum("bki,kij->bkj", got["axis_up"].reshape(b, k, 3), spins)
+            ax = {"up": robust_mean(ax_ups), "ups": ax_ups, "check_deg": got["axis_check"].reshape(b, k)}
+            out.update(axis_up=ax["up"], axis_confidence=confidence(ax)["confidence"])
+            if "axis_alt_ups" in got:
+                a = got["axis_alt_ups"].shape[1]
+                out.update(axis_alt_ups=jnp.einsum("bkai,kij->bkaj", got["axis_alt_ups"].reshape(b, k, a, 3), spins),
+                           axis_alt_mass=got["axis_alt_mass"].reshape(b, k, a))
         return {**out, **confidence(out)}
 
 
@@ -144,11 +152,21 @@ class DirectionClassifier(Model):
         return "input_axes"
 
     def orient_points(self, params, points, flips, alternatives):
-        got = direction_ups(self.network, params, self.settings, points, flips, upper=self.coarse == "axis_upper",
-                            axes=self.coarse == "input_axes", alternatives=alternatives)
+        dist = direction_distribution(self.network, params, self.settings, points, flips)
+        if self.coarse == "input_axes":
+            got = axis_answers(*dist, alternatives)
+        else:
+            got = free_answers(*dist, upper=self.coarse == "axis_upper", alternatives=alternatives)
         out = {"up": got[0], "check": got[1], "moves": jnp.zeros(points.shape[0], jnp.int32)}
         if alternatives:
             out.update(alt_ups=got[2], alt_mass=got[3])
+        if self.settings.get("with_axes") and self.coarse not in ("input_axes", "axis_upper"):
+            # the axis choice too, for inputs whose own frame is evidence that up is an axis (the
+            # orient tool decides per file: orient.geometry.axis_evidence)
+            ax = axis_answers(*dist, alternatives)
+            out.update(axis_up=ax[0], axis_check=ax[1])
+            if alternatives:
+                out.update(axis_alt_ups=ax[2], axis_alt_mass=ax[3])
         return out
 
 
@@ -348,7 +366,7 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
     The up is the distribution's most probable direction, refined as ``decode_direction`` does (mode
     0 of ``direction_modes``), and turned back into the input frame.  ``check``: its own check, in degrees, on the scale of the
     agent's (the orient tool's confidence is ``exp(-check² / 2σ²)``, σ = ``SELF_CHECK_SIGMA_DEG``):
-    the check whose confidence is the probability mass within ``radius`` (20°) of the answer, so 1
+    the check whose confidence is the probability mass within ``MASS_RADIUS_DEG`` (20°) of the answer, so 1
     when all of it is there and near 0.5 when it hesitates between up and down.
 
     ``upper``: the answer is kept to the input frame's upper half (for inputs known to be tilted
@@ -359,34 +377,56 @@ def direction_ups(network, params, settings: dict, points: jax.Array, flips: jax
     ``axes``: the answer is one of the six signed axes of the input frame (``INPUT_AXES``; for
     files whose up is an axis of their own frame, such as models exported with another up
     convention or lying on a side: ``eval.coarse = "input_axes"``, the orient tool's
-    ``--axis-aligned``), the one with the most probability within ``radius`` of it, exactly; its
+    ``--axis-aligned``), the one with the most probability within ``MASS_RADIUS_DEG`` of it, exactly; its
     check is that mass, as above.
 
     ``alternatives`` = A > 0 also returns ``(alt_ups (M, A, 3), alt_mass (M, A))``: the next A
-    answers, in the input frame, with the probability within ``radius`` of each: the next modes of
+    answers, in the input frame, with the probability within ``MASS_RADIUS_DEG`` of each: the next modes of
     the distribution at least 45° from the answer and from each other (``networks.direction_modes``),
     or with ``axes`` the next axes by mass."""
+    rot0, logp, grid = direction_distribution(network, params, settings, points, flips)
+    if axes:
+        return axis_answers(rot0, logp, grid, alternatives)
+    return free_answers(rot0, logp, grid, upper, alternatives)
+
+
+#: the radius (degrees) within which the classifier's probability counts as an answer's mass
+MASS_RADIUS_DEG = 20.0
+
+
+def _mass_check(mass: jax.Array) -> jax.Array:
+    """The check (degrees) whose confidence ``exp(-check² / 2σ²)`` is the probability ``mass``."""
+    return SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass, 1e-6, 1.0)))
+
+
+def axis_answers(rot0: jax.Array, logp: jax.Array, grid: jax.Array, alternatives: int = 0):
+    """``direction_ups(axes=True)`` from a distribution (``direction_distribution``): the input
+    frame's signed axis with the most probability within ``MASS_RADIUS_DEG`` of it, its check, and
+    with ``alternatives`` = A the next A axes by mass and their masses."""
+    # axis a of the input frame is rot0ᵀ a in the observed one
+    near = jnp.einsum("mji,aj,di->mad", rot0, jnp.asarray(INPUT_AXES), grid) >= jnp.cos(jnp.radians(MASS_RADIUS_DEG))
+    mass = jnp.einsum("md,mad->ma", jnp.exp(logp), near.astype(logp.dtype))  # (M, 6)
+    best = jnp.argmax(mass, axis=-1)
+    check = _mass_check(mass.max(-1))
+    if alternatives:
+        order = jnp.argsort(-mass, axis=-1)[:, 1: 1 + alternatives]  # argsort is stable: best is first
+        return (jnp.asarray(INPUT_AXES)[best], check, jnp.asarray(INPUT_AXES)[order],
+                jnp.take_along_axis(mass, order, axis=-1))
+    return jnp.asarray(INPUT_AXES)[best], check
+
+
+def free_answers(rot0: jax.Array, logp: jax.Array, grid: jax.Array, upper: bool = False, alternatives: int = 0):
+    """``direction_ups`` without ``axes`` from a distribution: the most probable direction (kept
+    to the upper half with ``upper``), its check, and the next modes as alternatives."""
     from .networks import direction_modes
 
-    rot0, logp, grid = direction_distribution(network, params, settings, points, flips)
-    radius = 20.0
-    if axes:  # axis a of the input frame is rot0ᵀ a in the observed one
-        near = jnp.einsum("mji,aj,di->mad", rot0, jnp.asarray(INPUT_AXES), grid) >= jnp.cos(jnp.radians(radius))
-        mass = jnp.einsum("md,mad->ma", jnp.exp(logp), near.astype(logp.dtype))  # (M, 6)
-        best = jnp.argmax(mass, axis=-1)
-        check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(mass.max(-1), 1e-6, 1.0)))
-        if alternatives:
-            order = jnp.argsort(-mass, axis=-1)[:, 1: 1 + alternatives]  # argsort is stable: best is first
-            return (jnp.asarray(INPUT_AXES)[best], check, jnp.asarray(INPUT_AXES)[order],
-                    jnp.take_along_axis(mass, order, axis=-1))
-        return jnp.asarray(INPUT_AXES)[best], check
     if upper:  # direction d is rot0 @ grid[d] in the input frame
         above = jnp.einsum("mij,dj->mdi", rot0, grid)[..., 2] >= 0.0
         logp = jnp.where(above, logp, -jnp.inf)
         logp = logp - jax.scipy.special.logsumexp(logp, axis=-1, keepdims=True)
     # mode 0 is decode_direction's answer and its mass; the later modes are the alternatives
-    ups, masses = direction_modes(logp, grid, 1 + alternatives, radius_deg=radius)
-    check = SELF_CHECK_SIGMA_DEG * jnp.sqrt(-2.0 * jnp.log(jnp.clip(masses[:, 0], 1e-6, 1.0)))
+    ups, masses = direction_modes(logp, grid, 1 + alternatives, radius_deg=MASS_RADIUS_DEG)
+    check = _mass_check(masses[:, 0])
     up = jnp.einsum("mij,mj->mi", rot0, ups[:, 0])
     if alternatives:
         return up, check, jnp.einsum("mij,maj->mai", rot0, ups[:, 1:]), masses[:, 1:]

@@ -34,6 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "another up convention, or lying on a side or upside down); the answer is chosen among "
                         "them, so the turn is an exact quarter or half turn (needs a direction classifier, as the "
                         "default model)")
+    p.add_argument("--ignore-frame", action="store_true",
+                   help="do not take the input's own frame as evidence: by default (without --roughly-upright or "
+                        "--axis-aligned) a file whose faces or principal axes lie on its coordinate axes, as most "
+                        "modelled files do, gets the model's choice among its six signed axes, exactly as "
+                        "--axis-aligned gives every file; with this flag every file gets the free answer")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input, each its own sample of the "
                    "surface (and, for an agent, another sign variant of its principal frame or spin about z, as "
                    "it was trained), their answers combined; default 4")
@@ -84,7 +89,7 @@ def main(argv=None, orienter=None) -> int:
                            roughly_upright=args.roughly_upright, axis_aligned=args.axis_aligned,
                            suffix=args.suffix, split=args.split, rest_on_ground=args.rest_on_ground,
                            dry_run=args.dry_run, shard=args.shard, report=rep_path,
-                           write_alternatives=args.write_alternatives,
+                           write_alternatives=args.write_alternatives, frame_evidence=not args.ignore_frame,
                            progress=not args.no_progress, batch_size=args.batch)
     except OrientError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -22,7 +22,7 @@ UPRIGHT_DEG = 2.0
 #: the confidence of a planar cloud is multiplied by this (a plane has two candidate ups)
 PLANE_CONFIDENCE = 0.5
 REPORT_KEYS = ("input", "output", "up", "rotation", "tilt_deg", "confidence", "p_correct", "alternatives", "steps",
-               "seconds", "already_upright", "error")
+               "seconds", "already_upright", "axis_frame", "error")
 #: a calibrated answer below this probability of being right is counted as one to check by hand
 CHECK_BELOW = 0.5
 #: the next answers a direction classifier names (``OrientResult.alternatives``), and how far apart
@@ -49,7 +49,9 @@ class OrientResult:
     ``alternatives``: for a direction classifier, its next answers, most probable first, each
     ``{"up", "rotation", "mass"}`` at least 45° from ``up`` and from each other (``mass``: the
     model's probability near that up, averaged over the TTA copies; not calibrated); for a planar
-    input, the plane's other side (``mass`` None); empty for other models.
+    input, the plane's other side (``mass`` None); empty for other models.  ``axis_frame``: the
+    input's own frame was evidence that its up is a coordinate axis (``geometry.axis_evidence``),
+    so the answer was chosen among the six signed axes, as ``--axis-aligned`` does.
     """
 
     up: np.ndarray
@@ -63,6 +65,7 @@ class OrientResult:
     translation: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     extra: dict = dataclasses.field(default_factory=dict)
     alternatives: list = dataclasses.field(default_factory=list)
+    axis_frame: bool = False
 
     @property
     def transform(self) -> np.ndarray:
@@ -117,13 +120,21 @@ class Orienter:
     chosen among them (``choose_among_axes``), so the turn is exact.  It needs a direction
     classifier and excludes ``roughly_upright``.
 
+    ``frame_evidence`` (default, any-pose mode only): an input whose own frame says that its up is
+    one of its coordinate axes (``geometry.axis_evidence``: much of a mesh's area faces the axes, or
+    its principal axes lie on them; most modelled files as they come, exported +Y or +Z up, on a side
+    or upside down) gets the model's choice among the six signed axes, as ``axis_aligned`` gives
+    every input; any other input the free answer.  Both come from the same network pass.
+
     ``calibration``: the model folder's fit for this mode and TTA (``predict.load_calibration``),
-    which turns each confidence into ``p_correct``; None without one.
+    which turns each confidence into ``p_correct``; None without one (and ``axis_calibration``, the
+    axis-aligned fit, for the inputs ``frame_evidence`` turns among the axes).
     """
 
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
                  up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG,
-                 roughly_upright: str | None = None, axis_aligned: bool = False, alternatives: int = ALTERNATIVES):
+                 roughly_upright: str | None = None, axis_aligned: bool = False, alternatives: int = ALTERNATIVES,
+                 frame_evidence: bool = True):
         if up not in ("z", "y"):
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
         if roughly_upright not in (None, "z", "y"):
@@ -141,7 +152,8 @@ class Orienter:
             from .predict import ModelPredictor
 
             try:
-                predictor = ModelPredictor(ckpt, which, tta, alternatives=alternatives)
+                predictor = ModelPredictor(ckpt, which, tta, alternatives=alternatives,
+                                           frame_axes=frame_evidence and not (roughly_upright or axis_aligned))
             except CheckpointError as e:
                 raise OrientError(str(e)) from e
         if roughly_upright and hasattr(predictor, "set_coarse"):
@@ -162,12 +174,16 @@ class Orienter:
         # the prior's frame: its rows turn input coordinates so that the prior axis is +z
         self.prior = None if roughly_upright is None else G.rotation_to(G.AXES[roughly_upright], "z")
         self.mode = "roughly_upright" if roughly_upright else "axis_aligned" if axis_aligned else "sphere"
-        self.calibration = None
+        # the inputs' own frames as evidence: in the any-pose mode, with a predictor that gives the axis choice
+        self.frame_evidence = bool(frame_evidence and self.mode == "sphere" and getattr(predictor, "frame_axes", False))
+        self.calibration = self.axis_calibration = None
         if self.checkpoint:
             from .predict import load_calibration
 
             try:
                 self.calibration = load_calibration(self.checkpoint, self.mode, self.tta)
+                if self.frame_evidence:
+                    self.axis_calibration = load_calibration(self.checkpoint, "axis_aligned", self.tta)
             except ValueError as e:
                 raise OrientError(str(e)) from e
 
@@ -204,25 +220,34 @@ class Orienter:
         upright = tilt < self.upright_deg
         return (np.eye(3) if upright else G.rotation_to(up, self.target)), tilt, bool(upright)
 
-    def _finish(self, pred_up, conf, steps, kind, normal, extra=None) -> OrientResult:
+    def frame_is_evidence(self, vertices, faces=None) -> bool:
+        """Whether this input's own frame says its up is a coordinate axis (``frame_evidence``)."""
+        return self.frame_evidence and G.axis_evidence(vertices, faces)["aligned"]
+
+    def _finish(self, pred_up, conf, steps, kind, normal, extra=None, axis_frame: bool = False) -> OrientResult:
         extra = dict(extra or {})
-        up = G.unit(pred_up)
         planar = kind == "plane"
+        axis_frame = bool(axis_frame and not planar and "axis_up" in extra)
+        calibration = self.calibration
+        alt_key = "alt"
+        if axis_frame:  # the model's choice among the input's signed axes, from the same pass
+            pred_up, conf, calibration, alt_key = extra["axis_up"], extra["axis_confidence"], self.axis_calibration, "axis_alt"
+        up = G.unit(pred_up)
         alts = []
         if planar:  # the plane's normal, on the side the model chose; two candidates: low confidence
             nrm = G.unit(normal)
             up = nrm if float(up @ nrm) >= 0 else -nrm
             conf = PLANE_CONFIDENCE * conf
             alts = [(-up, None)]
-        elif "alt_ups" in extra:
-            alts = merge_alternatives(up, extra["alt_ups"], extra["alt_mass"], ALTERNATIVES)
+        elif f"{alt_key}_ups" in extra:
+            alts = merge_alternatives(up, extra[f"{alt_key}_ups"], extra[f"{alt_key}_mass"], ALTERNATIVES)
         R, tilt, upright = self._turn(up)
         conf = float(np.clip(conf, 0.0, 1.0))
-        p = None if self.calibration is None else float(self.calibration(conf))
+        p = None if calibration is None else float(calibration(conf))
         alternatives = [{"up": u, "rotation": self._turn(u)[0], "mass": m} for u, m in alts]
         return OrientResult(up=up, rotation=R, tilt_deg=tilt, confidence=conf, p_correct=p,
                             steps=int(steps), already_upright=upright, planar=planar, extra=extra,
-                            alternatives=alternatives)
+                            alternatives=alternatives, axis_frame=axis_frame)
 
     def _batch_size_for(self, n: int) -> int:
         b = 1
@@ -259,8 +284,8 @@ class Orienter:
         """Orient many point clouds (each (N, 3)) in batches.  Raises ``InputError`` for a bad one."""
         checks = [check_points(c) for c in clouds]
         preds = self.predict([self.sample(c) for c in clouds])
-        return [self._finish(p["up"], p["confidence"], p["steps"], k, nrm, _extra(p))
-                for p, (k, nrm) in zip(preds, checks)]
+        return [self._finish(p["up"], p["confidence"], p["steps"], k, nrm, _extra(p), self.frame_is_evidence(c))
+                for p, (k, nrm), c in zip(preds, checks, clouds)]
 
     def orient_points(self, points: np.ndarray) -> OrientResult:
         """Orient one point cloud (N, 3).  ``result.apply(points)`` gives the upright cloud."""
@@ -278,7 +303,8 @@ class Orienter:
             v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
         kind, nrm = check_points(v, "vertices")
         p = self.predict([self.sample(v, f if len(f) else None)])[0]
-        r = self._finish(p["up"], p["confidence"], p["steps"], kind, nrm, _extra(p))
+        r = self._finish(p["up"], p["confidence"], p["steps"], kind, nrm, _extra(p),
+                         self.frame_is_evidence(v, f if len(f) else None))
         if rest_on_ground:
             r.translation = -((v @ r.rotation.T) @ self.target).min() * self.target
         out = mesh.copy()
@@ -455,7 +481,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                  up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
                  rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
                  progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None,
-                 axis_aligned: bool = False, write_alternatives: bool = False) -> dict:
+                 axis_aligned: bool = False, write_alternatives: bool = False, frame_evidence: bool = True) -> dict:
     """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
     (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
 
@@ -488,7 +514,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                           f"choose another --out, or give --suffix S to name the outputs STEM+S+EXT")
     if orienter is None:
         orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size,
-                            roughly_upright=roughly_upright, axis_aligned=axis_aligned)
+                            roughly_upright=roughly_upright, axis_aligned=axis_aligned, frame_evidence=frame_evidence)
     if write_alternatives and (split or dry_run):
         raise OrientError("--write-alternatives cannot be combined with --split or --dry-run")
 
@@ -531,7 +557,13 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                     kind, nrm = check_points(v, what)
                 except InputError as e:
                     raise InputError(f"{name}: {e}" if name else str(e)) from None
-                jobs.append(dict(name=name, v=v, kind=kind, normal=nrm, cloud=orienter.sample(verts, faces)))
+                if fi is not None:  # the part's own vertices and faces
+                    used, inv = np.unique(faces, return_inverse=True)
+                    axis_frame = orienter.frame_is_evidence(verts[used], inv.reshape(faces.shape))
+                else:
+                    axis_frame = orienter.frame_is_evidence(v, faces)
+                jobs.append(dict(name=name, v=v, kind=kind, normal=nrm, cloud=orienter.sample(verts, faces),
+                                 axis_frame=axis_frame))
             return dict(file=f, out=o, doc=doc, jobs=jobs, t=time.time() - ts)
         except InputError as e:
             return dict(file=f, out=o, error=f"{f}: {e}", t=time.time() - ts)
@@ -554,7 +586,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
             for job in it["jobs"]:
                 p = {k: v[j] for k, v in preds.items()}
                 j += 1
-                r = orienter._finish(p["up"], p["confidence"], p["steps"], job["kind"], job["normal"], _extra(p))
+                r = orienter._finish(p["up"], p["confidence"], p["steps"], job["kind"], job["normal"], _extra(p),
+                                     job["axis_frame"])
                 if split and len(it["jobs"]) > 1:  # a part turns about its own centre
                     c = job["v"].min(0) / 2 + job["v"].max(0) / 2
                     r.translation = c - r.rotation @ c
@@ -587,7 +620,7 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                                    "mass": None if a["mass"] is None else round(a["mass"], 4),
                                    "output": None if err else o} for a, o in zip(r.alternatives, outs)],
                     steps=r.steps,
-                    seconds=secs, already_upright=r.already_upright, error=err or alt_err))
+                    seconds=secs, already_upright=r.already_upright, axis_frame=r.axis_frame, error=err or alt_err))
             if bar is not None:
                 bar.update(1)
 
@@ -625,6 +658,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
         "files": len(plan), "done": len(plan) - files_failed, "failed": files_failed,
         "entries_failed": failed, "skipped": len(skipped),
         "already_upright": sum(1 for e in entries if e["already_upright"]),
+        "axis_frame": sum(1 for e in entries if e["axis_frame"]),
+        "frame_evidence": bool(getattr(orienter, "frame_evidence", False)),
         "seconds": round(seconds, 3), "files_per_s": round(len(plan) / seconds, 3) if seconds > 0 else None,
         "checkpoint": orienter.checkpoint, "tta": orienter.tta,
         "up_axis": orienter.up_axis,

@@ -156,7 +156,11 @@ def _predict(model, params, clouds, alternatives=0):
     direction classifier) with ``alternatives`` also gives each copy's (``alt_ups``, ``alt_mass``)."""
     o = model.orient(params, clouds, alternatives=alternatives)
     return {**{k: o[k] for k in ("up", "ups", "confidence", "agreement", "self_check")}, "steps": o["moves"][:, 0],
-            **{k: o[k] for k in ("alt_ups", "alt_mass") if k in o}}
+            **{k: o[k] for k in ("alt_ups", "alt_mass", *AXIS_KEYS) if k in o}}
+
+
+#: what a direction classifier asked for its axis choice too (``frame_axes``) returns beside its answer
+AXIS_KEYS = ("axis_up", "axis_confidence", "axis_alt_ups", "axis_alt_mass")
 
 
 class ModelPredictor:
@@ -177,6 +181,10 @@ class ModelPredictor:
     model whose config sets ``eval.coarse`` starts every copy from that first guess, as its
     validation did; ``coarse`` replaces it.
 
+    ``frame_axes``: a direction classifier also returns its choice among the input frame's six
+    signed axes (``AXIS_KEYS``: the up, its confidence and the next axes), computed from the same
+    distribution in the same pass.
+
     ``alternatives`` = A: a model that names its next answers (the direction classifier) also
     returns each copy's next A answers (``alt_ups`` (B, K, A, 3) in the input frame, ``alt_mass``
     (B, K, A)); the orient tool merges them over the copies (``core.merge_alternatives``).  Other
@@ -184,12 +192,18 @@ class ModelPredictor:
     """
 
     def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None,
-                 alternatives: int = 0):
+                 alternatives: int = 0, frame_axes: bool = True):
         from ..eval import load_model
         from ..models import from_config
 
         self.config, self.network, self.env_params, self.params, self.checkpoint = load_model(checkpoint, which)
         self.model = from_config(self.config, self.network, self.env_params, coarse)
+        # ``frame_axes``: a model that can choose among the input's axes (``axes_coarse``) also
+        # gives that choice (``AXIS_KEYS``) beside its answer, from the same pass, so the orient
+        # tool can take it for files whose frame is evidence that up is an axis
+        self.frame_axes = bool(frame_axes and self.model.axes_coarse())
+        if self.frame_axes:
+            self.model = self.model.replace(settings={**self.model.settings, "with_axes": True})
         self.kind = self.model.kind
         self.n_points = int(self.config["env"]["n_points"])
         self.rotations = self.config["env"]["rotations"]
