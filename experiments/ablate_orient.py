@@ -76,9 +76,16 @@ def read_rows(path):
     return [r for r in rows if "val_acc15" in r]
 
 
-def main():
+#: ``--smoke``: configs/tiny.py, one variant, 2 updates with a validation at each
+SMOKE = {"config": "configs/tiny.py", "only": ["identity_start"], "stop": 2, "overrides": ["eval.every=1", "checkpoint.every=1"]}
+
+
+def main(argv=None):
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import paper_common as C
+
     ap = argparse.ArgumentParser()
-    ap.add_argument("--stop", type=int, default=1500, help="updates per variant")
+    ap.add_argument("--stop", type=int, default=None, help="updates per variant (default 1500)")
     ap.add_argument("--reference", default="runs/orient", help="the full orient run (same seed)")
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--start", type=int, default=0,
@@ -88,10 +95,29 @@ def main():
     ap.add_argument("--workdir", default="runs/ablate_orient")
     ap.add_argument("--config", default="configs/orient.py",
                     help="the recipe the variants change (e.g. configs/orient_direction.py, with its run as --reference)")
-    ap.add_argument("--out", default="ablation_orient", help="results/OUT.{md,json} and assets/OUT.png")
+    ap.add_argument("--out", default="ablation_orient", help="RESULTS/OUT.{md,json} and ASSETS/OUT.png")
+    ap.add_argument("--results", default=None, help="default results (of the current folder; --smoke: a temporary one)")
+    ap.add_argument("--assets", default=None, help="default assets (of the current folder; --smoke: a temporary one)")
+    ap.add_argument("--smoke", action="store_true",
+                    help=C.SMOKE_HELP + f"; {SMOKE['config']}, variant {' '.join(SMOKE['only'])}, {SMOKE['stop']} updates")
     ap.add_argument("--extra", nargs="*", default=[], metavar="NAME=DIR",
                     help="an existing workdir of a variant (e.g. identity_start=runs/orient_identity_start)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    smoke_over = []
+    if args.smoke:
+        if args.config == ap.get_default("config"):
+            args.config = SMOKE["config"]
+        args.only = args.only or SMOKE["only"]
+        args.stop = args.stop or SMOKE["stop"]
+        smoke_over = SMOKE["overrides"]
+        if not (args.results and args.assets) or args.workdir == ap.get_default("workdir"):
+            tmp = C.smoke_out("ablate_orient")
+            args.results = args.results or os.path.join(tmp, "results")
+            args.assets = args.assets or os.path.join(tmp, "assets")
+            if args.workdir == ap.get_default("workdir"):
+                args.workdir = os.path.join(tmp, "runs")
+    args.stop = args.stop or 1500
+    args.results, args.assets = args.results or "results", args.assets or "assets"
     extra = dict(x.split("=", 1) for x in args.extra)
     names = args.only or list(VARIANTS)
     t0 = time.time()
@@ -103,7 +129,7 @@ def main():
         if not args.no_train and (not rows or rows[-1]["update"] < args.stop):
             cmd = [sys.executable, "-m", "upright_jax.train", "--config", args.config, "--workdir", wd,
                    "--no-progress", "-o", f"train.stop_at_update={args.stop}"]
-            for o in overrides:
+            for o in overrides + smoke_over:
                 cmd += ["-o", o]
             if os.path.exists(os.path.join(wd, "config.json")):
                 cmd.append("--resume")
@@ -132,22 +158,23 @@ def main():
             + f" | {sum(at) / max(1, len(at)):.3f} | {rows[-1].get('wall_s', 0.0) if rows else 0.0:.0f} |")
     lines += ["", "mean: over the validations shown; wall s: the run's own clock at its last validation here "
               "(training and validation; other jobs on the machine slow it)", "",
-              f"`python {' '.join(sys.argv)}` ({took:.0f} s)"]
+              f"`{C.command_line(__file__, argv)}` ({took:.0f} s)"]
     text = "\n".join(lines)
     print(text)
-    os.makedirs("results", exist_ok=True)
+    os.makedirs(args.results, exist_ok=True)
+    os.makedirs(args.assets, exist_ok=True)
     from upright_jax.config import save_json_atomic
     from upright_jax.data.dataset import atomic_write
 
     save_json_atomic({"date": str(datetime.date.today()), "stop": args.stop, "variants":
                       {k: {"change": VARIANTS[k][0] if k in VARIANTS else [], "val": v} for k, v in curves.items()}},
-                     f"results/{args.out}.json")
+                     os.path.join(args.results, f"{args.out}.json"))
 
     def _w(tmp):
         with open(tmp, "w") as f:
             f.write(text + "\n")
 
-    atomic_write(f"results/{args.out}.md", _w)
+    atomic_write(os.path.join(args.results, f"{args.out}.md"), _w)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -160,7 +187,7 @@ def main():
     ax.set_ylabel("val ≤15° (Sweet Home 3D, sphere)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    atomic_write(f"assets/{args.out}.png", lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+    atomic_write(os.path.join(args.assets, f"{args.out}.png"), lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
 
 
 if __name__ == "__main__":

@@ -58,26 +58,43 @@ def overrides(name: str) -> list[str]:
     return [o for o in out if o.split("=", 1)[0] not in keys] + mine
 
 
-def common() -> list[str]:
-    return [f"train.num_updates={UPDATES}", f"oracle.pretrain_updates={UPDATES}", "train.time_limit_minutes=0",
-            "eval.every=500"]
+def common(updates: int = UPDATES) -> list[str]:
+    return [f"train.num_updates={updates}", f"oracle.pretrain_updates={updates}", "train.time_limit_minutes=0",
+            f"eval.every={min(500, updates)}"]
 
 
-def finished(workdir: str, config: dict) -> bool:
+#: ``--smoke``: configs/tiny.py (its own model sizes: the variants' model.* overrides are dropped) for 2 updates
+SMOKE_UPDATES = 2
+
+
+def finished(workdir: str, config: dict, updates: int = UPDATES) -> bool:
     path = os.path.join(workdir, "config.json")
     if not os.path.exists(path):
         return False
     check_workdir(workdir, config, resume=True)  # RunError if it holds a different run
     rows = [json.loads(line) for line in open(os.path.join(workdir, "metrics.jsonl"))]
-    return bool(rows) and rows[-1].get("update", 0) >= UPDATES
+    return bool(rows) and rows[-1].get("update", 0) >= updates
 
 
-def main():
+def main(argv=None):
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import paper_common as C
+
     ap = argparse.ArgumentParser()
-    ap.add_argument("--only", nargs="+", default=list(VARIANTS))
-    ap.add_argument("--workdirs", default="runs", help="variant X trains in WORKDIRS/ab2_X")
+    ap.add_argument("--only", nargs="+", default=None, help="default: every variant (--smoke: A)")
+    ap.add_argument("--workdirs", default=None, help="variant X trains in WORKDIRS/ab2_X (default runs; --smoke: "
+                    "a temporary folder)")
     ap.add_argument("--json", default=None)
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true",
+                    help=C.SMOKE_HELP + f"; configs/tiny.py for {SMOKE_UPDATES} updates, its own model sizes")
+    args = ap.parse_args(argv)
+    config_name, updates = ("tiny", SMOKE_UPDATES) if args.smoke else ("quick", UPDATES)
+    args.only = args.only or (["A"] if args.smoke else list(VARIANTS))
+    if args.smoke and not (args.workdirs and args.json):
+        out = C.smoke_out("ablate_warmstart")
+        args.workdirs = args.workdirs or os.path.join(out, "runs")
+        args.json = args.json or os.path.join(out, "ablation_warmstart.json")
+    args.workdirs = args.workdirs or "runs"
 
     from upright_jax.data.sources import get_dataset
     from upright_jax.eval import evaluate_errors, load_model, make_batch_eval, summarize
@@ -85,12 +102,12 @@ def main():
 
     rows = {}
     for name in args.only:
-        ov = overrides(name) + common()
-        config = load_config("quick", ov)
+        ov = [o for o in overrides(name) if not (args.smoke and o.startswith("model."))] + common(updates)
+        config = load_config(config_name, ov)
         wd = os.path.join(args.workdirs, f"ab2_{name}")
-        if not finished(wd, config):
+        if not finished(wd, config, updates):
             t0 = time.time()
-            cmd = [sys.executable, "-m", "upright_jax.train", "--config", "configs/quick.py", "--workdir", wd,
+            cmd = [sys.executable, "-m", "upright_jax.train", "--config", f"configs/{config_name}.py", "--workdir", wd,
                    "--no-progress"] + [a for o in ov for a in ("-o", o)]
             print("$", " ".join(cmd), flush=True)
             subprocess.run(cmd, cwd=REPO, check=True)
@@ -105,7 +122,7 @@ def main():
         print(f"{name} (on {VARIANTS[name][0] or '-'}): {VARIANTS[name][1]}: agent {f(s['agent'])}, "
               f"do nothing {f(s['identity'])}, oracle {f(s['oracle'])}, n={s['agent']['n']}", flush=True)
 
-    print(f"\n{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; warm start alone, {UPDATES} "
+    print(f"\n{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; warm start alone, {updates} "
           f"updates; scored on the procedural training split, hemisphere rotations, seed 0")
     print(f"{'':<3}{'on':<4}{'change':<62}{'agent 15 / 10 / 5':<24}{'do nothing 15':<15}{'oracle 15':<10}")
     for name, r in rows.items():
@@ -113,7 +130,8 @@ def main():
         print(f"{name:<3}{r['base'] or '-':<4}{r['change']:<62}{a['acc15']:.3f} / {a['acc10']:.3f} / {a['acc5']:.3f}"
               f"     {r['identity']['acc15']:.3f}          {r['oracle']['acc15']:.3f}")
     if args.json:
-        save_json_atomic({"date": str(datetime.date.today()), "updates": UPDATES, "variants": rows}, args.json)
+        save_json_atomic({"date": str(datetime.date.today()), "config": config_name, "updates": updates,
+                          "variants": rows}, args.json)
 
 
 if __name__ == "__main__":

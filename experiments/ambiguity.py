@@ -143,9 +143,10 @@ def upright(points: np.ndarray, up: np.ndarray) -> np.ndarray:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--on", nargs="+", default=["sh3d", "flightgear:all", "zeroad", "procedural:test"],
+    ap.add_argument("--on", nargs="+", default=None,
                     metavar="SOURCE[:SPLIT]", help="sources of complete clouds, as the model's config names them, "
-                    "each with its split (train, val, test, all; default: --splits)")
+                    "each with its split (train, val, test, all; default: --splits); default sh3d flightgear:all "
+                    "zeroad procedural:test (--smoke: the tiny library)")
     ap.add_argument("--splits", nargs="+", default=["val", "test"],
                     help="splits measured where --on names none (the model is scored on them)")
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
@@ -155,9 +156,18 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=4, help="sphere rotations a shape for the model")
     ap.add_argument("--max-shapes", type=int, default=0, help="at most this many shapes a source (0: all)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="results/ambiguity")
+    ap.add_argument("--out", default=None, help="OUT.md, .json, .png (default results/ambiguity; --smoke: a temporary folder)")
     ap.add_argument("--no-progress", action="store_true")
+    import paper_common as C
+
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP + "; 4 shapes of 64 + 64 points, 1 rotation each")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.on = args.on or [f"{C.smoke_data()}:all"]
+        args.points, args.max_shapes, args.repeats, args.no_progress = 64, args.max_shapes or 4, 1, True
+        args.out = args.out or os.path.join(C.smoke_out("ambiguity"), "ambiguity")
+    args.on = args.on or ["sh3d", "flightgear:all", "zeroad", "procedural:test"]
+    args.out = args.out or "results/ambiguity"
 
     from tqdm import tqdm
 

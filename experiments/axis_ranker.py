@@ -35,6 +35,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 BINS = 8
+CHUNK = 256  # clouds per call of batch_features
 
 
 def axis_features(p: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -89,10 +90,11 @@ def features_of(points: np.ndarray, up: np.ndarray, rng, reps: int, n: int):
         idx = np.stack([rng.choice(points.shape[1], n, replace=points.shape[1] < n) for _ in range(len(points))])
         q = np.take_along_axis(points, idx[..., None], 1)
         q = (q + rng.normal(0, 0.005, q.shape)).astype(np.float32)
-        for s in range(0, len(q), 256):
-            f, a = batch_features(jnp.asarray(q[s:s + 256]))
-            F.append(np.asarray(f))
-            A.append(np.asarray(a))
+        for s in range(0, len(q), CHUNK):  # every chunk padded to CHUNK clouds: one compile, whatever the sizes
+            chunk = q[s:s + CHUNK]
+            f, a = batch_features(jnp.asarray(np.concatenate([chunk, np.repeat(chunk[-1:], CHUNK - len(chunk), 0)])))
+            F.append(np.asarray(f)[:len(chunk)])
+            A.append(np.asarray(a)[:len(chunk)])
         U.append(up)
     return np.concatenate(F), np.concatenate(A), np.concatenate(U)
 
@@ -103,11 +105,20 @@ def angles(A: np.ndarray, U: np.ndarray) -> np.ndarray:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--updates", type=int, default=3000)
-    ap.add_argument("--points", type=int, default=512)
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import paper_common as C
+
+    ap.add_argument("--updates", type=int, default=None, help="default 3000 (--smoke: 5)")
+    ap.add_argument("--points", type=int, default=None, help="default 512 (--smoke: 64)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default=os.path.join(REPO, "results", "axis_ranker"))
+    ap.add_argument("--out", default=None, help="OUT.md, OUT.json (default results/axis_ranker; --smoke: a temporary folder)")
+    ap.add_argument("--smoke", action="store_true",
+                    help=C.SMOKE_HELP + "; every collection replaced by the tiny library (complete or partial clouds)")
     args = ap.parse_args(argv)
+    args.updates = args.updates or (5 if args.smoke else 3000)
+    args.points = args.points or (64 if args.smoke else 512)
+    args.out = args.out or (os.path.join(C.smoke_out("axis_ranker"), "axis_ranker") if args.smoke
+                            else os.path.join(REPO, "results", "axis_ranker"))
 
     import flax.linen as nn
     import optax
@@ -119,10 +130,15 @@ def main(argv=None) -> int:
     t0 = time.time()
     rng = np.random.default_rng(args.seed)
     lib = {"n_shapes": 4000, "stored_points": 1024, "library_seed": 0}
+    real = {"sh3d": "sh3d", "sh3d_partial": "sh3d_partial", "flightgear": "flightgear"}
+    if args.smoke:  # no real data: the tiny library stands in for every collection
+        real = {"sh3d": C.smoke_data(), "sh3d_partial": C.smoke_data("partial"), "flightgear": C.smoke_data()}
+        from upright_jax.config import load_config
+
+        lib = {k: v for k, v in load_config("tiny")["data"].items() if k in lib}
     sets = {"procedural": get_dataset({"source": "procedural", "scan": "complete", **lib}, progress=False),
             "procedural_partial": get_dataset({"source": "procedural", "scan": "partial", **lib}, progress=False),
-            "sh3d": get_dataset({"source": "sh3d", **lib}), "sh3d_partial": get_dataset({"source": "sh3d_partial", **lib}),
-            "flightgear": get_dataset({"source": "flightgear", **lib})}
+            **{k: get_dataset({"source": v, **lib}) for k, v in real.items()}}
     reps = {"procedural": 1, "procedural_partial": 1, "sh3d": 4, "sh3d_partial": 1}  # SH3D: 650 shapes, seen 4×
     train = [features_of(sets[k].points[sets[k].split == 0], sets[k].up[sets[k].split == 0], rng, r, args.points)
              for k, r in reps.items()]
@@ -180,7 +196,8 @@ def main(argv=None) -> int:
               f"first axis {r['first_axis_acc15']:.3f}", flush=True)
     lines = [f"{time.strftime('%Y-%m-%d')} {os.uname().machine} {os.cpu_count()} CPUs; trained on the train splits of "
              "procedural (complete, partial), sh3d, sh3d_partial; "
-             f"{args.updates} updates, {args.points} points, seed {args.seed}; within 15° of the true up", "",
+             f"{args.updates} updates, {args.points} points, seed {args.seed}; within 15° of the true up"
+             + (" (**--smoke**: every collection is the tiny procedural library)" if args.smoke else ""), "",
              "| tested on | n | ranker's axis | best of the six axes (ceiling) | least-spread axis, + (no choice) |",
              "|---|---|---|---|---|"]
     lines += [f"| {k} | {r['n']} | **{r['ranker_acc15']:.3f}** | {r['best_axis_acc15']:.3f} | {r['first_axis_acc15']:.3f} |"

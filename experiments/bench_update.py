@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import platform
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path[:0] = [os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.path.dirname(os.path.abspath(__file__))]
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
@@ -47,11 +46,20 @@ def main(argv=None):
     from upright_jax.config import load_config
 
     ap = argparse.ArgumentParser()
-    ap.add_argument("--config", required=True)
+    import paper_common as C
+
+    ap.add_argument("--config", default=None, help="required (--smoke: configs/tiny.py)")
     ap.add_argument("--variant", action="append", default=[], help="overrides, ';'-separated; repeatable")
-    ap.add_argument("--updates", type=int, default=10)
+    ap.add_argument("--updates", type=int, default=None, help="default 10 (--smoke: 1)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     args = ap.parse_args(argv)
+    if args.config is None and not args.smoke:
+        ap.error("the following arguments are required: --config")
+    args.config = args.config or "tiny"
+    args.updates = args.updates or (1 if args.smoke else 10)
+    if args.smoke and not args.json:
+        args.json = os.path.join(C.smoke_out("bench_update"), "bench_update.json")
     rows = []
     for v in [""] + args.variant:
         ov = [o for o in v.split(";") if o]

@@ -126,16 +126,31 @@ def write_calibrations(model_dir: str, fits: dict, meta: dict) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
-    ap.add_argument("--fit-on", nargs="+", default=FIT_ON, metavar="SOURCE:SPLIT")
-    ap.add_argument("--test-on", nargs="+", default=TEST_ON, metavar="SOURCE:SPLIT")
-    ap.add_argument("--modes", nargs="+", default=list(ROTATIONS), choices=list(ROTATIONS))
-    ap.add_argument("--tta", nargs="+", type=int, default=[4, 1])
+    ap.add_argument("--fit-on", nargs="+", default=None, metavar="SOURCE:SPLIT",
+                    help=f"default {' '.join(FIT_ON)} (--smoke: the tiny library's validation split)")
+    ap.add_argument("--test-on", nargs="+", default=None, metavar="SOURCE:SPLIT",
+                    help=f"default {' '.join(TEST_ON)} (--smoke: the tiny library's test split)")
+    ap.add_argument("--modes", nargs="+", default=None, choices=list(ROTATIONS),
+                    help=f"default {' '.join(ROTATIONS)} (--smoke: sphere)")
+    ap.add_argument("--tta", nargs="+", type=int, default=None, help="default 4 1 (--smoke: 1)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--write", action="store_true", help="store the fits as CHECKPOINT/calibration.json")
     ap.add_argument("--stem", default="calibration")
-    ap.add_argument("--results", default=os.path.join(os.path.dirname(HERE), "results"))
+    ap.add_argument("--results", default=None, help="default results/ (--smoke: a temporary folder)")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     args = ap.parse_args(argv)
+    if args.smoke:
+        if args.write and not args.checkpoint:
+            raise SystemExit("error: --smoke --write would write into the shipped model; give --checkpoint (a copy)")
+        args.fit_on = args.fit_on or [f"{C.smoke_data()}:val"]
+        args.test_on = args.test_on or [f"{C.smoke_data()}:test"]
+        args.modes, args.tta = args.modes or ["sphere"], args.tta or [1]
+        args.no_progress = True
+        args.results = args.results or C.smoke_out("calibrate_confidence")
+    args.fit_on, args.test_on = args.fit_on or FIT_ON, args.test_on or TEST_ON
+    args.modes, args.tta = args.modes or list(ROTATIONS), args.tta or [4, 1]
+    args.results = args.results or os.path.join(os.path.dirname(HERE), "results")
     for item in args.fit_on:
         if not item.endswith(":val"):
             raise SystemExit(f"--fit-on {item}: the fit is made on validation splits only")

@@ -30,13 +30,26 @@ def fmt(s):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--members", nargs="+", required=True, help="direction classifiers (model.kind=direction)")
-    ap.add_argument("--on", nargs="+", default=["sh3d:val", "sh3d_partial:val"], metavar="SOURCE:SPLIT")
+    import paper_common as C
+
+    ap.add_argument("--members", nargs="+", default=None,
+                    help="direction classifiers (model.kind=direction); required (--smoke: the shipped one, twice)")
+    ap.add_argument("--on", nargs="+", default=None, metavar="SOURCE:SPLIT",
+                    help="default sh3d:val sh3d_partial:val (--smoke: the tiny procedural library)")
     ap.add_argument("--rotations", nargs="+", default=["sphere"], choices=["hemisphere", "sphere"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--md", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     args = ap.parse_args(argv)
+    if args.members is None and not args.smoke:
+        ap.error("the following arguments are required: --members")
+    if args.smoke:
+        args.members = args.members or [C.shipped("orient")] * 2
+        if not (args.md or args.json):
+            out = C.smoke_out("ensemble_direction")
+            args.md, args.json = os.path.join(out, "ensemble.md"), os.path.join(out, "ensemble.json")
+    args.on = args.on or ([f"{C.smoke_data()}:all"] if args.smoke else ["sh3d:val", "sh3d_partial:val"])
 
     from eval_suite import dataset_for
     from upright_jax.checkpoint import CheckpointError, same_prediction_settings

@@ -66,16 +66,23 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="the agent (default: the shipped assets/models/orient)")
     ap.add_argument("--basenet", default=None, help="a BaseNet run or checkpoint, evaluated on the same samples")
-    ap.add_argument("--on", nargs="+", default=["sh3d:test", "procedural:test", "sh3d_partial:test"],
-                    metavar="SOURCE:SPLIT")
+    ap.add_argument("--on", nargs="+", default=None, metavar="SOURCE:SPLIT",
+                    help="default sh3d:test procedural:test sh3d_partial:test (--smoke: the tiny procedural library)")
     ap.add_argument("--rotations", nargs="+", default=["hemisphere", "sphere"], choices=["hemisphere", "sphere"])
     ap.add_argument("--tta", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-samples", type=int, default=0, help="at most this many clouds a set (0: all)")
     ap.add_argument("--no-stable-pose", action="store_true", help="skip the (host-side, slower) resting-pose guess")
     ap.add_argument("--tag", default=None, help="the output name: results/error_curves_TAG.*")
-    ap.add_argument("--results", default=os.path.join(C.REPO, "results"))
+    ap.add_argument("--results", default=None, help="default results/ (--smoke: a temporary folder)")
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP + "; 8 clouds, one rotation sampler")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.on = args.on or [f"{C.smoke_data()}:all"]
+        args.max_samples = args.max_samples or 8
+        args.rotations = args.rotations[:1]
+    args.on = args.on or ["sh3d:test", "procedural:test", "sh3d_partial:test"]
+    args.results = args.results or (C.smoke_out("error_curves") if args.smoke else os.path.join(C.REPO, "results"))
     from upright_jax.eval import default_checkpoint
 
     t0 = time.time()

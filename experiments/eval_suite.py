@@ -22,7 +22,8 @@ import platform
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path[:0] = [os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.path.dirname(os.path.abspath(__file__))]
+import paper_common as C  # noqa: E402
 from upright_jax.config import save_json_atomic  # noqa: E402
 from upright_jax.data.dataset import atomic_write_text
 from upright_jax.data.sources import get_dataset, named_source
@@ -40,10 +41,11 @@ def fmt(s):
     return f"{s['acc15']:.3f} / {s['acc10']:.3f} / {s['acc5']:.3f}"
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
-    ap.add_argument("--on", nargs="+", required=True, metavar="SOURCE:SPLIT")
+    ap.add_argument("--on", nargs="+", default=None, metavar="SOURCE:SPLIT",
+                    help="required (--smoke: the tiny procedural library, all of it)")
     ap.add_argument("--rotations", nargs="+", default=["hemisphere"], choices=["hemisphere", "sphere", "cube"])
     ap.add_argument("--tta", nargs="+", type=int, default=[1])
     ap.add_argument("--coarse", nargs="+", default=None, choices=list(COARSE_MODES),
@@ -62,7 +64,15 @@ def main():
     ap.add_argument("--per-category", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--md", default=None, help="also write the table as Markdown")
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
+    args = ap.parse_args(argv)
+    if args.on is None and not args.smoke:
+        ap.error("the following arguments are required: --on")
+    if args.smoke:  # the shipped model on the tiny library; the tables to a temporary folder unless given
+        args.on = args.on or [f"{C.smoke_data()}:all"]
+        if not (args.json or args.md):
+            out = C.smoke_out("eval_suite")
+            args.json, args.md = os.path.join(out, "eval_suite.json"), os.path.join(out, "eval_suite.md")
 
     t0 = time.time()
     config, network, env_params, params, ckpt = load_model(args.checkpoint)
@@ -116,7 +126,7 @@ def main():
     took = time.time() - t0
     print(f"total {took:.0f} s")
     md.append("")
-    md.append(f"`python {' '.join(__import__('sys').argv)}` ({took:.0f} s)")
+    md.append(f"`{C.command_line(__file__, argv)}` ({took:.0f} s)")
     if args.json:
         save_json_atomic({"date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs",
                           "checkpoint": os.path.relpath(ckpt), "trained_on": trained_on, "config": config["name"],

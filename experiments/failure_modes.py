@@ -20,17 +20,21 @@ import jax.numpy as jnp
 import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+sys.path[:0] = [REPO, os.path.dirname(os.path.abspath(__file__))]
 
 from upright_jax import env as E  # noqa: E402
 from upright_jax.a2c import rollout  # noqa: E402
-from upright_jax.data.sources import get_dataset  # noqa: E402
+from upright_jax.data.sources import get_dataset, named_source  # noqa: E402
 from upright_jax.eval import draw_sample, evaluate_errors, load_model  # noqa: E402
 
 
-def analyse(checkpoint: str, split: str, which: str, seed: int = 0) -> None:
+def analyse(checkpoint: str, split: str, which: str, seed: int = 0, data: str | None = None) -> dict:
+    """Prints the analysis; returns its numbers (``--json``)."""
     config, network, env_params, params, ckpt = load_model(checkpoint, which)
-    ds = get_dataset(config["data"], progress=False).select_split(split)
+    if config["model"]["kind"] != "actor_critic":
+        raise SystemExit(f"error: {ckpt}: failure_modes needs a turning agent (model.kind = actor_critic)")
+    data_cfg = config["data"] if data is None else named_source(config["data"], data)
+    ds = get_dataset(data_cfg, progress=False).select_split(split)
     n_points = config["env"]["n_points"]
 
     @jax.jit
@@ -64,16 +68,39 @@ def analyse(checkpoint: str, split: str, which: str, seed: int = 0) -> None:
     cats, counts = np.unique(names, return_counts=True)
     order = np.argsort(-counts)
     print("  misses by category: " + ", ".join(f"{cats[i]} {counts[i]}" for i in order))
+    return {"checkpoint": ckpt, "data": ds.source, "split": split, "n": len(ds), "seed": seed,
+            "acc15": float(1 - miss.mean()), "aux_first_acc15": float(np.mean(r["aux_first"] <= 15)),
+            "tilt_edges_deg": edges, "clouds_by_tilt": h_all.tolist(), "misses_by_tilt": h_miss.tolist(),
+            "misses_using_all_steps": int((r["steps"][miss] == env_params.t_max).sum()),
+            "misses_by_category": {str(cats[i]): int(counts[i]) for i in order}}
 
 
-def main():
+def main(argv=None):
+    import paper_common as C
+
     ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", nargs="+", required=True)
-    ap.add_argument("--split", default="val")
+    ap.add_argument("--checkpoint", nargs="+", default=None,
+                    help="required (--smoke: the shipped agent, assets/models/orient_agent)")
+    ap.add_argument("--split", default=None, help="default val (--smoke: all)")
     ap.add_argument("--which", default="best", choices=["best", "latest"])
-    args = ap.parse_args()
-    for c in args.checkpoint:
-        analyse(c, args.split, args.which)
+    ap.add_argument("--data", default=None, metavar="SOURCE",
+                    help="the clouds (data.sources.named_source; default: what the checkpoint trained on; "
+                         "--smoke: the tiny procedural library)")
+    ap.add_argument("--json", default=None, help="also write the numbers here")
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
+    args = ap.parse_args(argv)
+    if args.checkpoint is None and not args.smoke:
+        ap.error("the following arguments are required: --checkpoint")
+    if args.smoke:
+        args.checkpoint = args.checkpoint or [C.shipped("orient_agent")]
+        args.data = args.data or C.smoke_data()
+        args.json = args.json or os.path.join(C.smoke_out("failure_modes"), "failure_modes.json")
+    args.split = args.split or ("all" if args.smoke else "val")
+    out = [analyse(c, args.split, args.which, data=args.data) for c in args.checkpoint]
+    if args.json:
+        from upright_jax.config import save_json_atomic
+
+        save_json_atomic({"header": C.header("failure modes"), "runs": out}, args.json)
 
 
 if __name__ == "__main__":

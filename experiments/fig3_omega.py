@@ -28,7 +28,7 @@ import paper_common as C  # noqa: E402
 
 #: per-run (config, overrides) and default seeds at each size
 SIZES = {
-    "smoke": ("tiny", C.SMOKE + ["env.t_max=20"], [0, 1]),
+    "smoke": ("tiny", C.SMOKE + ["env.t_max=20"], [0]),
     "quick": ("quick", ["oracle.pretrain_updates=400", "train.num_updates=500", "train.time_limit_minutes=2.5",
                         "eval.every=100", "checkpoint.every=250"], [0, 1]),
     "full": ("quick", [], [0, 1, 2]),
@@ -38,7 +38,7 @@ KEYS = ("acc15", "acc10", "acc5")
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--omegas", nargs="+", type=float, default=[float(w) for w in range(1, 11)])
+    ap.add_argument("--omegas", nargs="+", type=float, default=None, help="default: 1 … 10 (--smoke: 4)")
     ap.add_argument("--seeds", nargs="+", type=int, default=None, help="training seeds (default: 2 quick, 3 full)")
     ap.add_argument("--scan", default="complete", choices=list(C.SCAN_TYPES), help="the clouds trained and tested on")
     ap.add_argument("--runs", default=None, help="workdirs (default runs/fig3_omega[_quick])")
@@ -47,6 +47,8 @@ def main(argv=None):
     size, stem, runs = C.sized(args, "fig3_omega")
     cfg, over, seeds = SIZES[size]
     seeds = args.seeds if args.seeds is not None else seeds
+    if args.omegas is None:
+        args.omegas = [4.0] if size == "smoke" else [float(w) for w in range(1, 11)]
     test_name = C.SCAN_SOURCES["procedural"][args.scan]
     t0 = time.time()
     rows = []

@@ -69,6 +69,9 @@ def build_parser():
     p.add_argument("--no-frames", action="store_true", help="skip the keyframe strip")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--smoke", action="store_true",
+                   help="seconds, no real data: procedural bottles only, 2 cases, TTA 1, no keyframe strip unless "
+                        "--frames is given; the results to a temporary folder unless given (what the tests run)")
     return p
 
 
@@ -86,7 +89,18 @@ def _round(v, d=4):
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.smoke:
+        sys.path.insert(0, HERE)
+        import paper_common as C
+
+        args.sets, args.sh3d_root, args.tta, args.no_progress = ["bottles"], "", 1, True
+        args.cases = args.cases or 2
+        if args.frames == parser.get_default("frames"):
+            args.no_frames = True  # never the committed assets/grasp_frames.png
+        if args.out == parser.get_default("out"):
+            args.out = os.path.join(C.smoke_out("grasp_place"), "grasp_place")
     t_start = time.perf_counter()
     progress = not args.no_progress
     ckpt = args.checkpoint or default_checkpoint()

@@ -83,9 +83,19 @@ def main(argv=None) -> int:
     ap.add_argument("data", nargs="?", help="a dataset file (.npz)")
     ap.add_argument("--source", help="instead of a file: a loader name (python -m upright_jax.data build's --source)")
     ap.add_argument("--root", action="append", help="with --source: the collection's folder")
-    ap.add_argument("--n", type=int, default=24)
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--n", type=int, default=None, help="default 24 (--smoke: 4)")
+    ap.add_argument("--out", default=None, help="the PNG; required (--smoke: in a temporary folder)")
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import paper_common as C
+
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.data = a.data or (None if a.source else C.smoke_data())
+        a.out = a.out or os.path.join(C.smoke_out("montage_collection"), "montage.png")
+    if not a.out:
+        ap.error("the following arguments are required: --out")
+    a.n = a.n or (4 if a.smoke else 24)
     try:
         if a.data:
             ds = load_dataset(a.data)

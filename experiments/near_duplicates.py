@@ -35,7 +35,8 @@ import zipfile
 import numpy as np
 from scipy.spatial import cKDTree
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path[:0] = [os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.path.dirname(os.path.abspath(__file__))]
+import paper_common as C  # noqa: E402
 from upright_jax.data.dataset import SPLITS, atomic_write_text, load_dataset, save_dataset  # noqa: E402
 
 
@@ -101,10 +102,10 @@ def model_files(archives: list[str]) -> dict[str, str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("query")
-    ap.add_argument("reference", nargs="+")
-    ap.add_argument("--points", type=int, default=1024)
-    ap.add_argument("--coarse", type=int, default=256)
+    ap.add_argument("query", nargs="?", help="required (--smoke: the tiny library's complete clouds)")
+    ap.add_argument("reference", nargs="*", help="required (--smoke: its partial scans)")
+    ap.add_argument("--points", type=int, default=None, help="default 1024 (--smoke: 64)")
+    ap.add_argument("--coarse", type=int, default=None, help="default 256 (--smoke: 32)")
     ap.add_argument("--top", type=int, default=5)
     ap.add_argument("--tau", type=float, default=1.25,
                     help="a pair is a near-duplicate when its distance is at most tau times the query's own copy's")
@@ -115,7 +116,16 @@ def main(argv=None) -> int:
                     help="write IN (the query collection, or another dataset of the same shapes, e.g. its partial "
                          "scans) without the clouds of the query's near-duplicate names to OUT (repeatable)")
     ap.add_argument("--md", default=None)
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.query = a.query or C.smoke_data()
+        a.reference = a.reference or [C.smoke_data("partial")]
+        a.md = a.md or os.path.join(C.smoke_out("near_duplicates"), "near_duplicates.md")
+    if not a.query or not a.reference:
+        ap.error("the following arguments are required: query, reference")
+    a.points = a.points or (64 if a.smoke else 1024)
+    a.coarse = a.coarse or (32 if a.smoke else 256)
     for src, dst in a.keep_unique:  # before any work
         if os.path.abspath(src) == os.path.abspath(dst):
             raise SystemExit(f"error: {dst}: --keep-unique would write over its input")

@@ -14,7 +14,7 @@ import datetime
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the package, without an install
+sys.path[:0] = [os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.path.dirname(os.path.abspath(__file__))]
 
 import jax
 import jax.numpy as jnp
@@ -48,15 +48,22 @@ def ceiling(sampler, steps, t_max, draws, seed=0, input_frame=False):
     return [float((err <= t).mean()) for t in (15, 10, 5)], [float((ident <= t).mean()) for t in (15, 10, 5)]
 
 
-def main():
+def main(argv=None):
+    import paper_common as C
+
     ap = argparse.ArgumentParser()
-    ap.add_argument("--draws", type=int, default=20000)
+    ap.add_argument("--draws", type=int, default=None, help="default 20000 (--smoke: 64)")
     ap.add_argument("--json", default=None)
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP + "; two of the settings")
+    args = ap.parse_args(argv)
+    settings = [SETTINGS[0], SETTINGS[4]] if args.smoke else SETTINGS
+    args.draws = args.draws or (64 if args.smoke else 20000)
+    if args.smoke and not args.json:
+        args.json = os.path.join(C.smoke_out("oracle_ceiling"), "oracle_ceiling.json")
     print(f"{datetime.date.today()}, {args.draws} draws, greedy oracle within 15°/10°/5°")
     print(f"{'rotations':<11}{'steps':<16}{'t_max':>6}   {'observed-frame (ours)':<24}{'input-frame (release)':<24}{'do nothing':<20}")
     rows = []
-    for sampler, steps, t in SETTINGS:
+    for sampler, steps, t in settings:
         ours, ident = ceiling(sampler, steps, t, args.draws)
         rel, _ = ceiling(sampler, steps, t, args.draws, input_frame=True)
         f = lambda a: " / ".join(f"{x:.3f}" for x in a)

@@ -118,6 +118,20 @@ def test_meshes(loader, roots, max_files: int, only_split: int | None = 2):
     return out
 
 
+def synthetic_meshes(n: int = 3) -> list:
+    """``[(name, category, upright Trimesh)]``: ``n`` simple shapes standing on +Z (a slab, a cone
+    on its base, a post on a wide foot, ...) for smoke runs (``--smoke``), which need no real data."""
+    C = trimesh.creation
+    shapes = [("slab", C.box(extents=(1.0, 0.6, 0.1))), ("cone", C.cone(radius=0.5, height=1.2, sections=24)),
+              ("post", trimesh.util.concatenate([C.box(extents=(0.8, 0.8, 0.1)),
+                                                 C.cylinder(radius=0.08, height=1.0, sections=16,
+                                                            transform=trimesh.transformations.translation_matrix(
+                                                                [0, 0, 0.55]))])),
+              ("bowl", C.annulus(r_min=0.3, r_max=0.5, height=0.3, sections=24))]
+    return [(f"synthetic/{name}{i // len(shapes) or ''}", name, m.copy())
+            for i, (name, m) in ((i, shapes[i % len(shapes)]) for i in range(n))]
+
+
 def seeded_rotation(seed: int, name: str, salt: str = "", kind: str = "sphere") -> np.ndarray:
     """A rotation seeded by ``seed`` and the file's name: uniform over SO(3) (``sphere``), or one of
     the 24 turns between signed axes (``cube``: the file's up lands on an axis of its frame, as
@@ -364,7 +378,7 @@ def write_text(path: str, text: str) -> None:
     atomic_write_text(path, text)
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
     ap.add_argument("--max-files", type=int, default=0, help="at most N meshes per collection (0: all)")
@@ -375,7 +389,7 @@ def main():
                                                                 "sweethome3d.jar"),
                     help="the application's jar (package sweethome3d), for --collections sh3d_default")
     ap.add_argument("--collections", nargs="+", default=["sh3d", "flightgear"],
-                    choices=["sh3d", "flightgear", "sh3d_default"],
+                    choices=["sh3d", "flightgear", "sh3d_default", "synthetic"],
                     help="sh3d, flightgear: their test splits; sh3d_default: every model of Sweet Home 3D's own "
                          "default catalog, a collection no model trained on (calibration pools what is run)")
     ap.add_argument("--fg-root", nargs="+",
@@ -388,12 +402,26 @@ def main():
                     help="how the files are turned: uniformly (sphere, default) or by one of the 24 turns between "
                          "signed axes (cube)")
     ap.add_argument("--axis-aligned", action="store_true", help="run the tool with --axis-aligned")
+    ap.add_argument("--ignore-frame", action="store_true", help="run the tool with --ignore-frame (the files' own "
+                    "frames not taken as evidence)")
     ap.add_argument("--signals", action="store_true", help="also score the confidence's parts (in process)")
     ap.add_argument("--keep", default=None, help="keep the generated files in this folder (default: a temp folder)")
-    ap.add_argument("--out", default=os.path.join(REPO, "results", "orient_files"), help="OUT.md and OUT.json")
-    args = ap.parse_args()
+    ap.add_argument("--out", default=None, help="OUT.md and OUT.json (default results/orient_files; --smoke: a "
+                    "temporary folder)")
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import paper_common as C
+
+    ap.add_argument("--smoke", action="store_true",
+                    help=C.SMOKE_HELP + "; three synthetic meshes (no real files), TTA 1, no speed run")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        if args.collections == ap.get_default("collections"):
+            args.collections = ["synthetic"]
+        args.tta, args.skip_speed = 1, True
+        args.out = args.out or os.path.join(C.smoke_out("orient_files"), "orient_files")
+    args.out = args.out or os.path.join(REPO, "results", "orient_files")
     t_start = time.time()
-    tool_flags = ["--axis-aligned"] if args.axis_aligned else []
+    tool_flags = (["--axis-aligned"] if args.axis_aligned else []) + (["--ignore-frame"] if args.ignore_frame else [])
 
     from upright_jax.data.loaders import load_flightgear, load_sweethome3d
 
@@ -407,7 +435,8 @@ def main():
                                   lambda: test_meshes(load_flightgear, args.fg_root, args.max_files)),
                    "sh3d_default": ("Sweet Home 3D default catalog (never trained on), all", "obj", "sh3dd",
                                     lambda: test_meshes(load_sweethome3d, args.sh3d_default_root, args.max_files,
-                                                        only_split=None))}
+                                                        only_split=None)),
+                   "synthetic": ("synthetic shapes (smoke)", "obj", "syn", lambda: synthetic_meshes(args.max_files or 3))}
     got = {c: collections[c][3]() for c in args.collections}
     print("  " + "; ".join(f"{collections[c][0]}: {len(m)} meshes" for c, m in got.items()), flush=True)
     sets, keys = {}, {}
@@ -426,6 +455,7 @@ def main():
     res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"],
            "tta": args.tta,
            "seed": args.seed, "rotations": args.rotations, "axis_aligned": bool(args.axis_aligned),
+           "ignore_frame": bool(args.ignore_frame), "axis_frame_files": rep["summary"].get("axis_frame"),
            "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
            + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,
            "tool_wall_seconds": wall}

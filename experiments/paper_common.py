@@ -32,7 +32,7 @@ SCAN_LABELS = {"complete": "complete", "partial": "partial", "single": "single s
 #: 2 CPU cores (the ``quick`` recipe cut to 1,600 warm-start + 400 rollout updates, its cosine schedule
 #: over those 2,000; BaseNet's own 8,000 updates, about 3 minutes); ``full``: the configs as they are
 #: (``quick``: 4,800 + 1,200 updates, 27 minutes on 2 cores); ``smoke``: seconds, for the tests.
-SMOKE = ["data.n_shapes=16", "train.num_updates=2", "eval.every=2", "eval.n_val=8", "checkpoint.every=2",
+SMOKE = ["train.num_updates=2", "eval.every=2", "eval.n_val=8", "checkpoint.every=2",
          "log.every=1"]
 AGENT = {
     "smoke": ("tiny", SMOKE),
@@ -47,6 +47,42 @@ BASENET = {
 }
 
 
+#: ``--smoke``'s help, the same in every script: what smoke mode does
+SMOKE_HELP = ("seconds, no real data: tiny sizes on the tiny config's procedural library (configs/tiny.py), "
+              "outputs to a temporary folder unless given; what the tests run (tests/test_smoke.py)")
+
+
+def smoke_data(scan: str = "complete") -> str:
+    """The path of the tiny config's procedural library of one scan type (``configs/tiny.py``: 32
+    shapes of 128 points), built once into the data cache (``data.sources.cache_dir``), the same
+    file the test suite trains on: what a smoke run reads instead of real data."""
+    from upright_jax.config import load_config
+    from upright_jax.data import procedural
+    from upright_jax.data.sources import cache_dir, get_dataset
+
+    d = {**load_config("tiny")["data"], "source": "procedural", "scan": scan, "mixture": []}
+    get_dataset(d, progress=False)
+    key = f"procedural-v{procedural.LIBRARY_VERSION}-{scan}-{d['n_shapes']}-{d['stored_points']}-{d['library_seed']}"
+    path = os.path.join(cache_dir(), key + ".npz")
+    if not os.path.exists(path):
+        raise RuntimeError(f"smoke data: {path} was not written by data.sources.get_dataset; update smoke_data")
+    return path
+
+
+def smoke_out(name: str) -> str:
+    """A fresh temporary folder for a smoke run's outputs (never results/ or assets/), printed."""
+    import tempfile
+
+    d = tempfile.mkdtemp(prefix=f"upright_smoke_{name}_")
+    print(f"smoke run: outputs go to {d}", flush=True)
+    return d
+
+
+def shipped(name: str) -> str:
+    """``assets/models/NAME``: a shipped model, which smoke runs use on tiny data."""
+    return os.path.join(REPO, "assets", "models", name)
+
+
 def size_of(args) -> str:
     """``smoke`` / ``quick`` / ``full`` from a script's ``--smoke`` and ``--quick`` flags."""
     return "smoke" if getattr(args, "smoke", False) else ("quick" if args.quick else "full")
@@ -55,13 +91,12 @@ def size_of(args) -> str:
 def add_size_args(ap) -> None:
     """The options every training experiment shares: the size (``--quick``, the hidden ``--smoke``),
     the evaluation seed and test-set cap, where results go, retraining and the progress bar."""
-    import argparse
-
     ap.add_argument("--seed", type=int, default=0, help="evaluation seed (rotations and points)")
     ap.add_argument("--max-test", type=int, default=0, help="at most this many test clouds a set (0: all)")
     ap.add_argument("--quick", action="store_true", help="the 2-CPU-core setting (about 10 minutes a run)")
-    ap.add_argument("--smoke", action="store_true", help=argparse.SUPPRESS)  # seconds: the tests
-    ap.add_argument("--results", default=os.path.join(REPO, "results"), help="where the tables and plots go")
+    ap.add_argument("--smoke", action="store_true", help=SMOKE_HELP)
+    ap.add_argument("--results", default=None, help="where the tables and plots go (default results/; "
+                    "--smoke: a temporary folder)")
     ap.add_argument("--retrain", action="store_true", help="train again even where a finished run is reused")
     ap.add_argument("--no-progress", action="store_true")
 
@@ -76,7 +111,11 @@ def sized(args, stem: str) -> tuple[str, str, str]:
     ``runs/<name>``)."""
     size = size_of(args)
     name = stem + stem_suffix(size)
-    return size, name, args.runs or os.path.join(REPO, "runs", name)
+    if args.results is None:
+        args.results = smoke_out(name) if size == "smoke" else os.path.join(REPO, "results")
+    runs = args.runs or os.path.join(args.results if size == "smoke" else os.path.join(REPO, "runs"),
+                                     "runs" if size == "smoke" else name)
+    return size, name, runs
 
 
 def machine() -> str:

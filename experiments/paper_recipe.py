@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 import paper_common as C  # noqa: E402
 
 SIZES = {
-    "smoke": (["data.n_shapes=16", "data.stored_points=128", "env.n_points=64", "env.t_max=6", "model.encoder=[16, 32]",
+    "smoke": (["data.n_shapes=32", "data.stored_points=128", "env.n_points=64", "env.t_max=6", "model.encoder=[16, 32]",
                "model.fc=[32]", "model.lstm=16", "train.num_updates=2", "eval.every=1", "eval.n_val=8", "eval.batch=8",
                "log.every=1", "checkpoint.every=2"], 0.0),
     "quick": (["eval.every=100", "checkpoint.every=500"], 10.0),

@@ -86,9 +86,10 @@ def main(argv=None):
                     help="the agent (default: assets/models/orient_agent, the full-sphere agent; its trajectory "
                          "figure needs an agent)")
     ap.add_argument("--basenet", default=None, help="a BaseNet run or checkpoint (the middle row)")
-    ap.add_argument("--on", nargs="+", default=["sh3d:test", "sh3d_partial:test", "sh3d_single:test", "procedural:test"],
-                    metavar="SOURCE:SPLIT", help="one set per scan type")
-    ap.add_argument("--n", type=int, default=6, help="shapes per set")
+    ap.add_argument("--on", nargs="+", default=None, metavar="SOURCE:SPLIT",
+                    help="one set per scan type (default sh3d:test sh3d_partial:test sh3d_single:test procedural:test; "
+                         "--smoke: the tiny procedural library)")
+    ap.add_argument("--n", type=int, default=None, help="shapes per set (default 6, --smoke 2)")
     ap.add_argument("--rotations", default=None, choices=["hemisphere", "sphere"],
                     help="rotation sampler (default: the agent's training sampler; single scans: as scanned)")
     ap.add_argument("--pca-variant", default="pca_greatest_fewer",
@@ -97,8 +98,16 @@ def main(argv=None):
     ap.add_argument("--max-samples", type=int, default=0, help="pick among the first M clouds of a set (0: all)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tag", default=None, help="the output name: results/qualitative_TAG.*")
-    ap.add_argument("--results", default=os.path.join(C.REPO, "results"))
+    ap.add_argument("--results", default=None, help="default results/ (--smoke: a temporary folder)")
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.on = args.on or [f"{C.smoke_data()}:all"]
+        args.max_samples = args.max_samples or 8
+        args.frames = min(args.frames, 3)
+    args.on = args.on or ["sh3d:test", "sh3d_partial:test", "sh3d_single:test", "procedural:test"]
+    args.n = args.n or (2 if args.smoke else 6)
+    args.results = args.results or (C.smoke_out("qualitative") if args.smoke else os.path.join(C.REPO, "results"))
     from upright_jax.eval import pca_baselines
 
     t0 = time.time()

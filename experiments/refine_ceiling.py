@@ -23,7 +23,7 @@ import sys
 import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+sys.path[:0] = [REPO, os.path.dirname(os.path.abspath(__file__))]
 
 
 def main(argv=None) -> int:
@@ -31,12 +31,21 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoint", default=os.path.join(REPO, "assets", "models", "orient_agent"),
                    help="a full-sphere agent (default: assets/models/orient_agent, the agent that was the shipped "
                         "first stage before the direction classifier)")
-    p.add_argument("--on", nargs="+", default=["sh3d:val", "sh3d_partial:val", "procedural:val", "flightgear:all"])
+    p.add_argument("--on", nargs="+", default=None,
+                   help="default sh3d:val sh3d_partial:val procedural:val flightgear:all (--smoke: the tiny library)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch", type=int, default=64)
-    p.add_argument("--md", default=os.path.join(REPO, "results", "refine_ceiling.md"))
-    p.add_argument("--json", default=os.path.join(REPO, "results", "refine_ceiling.json"))
+    p.add_argument("--md", default=None, help="default results/refine_ceiling.md (--smoke: a temporary folder)")
+    p.add_argument("--json", default=None, help="default results/refine_ceiling.json (--smoke: a temporary folder)")
+    import paper_common as C
+
+    p.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     args = p.parse_args(argv)
+    out = C.smoke_out("refine_ceiling") if args.smoke and not (args.md and args.json) else os.path.join(REPO, "results")
+    args.md = args.md or os.path.join(out, "refine_ceiling.md")
+    args.json = args.json or os.path.join(out, "refine_ceiling.json")
+    args.on = args.on or ([f"{C.smoke_data()}:all"] if args.smoke else
+                          ["sh3d:val", "sh3d_partial:val", "procedural:val", "flightgear:all"])
 
     import jax
     import jax.numpy as jnp
@@ -98,7 +107,7 @@ def main(argv=None) -> int:
         lines.append(f"| {item} | {r['n']} | " + " | ".join(f"{r[k]['acc15']:.3f} / {r[k]['acc5']:.3f}" for k in cols)
                      + " |")
     lines += ["", f"`python experiments/refine_ceiling.py --on {' '.join(args.on)}` ({time.time() - t0:.0f} s)"]
-    os.makedirs(os.path.dirname(args.md), exist_ok=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.md)), exist_ok=True)
     def write(tmp):
         with open(tmp, "w") as f:
             f.write("\n".join(lines) + "\n")

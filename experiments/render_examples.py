@@ -13,7 +13,7 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the package, without an install
+sys.path[:0] = [os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.path.dirname(os.path.abspath(__file__))]
 
 import jax
 import jax.numpy as jnp
@@ -26,17 +26,30 @@ from upright_jax.data.sources import get_dataset
 from upright_jax.eval import load_model
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", required=True)
-    ap.add_argument("--data", default=None)
-    ap.add_argument("--split", default="test")
-    ap.add_argument("--n", type=int, default=8)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", required=True)
-    args = ap.parse_args()
+def main(argv=None):
+    import paper_common as C
 
-    config, network, env_params, params, _ = load_model(args.checkpoint)
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--checkpoint", default=None, help="an agent; required (--smoke: assets/models/orient_agent)")
+    ap.add_argument("--data", default=None, help="default: what it trained on (--smoke: the tiny procedural library)")
+    ap.add_argument("--split", default=None, help="default test (--smoke: all)")
+    ap.add_argument("--n", type=int, default=None, help="default 8 (--smoke: 2)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=None, help="the PNG; required (--smoke: in a temporary folder)")
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
+    args = ap.parse_args(argv)
+    if not args.smoke and (args.checkpoint is None or args.out is None):
+        ap.error("the following arguments are required: --checkpoint, --out")
+    if args.smoke:
+        args.checkpoint = args.checkpoint or C.shipped("orient_agent")
+        args.data = args.data or C.smoke_data()
+        args.out = args.out or os.path.join(C.smoke_out("render_examples"), "examples.png")
+    args.split = args.split or ("all" if args.smoke else "test")
+    args.n = args.n or (2 if args.smoke else 8)
+
+    config, network, env_params, params, ckpt = load_model(args.checkpoint)
+    if config["model"]["kind"] != "actor_critic":
+        raise SystemExit(f"error: {ckpt}: render_examples draws an agent's episode (model.kind = actor_critic)")
     data_cfg = dict(config["data"]) if not args.data else {**config["data"], "source": args.data}
     ds = get_dataset(data_cfg, progress=False).select_split(args.split)
     sel = np.linspace(0, len(ds) - 1, args.n).astype(int)

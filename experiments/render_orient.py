@@ -30,7 +30,8 @@ PKGS = os.environ.get("PKGS", "/tmp/pkgs")  # the unpacked Debian packages (READ
 sys.path.insert(0, REPO)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from orient_files import seeded_rotation, test_meshes  # noqa: E402
+import paper_common as C  # noqa: E402
+from orient_files import seeded_rotation, synthetic_meshes, test_meshes  # noqa: E402
 
 from upright_jax.data.dataset import atomic_write  # noqa: E402
 from upright_jax.orient import Orienter  # noqa: E402
@@ -75,11 +76,11 @@ def save_png(fig, path: str, dpi: int) -> None:
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"), suffix=".png")
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="default: the shipped assets/models/orient")
-    ap.add_argument("--n", type=int, default=12)
-    ap.add_argument("--tta", type=int, default=4)
+    ap.add_argument("--n", type=int, default=None, help="default 12 (--smoke: 2)")
+    ap.add_argument("--tta", type=int, default=None, help="default 4 (--smoke: 1)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--sh3d-root", default=os.path.join(PKGS, "sweethome3d-furniture"))
     ap.add_argument("--fg-root", nargs="+",
@@ -89,7 +90,14 @@ def main():
     ap.add_argument("--alternatives", action="store_true", help="the flagged files' outputs and alternatives")
     ap.add_argument("--jar", default=os.path.join(PKGS, "sweethome3d", "usr", "share", "sweethome3d", "sweethome3d.jar"),
                     help="Sweet Home 3D's jar (package sweethome3d), for --alternatives")
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true",
+                    help=C.SMOKE_HELP + "; synthetic meshes instead of the collections (with --alternatives: "
+                         "every file, flagged or not)")
+    args = ap.parse_args(argv)
+    args.n = args.n or (2 if args.smoke else 12)
+    args.tta = args.tta or (1 if args.smoke else 4)
+    if args.smoke:
+        args.out = args.out or os.path.join(C.smoke_out("render_orient"), "orient.png")
     if args.alternatives:
         return render_alternatives(args)
     args.out = args.out or os.path.join(REPO, "assets", "orient_examples.png")
@@ -102,7 +110,7 @@ def main():
     picks = []
     for label, loader, root, k in (("sh3d_mesh", load_sweethome3d, args.sh3d_root, half),
                                    ("fg_mesh", load_flightgear, args.fg_root, args.n - half)):
-        ms = test_meshes(loader, root, 0)
+        ms = synthetic_meshes(4) if args.smoke else test_meshes(loader, root, 0)
         sel = np.linspace(0, len(ms) - 1, k).astype(int) if k else []
         picks += [(label, ms[i]) for i in sel]
     o = Orienter(checkpoint=args.checkpoint, tta=args.tta)
@@ -150,15 +158,21 @@ def render_alternatives(args):
     out_path = args.out or os.path.join(REPO, "assets", "orient_alternatives.png")
     o = Orienter(checkpoint=args.checkpoint, tta=args.tta)
     rows, seen = [], 0
-    for name, cat, m in test_meshes(load_sweethome3d, args.jar, 0, only_split=None):
+    meshes = synthetic_meshes(args.n) if args.smoke else test_meshes(load_sweethome3d, args.jar, 0, only_split=None)
+    for name, cat, m in meshes:
         Q = seeded_rotation(args.seed, name, "sh3dd_mesh")  # as orient_files.py turns them
         tilted = trimesh.Trimesh(m.vertices @ Q.T, m.faces, process=False)
         _, r = o.orient_mesh(tilted)
         seen += 1
-        if r.p_correct is not None and r.p_correct < CHECK_BELOW and r.alternatives:
+        flagged = r.p_correct is not None and r.p_correct < CHECK_BELOW
+        if (flagged or args.smoke) and r.alternatives:
             rows.append((name, cat, tilted, Q[:, 2], r))
         if len(rows) == args.n:
             break
+    if not rows:
+        print(f"no file of the {seen} has alternatives{' and is flagged to check' if not args.smoke else ''}; "
+              f"nothing drawn, {out_path} not written")
+        return
     cols = 1 + max(len(r.alternatives) for *_, r in rows)
     fig = plt.figure(figsize=(2.3 * cols, 2.3 * len(rows) + 0.6))
     found = 0

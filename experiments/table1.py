@@ -64,7 +64,8 @@ def available(name: str) -> bool:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--source", default="procedural", choices=sorted(C.SCAN_SOURCES))
-    ap.add_argument("--scans", nargs="+", default=list(C.SCAN_TYPES), choices=list(C.SCAN_TYPES))
+    ap.add_argument("--scans", nargs="+", default=None, choices=list(C.SCAN_TYPES),
+                    help="default: all three (--smoke: complete)")
     ap.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
     ap.add_argument("--also-test", nargs="*", default=None, metavar="SOURCE",
                     help="more test sets (default for --source procedural: sh3d sh3d_partial sh3d_single, "
@@ -83,6 +84,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.tta < 1:
         ap.error(f"--tta must be at least 1, not {args.tta}")
+    if args.scans is None:
+        args.scans = ["complete"] if args.smoke else list(C.SCAN_TYPES)
     size, stem, runs = C.sized(args, f"table1_{args.source}" + (f"_{args.tag}" if args.tag else ""))
     stem += (f"_tta{args.tta}" if args.tta > 1 else "") + ("_val" if args.split == "val" else "")
     also = args.also_test if args.also_test is not None else (

@@ -43,11 +43,14 @@ PAPER = {"decreased": (0.910, 0.866, 0.623), "multiple": (0.927, 0.891, 0.754), 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--source", default="procedural", choices=sorted(C.SCAN_SOURCES))
-    ap.add_argument("--only", nargs="+", default=list(STRATEGIES), choices=list(STRATEGIES))
+    ap.add_argument("--only", nargs="+", default=None, choices=list(STRATEGIES),
+                    help="default: all three (--smoke: decreased)")
     ap.add_argument("--runs", default=None, help="workdirs (default runs/table3_SOURCE[_quick])")
     C.add_size_args(ap)
     args = ap.parse_args(argv)
     size, stem, runs = C.sized(args, f"table3_{args.source}")
+    if args.only is None:
+        args.only = ["decreased"] if size == "smoke" else list(STRATEGIES)
     cfg, over = C.AGENT[size]
     if size == "smoke":
         over = over + ["env.t_max=20"]  # the schedule spans 20 steps

@@ -60,15 +60,19 @@ def modes(p: np.ndarray, grid: np.ndarray, k: int, separation_deg: float) -> lis
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--checkpoint", default=None, help="a direction classifier (default: the shipped one)")
-    ap.add_argument("--on", nargs="+", default=["sh3d:val", "sh3d_partial:val"], metavar="SOURCE:SPLIT")
+    ap.add_argument("--on", nargs="+", default=None, metavar="SOURCE:SPLIT",
+                    help="default sh3d:val sh3d_partial:val (--smoke: the tiny procedural library)")
     ap.add_argument("--rotations", default="sphere", choices=["hemisphere", "sphere"])
     ap.add_argument("--weights", nargs="+", type=float, default=[0.0, 0.25, 0.5, 1.0, 2.0, 4.0])
     ap.add_argument("--k", nargs="+", type=int, default=[2, 3], help="how many modes the tie-breaker chooses among")
     ap.add_argument("--separation", type=float, default=45.0, help="degrees between two modes")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--results", default=os.path.join(C.REPO, "results"))
+    ap.add_argument("--results", default=None, help="default results/ (--smoke: a temporary folder)")
     ap.add_argument("--stem", default="tiebreak_direction_val")
+    ap.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
     args = ap.parse_args(argv)
+    args.on = args.on or ([f"{C.smoke_data()}:all"] if args.smoke else ["sh3d:val", "sh3d_partial:val"])
+    args.results = args.results or (C.smoke_out("tiebreak") if args.smoke else os.path.join(C.REPO, "results"))
 
     import jax
     import jax.numpy as jnp

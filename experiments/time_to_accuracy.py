@@ -40,7 +40,7 @@ import sys
 import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, REPO)
+sys.path[:0] = [REPO, os.path.dirname(os.path.abspath(__file__))]
 
 from upright_jax.config import ConfigError, load_config, save_json_atomic  # noqa: E402
 from upright_jax.train import check_workdir, read_metrics  # noqa: E402
@@ -48,6 +48,8 @@ from upright_jax.train import check_workdir, read_metrics  # noqa: E402
 THRESHOLDS = (0.80, 0.90)  # within 15°
 KEEP_ALL = 100_000  # checkpoint.keep that keeps every save of a run
 QUICK = {"minutes": 3.0, "overrides": ["eval.every=50"]}
+#: ``--smoke``: configs/tiny.py for 2 updates, a validation and a checkpoint at each
+SMOKE = {"configs": ["tiny"], "overrides": ["train.num_updates=2", "eval.every=1", "checkpoint.every=1"]}
 
 
 def first_time(curve: list[dict], key: str, level: float):
@@ -222,9 +224,25 @@ def main(argv=None) -> int:
                     help="also validate every kept checkpoint on these sets after training (default %(default)s; "
                          "none: off)")
     ap.add_argument("--val-repeats", type=int, default=4, help="rotations a cloud on --also-val sets (default 4)")
+    import paper_common as C
+
+    ap.add_argument("--smoke", action="store_true",
+                    help=C.SMOKE_HELP + f"; {' '.join(SMOKE['configs'])} with {' '.join(SMOKE['overrides'])}, "
+                         "--also-val on the tiny library, runs and results in the temporary folder")
     args = ap.parse_args(argv)
 
     overrides = list(args.override)
+    if args.smoke:
+        if args.configs == ap.get_default("configs"):
+            args.configs = SMOKE["configs"]
+        overrides = SMOKE["overrides"] + overrides
+        if args.also_val == ap.get_default("also_val"):
+            args.also_val = [f"{C.smoke_data()}:all"]
+        args.val_repeats = 1
+        if args.out == ap.get_default("out") or args.workdir == ap.get_default("workdir"):
+            tmp = C.smoke_out("time_to_accuracy")
+            args.out = os.path.join(tmp, "time_to_accuracy") if args.out == ap.get_default("out") else args.out
+            args.workdir = os.path.join(tmp, "runs") if args.workdir == ap.get_default("workdir") else args.workdir
     minutes = args.minutes
     out = args.out
     if args.quick:

@@ -1,8 +1,7 @@
 """The paper-experiment scripts (issue 11): the step schedule reaches the trainer, and the two
 evaluation-only scripts (error curves, qualitative figures) run end to end on a tiny checkpoint and
-agree with the evaluation.  The training scripts (table1, table3, fig3_omega, paper_recipe) take
-20–40 s each even at their hidden ``--smoke`` size (one compile per trained model) and are not run
-here."""
+agree with the evaluation.  Every script's ``--smoke`` run, the training scripts (table1, table3,
+fig3_omega, paper_recipe) included, is in tests/test_smoke.py."""
 
 import json
 import os
