@@ -53,7 +53,7 @@ def select(ds, split: str, max_shapes: int, seed: int):
 
 
 def load_prepared(item: str, classifier, max_shapes: int, seed: int, rotations: str = "sphere",
-                  refresh: bool = False, ds=None) -> dict:
+                  refresh: bool = False, ds=None, agent=None) -> dict:
     """The prepared collection (``candidates.prepare``) of ``NAME[:SPLIT]``, from the cache when it
     is there: its candidates, features, grades and baselines, and its shapes' names, splits and
     categories."""
@@ -65,12 +65,24 @@ def load_prepared(item: str, classifier, max_shapes: int, seed: int, rotations: 
     path = os.path.join(CACHE, key + ".pkl")
     if ds is None and not refresh and os.path.exists(path):
         with open(path, "rb") as f:
-            return pickle.load(f)
+            out = pickle.load(f)
+        if agent is None or "xa" in out:
+            return out
+        d = select(load_dataset(resolve_source(name)), split, max_shapes, seed)
+        turned, _ = C.turn_collection(d.points, d.up, seed, rotations=rotations)
+        out["xa"] = C.agent_columns(turned, out["ups"], agent, seed, progress=key + " agent")
+        with open(path + ".tmp", "wb") as f:
+            pickle.dump(out, f)
+        os.replace(path + ".tmp", path)
+        return out
     full = ds if ds is not None else load_dataset(resolve_source(name))
     if full.prerotated:
         raise SystemExit(f"error: {item}: pre-rotated scans have no stored up frame; use complete or partial clouds")
     d = select(full, split, max_shapes, seed)
     out = C.prepare(d.points, d.up, classifier, seed=seed, rotations=rotations, progress=key)
+    if agent is not None:
+        turned, _ = C.turn_collection(d.points, d.up, seed, rotations=rotations)
+        out["xa"] = C.agent_columns(turned, out["ups"], agent, seed, progress=key + " agent")
     out.update(name=key, item=item, scan="partial" if "partial" in os.path.basename(name) else "complete",
                names=[str(n) for n in d.name], split=np.asarray(d.split), category=np.asarray(d.category),
                category_names=[str(c) for c in d.category_names], data=d.source)

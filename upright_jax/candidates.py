@@ -298,6 +298,28 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
     return x.astype(np.float32)
 
 
+#: the hemisphere agent's first look at the cloud turned so that the candidate is up (``AgentCheck``):
+#: its auxiliary head's tilt from +z, its critic's value and its probability of stopping there
+AGENT_FEATURES = ("agent_tilt", "agent_value", "agent_stop")
+#: features ranked within each shape's candidates (``augment``): 0 for the largest, 1 for the smallest
+RANKED = ("margin", "tip_deg", "support_area", "com_height", "base_frac", "base_frac5", "above_frac", "sym_mirror",
+          "sym_rot", "model_mass", "hull_area", "top_frac", "height_ratio")
+ALL_FEATURES = FEATURES + AGENT_FEATURES + tuple(f"{f}_order" for f in RANKED)
+
+
+def augment(x: np.ndarray) -> np.ndarray:
+    """One shape's features (C, len(FEATURES)), with or without the agent's (C, 3) after them
+    (missing: NaN), and each ``RANKED`` feature's place among its candidates appended
+    (C, len(ALL_FEATURES)): the ranker compares candidates of one shape."""
+    x = np.asarray(x, np.float64)
+    c = len(x)
+    if x.shape[1] == len(FEATURES):
+        x = np.concatenate([x, np.full((c, len(AGENT_FEATURES)), np.nan)], axis=1)
+    cols = [FEATURES.index(f) for f in RANKED]
+    order = np.argsort(np.argsort(-x[:, cols], axis=0, kind="stable"), axis=0, kind="stable")
+    return np.concatenate([x, order / max(c - 1, 1)], axis=1)
+
+
 def relevance(ups: np.ndarray, true_up: np.ndarray) -> np.ndarray:
     """(C,) int grades of each candidate against the truth: 3 within 5°, 2 within 10°, 1 within
     15°, else 0."""
@@ -360,6 +382,44 @@ class ClassifierDistribution:
         return tuple(np.concatenate([o[i] for o in outs]) for i in range(4))
 
 
+class AgentCheck:
+    """The hemisphere agent (default ``assets/models/orient_tilted``) looking once at a cloud turned
+    so that each candidate is +z (the smallest turn), from a fresh LSTM state: ``__call__(cloud
+    (n, 3), ups (C, 3)) → (C, 3)``: its auxiliary up head's angle from +z (degrees), its critic's
+    value and its policy's probability of the stop action (``AGENT_FEATURES``)."""
+
+    def __init__(self, checkpoint: str = "assets/models/orient_tilted", pad: int = MAX_CANDIDATES):
+        import functools
+
+        import jax
+
+        from .eval import load_model
+
+        self.config, self.network, env, self.params, self.checkpoint = load_model(checkpoint)
+        if self.config["model"]["kind"] != "actor_critic":
+            raise ValueError(f"{self.checkpoint}: not an actor-critic agent")
+        self.n_points, self.pad, stop = int(self.config["env"]["n_points"]), int(pad), int(env.stop_action)
+        self._fn = jax.jit(functools.partial(self._run, self.network, stop))
+
+    @staticmethod
+    def _run(network, stop, params, pts):
+        import jax
+        import jax.numpy as jnp
+
+        _, logits, value, up = network.apply(params, network.initial_carry(pts.shape[0]), pts)
+        tilt = jnp.degrees(jnp.arccos(jnp.clip(up[:, 2], -1.0, 1.0)))
+        return jnp.stack([tilt, value, jax.nn.softmax(logits, -1)[:, stop]], -1)
+
+    def __call__(self, cloud: np.ndarray, ups: np.ndarray) -> np.ndarray:
+        import jax.numpy as jnp
+
+        from .orient.geometry import rotation_to
+
+        c = np.asarray(cloud, np.float64)
+        turned = np.stack([c @ rotation_to(u, "z").T for u in ups] + [c] * (self.pad - len(ups))).astype(np.float32)
+        return np.asarray(self._fn(self.params, jnp.asarray(turned)))[: len(ups)]
+
+
 def model_inputs(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` of a cloud's points, centred and scaled to unit radius (what the classifier sees)."""
     p = np.asarray(points)
@@ -370,14 +430,15 @@ def model_inputs(points: np.ndarray, n: int, rng: np.random.Generator) -> np.nda
 
 
 class Ranker:
-    """A listwise ranker over each shape's candidates: LightGBM's ``lambdarank`` on ``FEATURES``
-    (or the subset named by ``features``), seeded and deterministic (one thread, fixed row order).
-    ``fit(X, grades, group)``: ``group`` the number of candidates of each shape, in order."""
+    """A listwise ranker over each shape's candidates: LightGBM's ``lambdarank`` on
+    ``ALL_FEATURES`` (``augment``; or the subset named by ``features``), seeded and deterministic
+    (one thread, fixed row order).  ``fit(X, grades, group)``: X (rows, len(FEATURES)), ``group``
+    the number of candidates of each shape, in order; ``score(X)``: one shape's candidates."""
 
-    def __init__(self, seed: int = 0, n_estimators: int = 300, features=FEATURES, **params):
+    def __init__(self, seed: int = 0, n_estimators: int = 300, features=ALL_FEATURES, **params):
         self.seed, self.n_estimators = int(seed), int(n_estimators)
         self.features = tuple(features)
-        self._cols = [FEATURES.index(f) for f in self.features]
+        self._cols = [ALL_FEATURES.index(f) for f in self.features]
         self.params = dict(learning_rate=0.05, num_leaves=15, min_child_samples=20, subsample=0.8, subsample_freq=1,
                            colsample_bytree=0.8, reg_lambda=1.0, **params)
         self.model = None
@@ -391,13 +452,16 @@ class Ranker:
 
     def fit(self, x: np.ndarray, grades: np.ndarray, group) -> "Ranker":
         self.model = self._make()
-        self.model.fit(np.asarray(x, np.float64)[:, self._cols], np.asarray(grades, np.int32), group=list(group))
+        starts = np.concatenate([[0], np.cumsum(group)[:-1]]).astype(int)
+        xa = np.concatenate([augment(x[s: s + n]) for s, n in zip(starts, group)])
+        self.model.fit(xa[:, self._cols], np.asarray(grades, np.int32), group=list(group))
         return self
 
     def score(self, x: np.ndarray) -> np.ndarray:
+        """The scores of one shape's candidates (C, len(FEATURES))."""
         if self.model is None:
             raise RuntimeError("Ranker.score before fit or load")
-        return np.asarray(self.model.predict(np.asarray(x, np.float64)[:, self._cols], num_threads=1))
+        return np.asarray(self.model.predict(augment(x)[:, self._cols], num_threads=1))
 
     def importances(self) -> dict:
         """Total gain of each feature's splits, as a share of all."""
@@ -455,6 +519,31 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def turn_collection(points, up, seed: int = 0, max_points: int = 2048, rotations: str = "sphere"):
+    """Each shape's cloud turned by its own rotation (``sphere``: uniform, from ``default_rng([seed,
+    i])``; ``none``: as stored), at most ``max_points`` of its points: ``(clouds, true ups (S, 3))``."""
+    turned, true = [], []
+    for i in range(len(points)):
+        rng = np.random.default_rng([seed, i])
+        R = random_rotation(rng) if rotations == "sphere" else np.eye(3)
+        p = np.asarray(points[i], np.float64)
+        if len(p) > max_points:
+            p = p[rng.choice(len(p), size=max_points, replace=False)]
+        turned.append(p @ R.T)
+        true.append(R @ unit(up[i]))
+    return turned, np.asarray(true)
+
+
+def agent_columns(turned: list, ups: list, agent, seed: int = 0, progress: str | None = None) -> list:
+    """``AgentCheck`` on each turned cloud's candidates: a list of (C_i, 3)."""
+    from tqdm import tqdm
+
+    rng = np.random.default_rng([seed, 10**6 + 1])
+    it = range(len(turned)) if progress is None else tqdm(range(len(turned)), desc=progress, unit="shape",
+                                                         dynamic_ncols=True)
+    return [agent(model_inputs(turned[i], agent.n_points, rng), ups[i]) for i in it]
+
+
 def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, max_points: int = 2048,
             rotations: str = "sphere", sources=SOURCES, features: bool = True, baselines: bool = True,
             progress: str | None = None) -> dict:
@@ -465,19 +554,9 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
     "identity", "pca_*", "resting_face" (S, 3)}``."""
     from tqdm import tqdm
 
-    from .eval import stable_pose_up
-
     s_n = len(points)
-    turned, true = [], []
-    for i in range(s_n):
-        rng = np.random.default_rng([seed, i])
-        R = random_rotation(rng) if rotations == "sphere" else np.eye(3)
-        p = np.asarray(points[i], np.float64)
-        if len(p) > max_points:
-            p = p[rng.choice(len(p), size=max_points, replace=False)]
-        turned.append(p @ R.T)
-        true.append(R @ unit(up[i]))
-    out = {"true": np.asarray(true), "ups": [], "x": [], "grade": [], "tags": []}
+    turned, true = turn_collection(points, up, seed, max_points, rotations)
+    out = {"true": true, "ups": [], "x": [], "grade": [], "tags": []}
     dist = None
     if classifier is not None:
         rng = np.random.default_rng([seed, 10**6])
@@ -504,7 +583,12 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
                 more = np.sign((c @ a > 0).mean() - 0.5 + 1e-6)
                 base[f"pca_{name}_more"].append(a * more)
                 base[f"pca_{name}_fewer"].append(-a * more)
-            base["resting_face"].append(resting_face(ups, out["x"][-1]) if features else stable_pose_up(c))
+            if features:
+                base["resting_face"].append(resting_face(ups, out["x"][-1]))
+            else:
+                from .eval import stable_pose_up
+
+                base["resting_face"].append(stable_pose_up(c))
     out.update({k: np.asarray(v) for k, v in base.items()})
     return out
 
@@ -531,3 +615,72 @@ def bootstrap_ci(hits: np.ndarray, n_boot: int = 2000, seed: int = 0) -> list[fl
     rng = np.random.default_rng(seed)
     m = h[rng.integers(0, len(h), size=(n_boot, len(h)))].mean(1)
     return [float(np.percentile(m, 2.5)), float(np.percentile(m, 97.5))]
+
+
+# ----------------------------------------------------------------------------- the orient tool's predictor
+
+#: where a ranker fitted on every collection's train split is saved (``cross_collection --save-ranker``)
+DEFAULT_RANKER = "assets/models/candidates/ranker.txt"
+
+
+class CandidatePredictor:
+    """The candidates and their ranker as an orient-tool predictor (``orient.predict``'s protocol):
+    ``(B, K, n, 3)`` clouds → ``up`` (the best candidate of copy 0), ``confidence`` (its share of the
+    softmax of the scores), ``steps`` (0), and the next candidates as ``alt_ups`` (B, 1, A, 3) /
+    ``alt_mass``.  ``set_coarse("input_axes")`` (``--axis-aligned``) ranks the six signed axes of
+    the input frame; ``"axis_upper"`` (``--roughly-upright``) keeps the candidates in the upper half.
+    ``checkpoint`` is the ranker's folder (its ``calibration.json``, if any, calibrates the
+    confidence); ``classifier``: the direction classifier whose modes and mass are candidates and
+    features (default: the shipped one)."""
+
+    kind = "candidates"
+
+    def __init__(self, ranker: str = DEFAULT_RANKER, classifier: str | None = None, n_points: int = 1024,
+                 alternatives: int = 2, seed: int = 0):
+        import os
+
+        self.ranker = Ranker.load(ranker)
+        self.classifier = ClassifierDistribution(classifier)
+        self.n_points, self.tta, self.alternatives, self.seed = int(n_points), 1, int(alternatives), int(seed)
+        self.checkpoint = os.path.dirname(os.path.abspath(ranker))
+        self.coarse, self.model, self.rotations = "none", self, "sphere"
+
+    def axes_coarse(self) -> str:
+        return "input_axes"
+
+    def upper_half_coarse(self) -> str:
+        return "axis_upper"
+
+    def set_coarse(self, coarse: str) -> None:
+        self.coarse = coarse
+
+    def rank(self, points: np.ndarray, dist=None, modes=None):
+        """``(ups (C, 3), probabilities (C,))`` of one cloud's candidates, best first."""
+        if self.coarse == "input_axes":
+            ups, tags = np.concatenate([np.eye(3), -np.eye(3)]), [{} for _ in range(6)]
+        else:
+            ups, tags = candidate_ups(points, modes)
+            if self.coarse == "axis_upper":
+                keep = ups[:, 2] >= 0.0
+                ups, tags = (ups[keep], [t for t, k in zip(tags, keep) if k]) if keep.any() else (np.eye(3)[2:], [{}])
+        s = self.ranker.score(candidate_features(points, ups, tags, dist))
+        order = np.argsort(-s, kind="stable")
+        return ups[order], shape_softmax(s)[order]
+
+    def __call__(self, clouds):
+        clouds = np.asarray(clouds, np.float32)
+        rng = np.random.default_rng(self.seed)
+        dirs, prob, mu, mm = self.classifier(np.stack([model_inputs(c[0], self.classifier.n_points, rng)
+                                                       for c in clouds]))
+        a = max(self.alternatives, 1)
+        up, conf, alt, am = [], [], np.zeros((len(clouds), 1, a, 3)), np.zeros((len(clouds), 1, a))
+        for i, c in enumerate(clouds):
+            u, p = self.rank(c[0], (dirs[i], prob[i]), (mu[i], mm[i]))
+            up.append(u[0])
+            conf.append(p[0])
+            k = min(a, len(u) - 1)
+            alt[i, 0, :k], am[i, 0, :k] = u[1: 1 + k], p[1: 1 + k]
+        out = {"up": np.asarray(up), "confidence": np.asarray(conf), "steps": np.zeros(len(clouds), np.int32)}
+        if self.alternatives:
+            out.update(alt_ups=alt, alt_mass=am)
+        return out
