@@ -134,22 +134,27 @@ def _orient_files_rows(doc: dict, with_alt: bool = True) -> list[list[str]]:
     return rows
 
 
+def _flagged(doc: dict) -> str:
+    f = doc.get("flagged")
+    if not f:
+        return ""
+    return (f"Of the {f['n']} of {f['of']} files the tool flags to check (`p_correct` < 0.5), the answer is right for "
+            f"{f3(f['answer_acc15'])} and the answer or an alternative for {f3(f['with_alternatives_acc15'])}.")
+
+
 def orient_any_pose() -> str:
-    docs = [("orient_files_sh3d_default.json", load("orient_files_sh3d_default.json")),
-            ("orient_files_alternatives.json", load("orient_files_alternatives.json"))]
-    rows = []
-    for _, d in docs:
-        rows += _orient_files_rows(d)
-    d0 = docs[0][1]
+    f = "orient_files_sphere_default.json"
+    d = load(f)
     return "\n".join([
         f"Files turned by uniform random rotations (upside down included), through the command line, "
-        f"the default model, TTA {d0.get('tta')}; right = within 15° of the true up.",
+        f"the default model, TTA {d.get('tta')}; right = within 15° of the true up.",
         "",
-        table(["files", "n", "right", "right or an alternative", "do nothing", "best PCA axis"], rows),
+        table(["files", "n", "right", "right or an alternative", "do nothing", "best PCA axis"], _orient_files_rows(d)),
         "",
-        "The oracle of this output space is 1.000 on these shapes (`results/unseen_sh3d_default_orient.json`).",
+        _flagged(d) + f" The file's own frame was taken as evidence for {d.get('axis_frame_files')} of them. The "
+        "oracle of this output space is 1.000 on these shapes (`results/unseen_sh3d_default_orient.json`).",
         "",
-        *[provenance(d, [f]) for f, d in docs]])
+        provenance(d, [f])])
 
 
 def _eval_suite_rows(doc: dict, label=None) -> list[list[str]]:
@@ -175,15 +180,18 @@ def orient_roughly_upright() -> str:
 
 
 def orient_axis_aligned() -> str:
-    f = "orient_files_axis_aligned.json"
-    d = load(f)
-    return "\n".join([
-        "Files whose up is one of the six signed axes of their own frame (exported with another up "
-        "convention, or lying on a side), turned by the 24 rotations between axes, `--axis-aligned`:",
-        "",
-        table(["files", "n", "exact", "exact or an alternative", "do nothing", "best PCA axis"], _orient_files_rows(d)),
-        "",
-        provenance(d, [f])])
+    out = ["Files in their stored frame (up is one of their six signed axes: exported with another up convention, "
+           "on a side or upside down), turned by the 24 rotations between axes. By default the tool takes such a "
+           "frame as evidence and chooses among the axes (the report's `axis_frame`); `--axis-aligned` says so "
+           "for every file.", ""]
+    for f, what in (("orient_files_cube_default.json", "default mode"),
+                    ("orient_files_axis_aligned.json", "`--axis-aligned`")):
+        d = load(f)
+        note = f" (frame evidence for {d['axis_frame_files']} of the files)" if d.get("axis_frame_files") is not None else ""
+        out += [f"**{what}**{note}:", "",
+                table(["files", "n", "right", "right or an alternative", "do nothing", "best PCA axis"],
+                      _orient_files_rows(d)), "", provenance(d, [f]), ""]
+    return "\n".join(out).rstrip()
 
 
 def cross_collection() -> str:

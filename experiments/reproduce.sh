@@ -307,6 +307,10 @@ python experiments/ambiguity.py --on sh3d_default:all --out results/ambiguity_sh
 python experiments/orient_files.py --collections sh3d_default --skip-speed --out results/orient_files_sh3d_default
 # the tool's alternatives (its next answers) on the test splits' files (the default catalog's run above has them too)
 python experiments/orient_files.py --out results/orient_files_alternatives
+# files as they come (issue 31, point 5): the default mode takes a file's own frame as evidence; in stored frames turned
+# between signed axes, and under uniform rotations (where it should change nothing), on the three file collections
+python experiments/orient_files.py --rotations cube --collections sh3d flightgear sh3d_default --skip-speed --out results/orient_files_cube_default
+python experiments/orient_files.py --rotations sphere --collections sh3d flightgear sh3d_default --skip-speed --out results/orient_files_sphere_default
 python experiments/render_orient.py --alternatives --n 6
 # is furniture validation limited by the number of training shapes? (its rule and amendments first: results/data_size_rule.md)
 python -m upright_jax.data subset data/sh3d.npz --train-fraction 0.5 --out data/sh3d_half.npz
