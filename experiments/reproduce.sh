@@ -324,3 +324,12 @@ python experiments/ablate_orient.py --config configs/orient_local.py --reference
 python experiments/ablate_orient.py --config configs/orient_local.py --reference runs/orient_local --stop 4000 \
   --only procedural_only --workdir runs/ablate_local --out ablation_local_no_furniture
 # full settings (a GPU or a long run): the same commands without --quick; paper_recipe then trains 120 minutes
+# issue 31: candidate ups (hull planes, principal axes, the classifier's modes) and a learned ranker, leave one collection out
+# (the data/*.npz of the seven collections first; cand_proc: a procedural library only trained on)
+python -m upright_jax.data build --source procedural --n-shapes 400 --n-points 2048 --quiet --out data/cand_proc.npz
+python -m upright_jax.data build --source procedural --scan partial --n-shapes 400 --n-points 1024 --quiet --out data/cand_proc_partial.npz
+python experiments/candidate_coverage.py --on data/cand_proc.npz data/cand_proc_partial.npz --max-shapes 300 --out runs/candidates/coverage_proc
+python experiments/candidate_coverage.py --on sh3d sh3d_partial sh3d_default sh3d_default_partial flightgear flightgear_partial \
+  zeroad zeroad_partial warzone warzone_partial megaglest megaglest_partial kicad kicad_partial --max-shapes 300 --out results/candidate_coverage
+python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
+  --train-only cand_proc --agent --n-estimators 200 --out results/cross_collection

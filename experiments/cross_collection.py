@@ -1,0 +1,297 @@
+"""Leave one collection out (issue 31, points 1 and 3): for each collection, the candidate ranker
+(``upright_jax.candidates.Ranker``) trained on the train splits of all the others, tested on all of
+it, complete clouds and partial scans, each shape under its own uniform rotation; beside do
+nothing, the best principal axis, the hull's resting face, the shipped model today (its answer, TTA
+1) and the geometric ceiling (``experiments/ambiguity.py``, where measured).
+
+    python experiments/candidate_coverage.py --on sh3d sh3d_partial ... --max-shapes 300   # caches first
+    python experiments/cross_collection.py --collections sh3d flightgear zeroad sh3d_default \
+        --train-only cand_proc --max-shapes 300 --out results/cross_collection
+
+A collection ``NAME`` is ``data/NAME.npz`` (complete) and ``data/NAME_partial.npz`` (partial, where
+it exists); ``--train-only`` collections are only ever trained on.  The shipped classifier trained
+on the train splits of sh3d, zeroad and the procedural library: on those its features are of kinds
+it has seen, so their rows also give the figures on their val and test splits alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import glob
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from candidate_coverage import commit, load_prepared  # noqa: E402
+from upright_jax import candidates as C  # noqa: E402
+
+#: the collections the shipped classifier trained on (train splits)
+SHIPPED_TRAINED_ON = ("sh3d", "zeroad", "procedural", "cand_proc")
+MODEL_FEATURES = ("model_mass", "model_logmass", "model_rank", "model_max", "is_model", "mass_rel")
+GEOMETRY_FEATURES = tuple(f for f in C.ALL_FEATURES
+                          if f not in MODEL_FEATURES + C.AGENT_FEATURES and f != "model_mass_order")
+
+
+class LazyClassifier:
+    """``candidates.ClassifierDistribution``, loaded on first use."""
+
+    _clf = None
+
+    def _get(self):
+        if self._clf is None:
+            self._clf = C.ClassifierDistribution()
+        return self._clf
+
+    @property
+    def n_points(self):
+        return self._get().n_points
+
+    def __call__(self, clouds):
+        return self._get()(clouds)
+
+
+def shipped_saw(item: str) -> bool:
+    """Whether the shipped classifier trained on this collection's train split."""
+    base = os.path.basename(item.split(":")[0]).removesuffix(".npz").removesuffix("_partial")
+    return base in SHIPPED_TRAINED_ON or base.startswith(("procedural", "cand_proc"))
+
+
+def acc(err, t):
+    return float((np.asarray(err) <= t).mean()) if len(err) else float("nan")
+
+
+def stack(preps, mask_fn):
+    """Features, grades and group sizes of the shapes ``mask_fn(prep)`` keeps, over several
+    prepared collections."""
+    xs, gs, groups, names = [], [], [], []
+    for p in preps:
+        keep = mask_fn(p)
+        for i in np.flatnonzero(keep):
+            if len(p["x"][i]):
+                xs.append(p["x"][i])
+                gs.append(p["grade"][i])
+                groups.append(len(p["x"][i]))
+                names.append(p["names"][i])
+    return np.concatenate(xs), np.concatenate(gs), np.asarray(groups), names
+
+
+def choose(ranker, p):
+    """The ranker's answer for each shape of a prepared collection, the softmax mass of its top
+    candidate, and its next candidates."""
+    ups, conf, alts = [], [], []
+    for x, u in zip(p["x"], p["ups"]):
+        s = ranker.score(x)
+        order = np.argsort(-s, kind="stable")
+        ups.append(u[order[0]])
+        conf.append(float(C.shape_softmax(s)[order[0]]))
+        alts.append(u[order[1:3]])
+    return np.asarray(ups), np.asarray(conf), alts
+
+
+def ceilings() -> dict:
+    """The geometric ceiling (τ = 1.25) of every collection ``results/ambiguity*.json`` measured,
+    by source name (the last file measured wins)."""
+    out = {}
+    for path in sorted(glob.glob("results/ambiguity*.json")):
+        try:
+            with open(path) as f:
+                rows = json.load(f)["rows"]
+        except (OSError, ValueError, KeyError):
+            continue
+        for r in rows:
+            t = r["by_tau"].get("1.25") or next(iter(r["by_tau"].values()))
+            out[r["source"]] = {"ceiling": t["ceiling15"], "splits": r["splits"], "n_shapes": r["n_shapes"],
+                                "file": path}
+    return out
+
+
+def row_for(name, scan, p, pred, conf, seen):
+    true = p["true"]
+    err = {k: C.angles_deg(v, true) for k, v in pred.items()}
+    hit = err["model"] <= 15.0
+    pca = {k: acc(err[k], 15) for k in err if k.startswith("pca_")}
+    best_pca = max(pca, key=pca.get)
+    cov = np.array([C.angles_deg(u, t[None]).min() <= 15.0 for u, t in zip(p["ups"], true)])
+    row = {"name": name, "n_shapes": int(len(true)), "scan": scan,
+           "model": {"acc15": acc(err["model"], 15), "acc10": acc(err["model"], 10), "acc5": acc(err["model"], 5),
+                     "ci95": C.bootstrap_ci(hit)},
+           "shipped_before": {"acc15": acc(err["shipped"], 15), "acc10": acc(err["shipped"], 10),
+                              "acc5": acc(err["shipped"], 5), "ci95": C.bootstrap_ci(err["shipped"] <= 15.0)},
+           "do_nothing": {"acc15": acc(err["identity"], 15)},
+           "resting_face": {"acc15": acc(err["resting_face"], 15)},
+           "best_pca": {"acc15": pca[best_pca], "which": best_pca},
+           "candidate_oracle": {"acc15": float(cov.mean())},
+           "ranker_geometry_only": {"acc15": acc(err["geometry"], 15), "ci95": C.bootstrap_ci(err["geometry"] <= 15.0)},
+           "mean_confidence": float(np.mean(conf)),
+           "ece": _ece(conf, hit)}
+    if seen:  # the shapes the shipped classifier never trained on
+        m = p["split"] != 0
+        row["never_trained_splits"] = {"n_shapes": int(m.sum()), "model": {"acc15": acc(err["model"][m], 15)},
+                                       "shipped_before": {"acc15": acc(err["shipped"][m], 15)},
+                                       "ranker_geometry_only": {"acc15": acc(err["geometry"][m], 15)}}
+    return row
+
+
+def _ece(conf, hit, bins=10):
+    conf, hit = np.asarray(conf), np.asarray(hit, np.float64)
+    idx = np.clip((conf * bins).astype(int), 0, bins - 1)
+    return float(sum(abs(hit[idx == b].mean() - conf[idx == b].mean()) * (idx == b).mean()
+                     for b in range(bins) if (idx == b).any()))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--collections", nargs="+", required=True)
+    ap.add_argument("--train-only", nargs="*", default=[], help="collections only trained on (the procedural library)")
+    ap.add_argument("--max-shapes", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--n-estimators", type=int, default=300)
+    ap.add_argument("--train-on", default="train", choices=["train", "unseen-by-shipped"],
+                    help="the shapes of the other collections the ranker trains on: their train splits, or the shapes "
+                         "the shipped classifier never trained on (the val and test splits of the collections it trained "
+                         "on, the train splits of the others), so its features there are as on a new collection")
+    ap.add_argument("--agent", action="store_true",
+                    help="add the hemisphere agent's look at each candidate (candidates.AgentCheck) to the features")
+    ap.add_argument("--save-ranker", default=None, help="also fit on the train splits of every collection and save here")
+    ap.add_argument("--out", default="results/cross_collection")
+    args = ap.parse_args(argv)
+    t0 = time.time()
+    from upright_jax.data.sources import resolve_source
+
+    def have(name):
+        try:
+            resolve_source(name)
+            return True
+        except Exception:
+            return False
+
+    agent = C.AgentCheck() if args.agent else None
+    clf = LazyClassifier()  # the caches hold the classifier's outputs; it loads only where one is missing
+    preps = {}
+    for c in list(args.collections) + list(args.train_only):
+        for scan, name in (("complete", c), ("partial", c + "_partial")):
+            if have(name):
+                preps[(c, scan)] = load_prepared(name, clf, args.max_shapes, args.seed, agent=agent)
+                if args.agent:  # the agent's columns after the features
+                    p = preps[(c, scan)]
+                    p["x"] = [np.concatenate([x, xa], 1) for x, xa in zip(p["x"], p["xa"])]
+    ceil = ceilings()
+
+    def train_mask(p):
+        seen = shipped_saw(p["item"])
+        return (p["split"] != 0) if (args.train_on == "unseen-by-shipped" and seen) else (p["split"] == 0)
+
+    rows, importances, leaks = [], [], []
+    for held in args.collections:
+        train = [p for (c, _), p in preps.items() if c != held]
+        if not train:
+            raise SystemExit("error: leave-one-out needs at least two collections")
+        x, g, groups, train_names = stack(train, train_mask)
+        test_names = set(n for (c, _), p in preps.items() if c == held for n in p["names"])
+        leak = sorted(test_names & set(train_names))
+        leaks.append({"held_out": held, "shared_names": len(leak), "examples": leak[:5]})
+        full = C.Ranker(seed=args.seed, n_estimators=args.n_estimators).fit(x, g, groups)
+        geo = C.Ranker(seed=args.seed, n_estimators=args.n_estimators, features=GEOMETRY_FEATURES).fit(x, g, groups)
+        importances.append(full.importances())
+        for scan in ("complete", "partial"):
+            p = preps.get((held, scan))
+            if p is None:
+                continue
+            ups, conf, _ = choose(full, p)
+            gups, _, _ = choose(geo, p)
+            pred = {"model": ups, "geometry": gups, **{k: p[k] for k in ("shipped", "identity", "resting_face")},
+                    **{k: p[k] for k in p if k.startswith("pca_")}}
+            seen = shipped_saw(held)
+            row = row_for(held, scan, p, pred, conf, seen)
+            row["ceiling"] = ceil.get(held, {}).get("ceiling") if scan == "complete" else None
+            row["ceiling_from"] = ceil.get(held) if scan == "complete" else None
+            row["shipped_trained_on_it"] = seen
+            row["trained_on"] = sorted({c for (c, _) in preps if c != held})
+            row["n_train_shapes"] = int(len(groups))
+            rows.append(row)
+            print(f"{held} {scan}: ranker {row['model']['acc15']:.3f} [{row['model']['ci95'][0]:.3f}, "
+                  f"{row['model']['ci95'][1]:.3f}] (geometry only {row['ranker_geometry_only']['acc15']:.3f}), shipped "
+                  f"{row['shipped_before']['acc15']:.3f}, candidates {row['candidate_oracle']['acc15']:.3f}, resting "
+                  f"{row['resting_face']['acc15']:.3f}, PCA {row['best_pca']['acc15']:.3f}, nothing "
+                  f"{row['do_nothing']['acc15']:.3f}", flush=True)
+    summary = {}
+    for scan in ("complete", "partial"):
+        rs = [r for r in rows if r["scan"] == scan]
+        if rs:
+            summary[scan] = {k: {"mean_acc15": float(np.mean([r[k]["acc15"] for r in rs])),
+                                 "worst_acc15": float(np.min([r[k]["acc15"] for r in rs])),
+                                 "worst": min(rs, key=lambda r: r[k]["acc15"])["name"]}
+                             for k in ("model", "shipped_before", "ranker_geometry_only", "candidate_oracle")}
+    imp = {f: float(np.mean([d.get(f, 0.0) for d in importances])) for f in C.ALL_FEATURES}
+    imp = dict(sorted(imp.items(), key=lambda t: -t[1]))
+    cmd = "python " + " ".join([os.path.relpath(sys.argv[0])] + sys.argv[1:])
+    took = time.time() - t0
+    main_scan = "complete" if "complete" in summary else next(iter(summary))
+    rep = {"collections": rows, "mean_acc15": summary[main_scan]["model"]["mean_acc15"],
+           "worst_acc15": summary[main_scan]["model"]["worst_acc15"], "mean_worst_over": main_scan,
+           "by_scan": summary, "feature_importance_gain": imp, "name_overlap": leaks,
+           "train_only": args.train_only, "train_on": args.train_on, "agent_features": bool(args.agent), "max_shapes": args.max_shapes, "seed": args.seed,
+           "date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs, shared",
+           "seconds": took, "command": cmd, "commit": commit()}
+    if args.save_ranker:
+        x, g, groups, _ = stack(list(preps.values()), train_mask)
+        os.makedirs(os.path.dirname(args.save_ranker) or ".", exist_ok=True)
+        C.Ranker(seed=args.seed, n_estimators=args.n_estimators).fit(x, g, groups).save(args.save_ranker)
+        rep["saved_ranker"] = args.save_ranker
+    md = [f"{rep['date']}, {rep['machine']}; leave one collection out: the ranker trained on the train splits of "
+          f"the other collections{' and ' + ', '.join(args.train_only) if args.train_only else ''} (complete and "
+          f"partial), tested on all of the held-out one (at most {args.max_shapes} shapes a file), each shape under its "
+          "own uniform rotation; within 15° unless named", "",
+          "| held out | scan | shapes | ranker ≤15 [95 % CI] | ≤10 | ≤5 | geometry-only ranker | shipped today "
+          "[95 % CI] | candidates hold it (≤15) | resting face | best PCA axis | do nothing | ceiling | ECE |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        m, s = r["model"], r["shipped_before"]
+        seen = " (shipped model trained on its train split)" if r["shipped_trained_on_it"] else ""
+        ce = "—" if r["ceiling"] is None else f"{r['ceiling']:.3f}"
+        md.append(f"| {r['name']}{seen} | {r['scan']} | {r['n_shapes']} | **{m['acc15']:.3f}** [{m['ci95'][0]:.3f}, "
+                  f"{m['ci95'][1]:.3f}] | {m['acc10']:.3f} | {m['acc5']:.3f} | {r['ranker_geometry_only']['acc15']:.3f} | "
+                  f"{s['acc15']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}] | {r['candidate_oracle']['acc15']:.3f} | "
+                  f"{r['resting_face']['acc15']:.3f} | {r['best_pca']['acc15']:.3f} | {r['do_nothing']['acc15']:.3f} | "
+                  f"{ce} | {r['ece']:.3f} |")
+    md += ["", "| scan | ranker mean / worst | shipped mean / worst | geometry-only mean / worst | candidates mean / worst |",
+           "|---|---|---|---|---|"]
+    for scan, d in summary.items():
+        md.append(f"| {scan} | " + " | ".join(f"{d[k]['mean_acc15']:.3f} / {d[k]['worst_acc15']:.3f} ({d[k]['worst']})"
+                                              for k in ("model", "shipped_before", "ranker_geometry_only",
+                                                        "candidate_oracle")) + " |")
+    seen_rows = [r for r in rows if "never_trained_splits" in r]
+    if seen_rows:
+        md += ["", "On the splits the shipped classifier never trained on (val + test) of the collections it trained on:",
+               "", "| collection | scan | shapes | ranker | shipped | geometry-only |", "|---|---|---|---|---|---|"]
+        md += [f"| {r['name']} | {r['scan']} | {r['never_trained_splits']['n_shapes']} | "
+               f"{r['never_trained_splits']['model']['acc15']:.3f} | "
+               f"{r['never_trained_splits']['shipped_before']['acc15']:.3f} | "
+               f"{r['never_trained_splits']['ranker_geometry_only']['acc15']:.3f} |" for r in seen_rows]
+    md += ["", "Feature importance (share of split gain, mean over the folds): "
+           + ", ".join(f"{k} {v:.3f}" for k, v in list(imp.items())[:12]),
+           "", "Shapes named alike in a held-out collection and its training data: "
+           + ", ".join(f"{d['held_out']} {d['shared_names']}" for d in leaks),
+           "", "The shipped model: its answer at TTA 1 on the same turned clouds (its distribution's mode 0). best PCA "
+           "axis: the best of the four principal-axis rules on that collection (a choice made on the test data). "
+           "Resting face: the merged hull plane with the largest area over the squared height of the centre of mass "
+           "among those the centre of mass projects inside. Ceiling: experiments/ambiguity.py (τ 1.25) on the splits "
+           "it measured (its file is in the JSON).", "", f"`{cmd}` ({took:.0f} s)"]
+    from upright_jax.config import save_json_atomic
+    from upright_jax.data.dataset import atomic_write_text
+
+    save_json_atomic(rep, args.out + ".json")
+    atomic_write_text(args.out + ".md", "\n".join(md) + "\n")
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
