@@ -13,6 +13,12 @@ turns Chamfer, and two copies of one shape have nearly the same histogram.  Pair
 ``--prefilter`` nearest by histogram (L1) are never measured; everything after (the ``--top``
 nearest by coarse Chamfer, measured again at ``--points``, the ``--tau`` test, ``--keep-unique``)
 is the plain script's own code.  Deterministic.
+
+How much it misses (2026-12-20): of the 24 near-duplicates the plain script finds in
+``sh3d_default`` against ``sh3d``, ``--prefilter 32`` keeps 23 and 128 (the default) all 24, with the
+same distances.  It does miss weak nearest neighbours: for 15 shapes each of warzone and megaglest
+against zeroad and of kicad against sh3d, the plain coarse pass's nearest is among the histogram's
+32 for 0.60 to 0.73 of them; only pairs that are close in Chamfer (copies) have close histograms.
 """
 
 from __future__ import annotations
@@ -53,7 +59,7 @@ def prefilter_mask(query, ref, k: int) -> np.ndarray:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(add_help=False)
-    ap.add_argument("--prefilter", type=int, default=32)
+    ap.add_argument("--prefilter", type=int, default=128)
     ap.add_argument("--md", default=None)
     a, rest = ap.parse_known_args(argv)
     full = nd.distances

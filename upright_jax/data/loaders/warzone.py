@@ -1,6 +1,6 @@
 """Warzone 2100's models (Debian ``warzone2100-data``): the buildings and defences of a real-time
 strategy game, the map features (ruined buildings, wrecks, cars, trees, boulders) and the vehicle
-and cyborg bodies; about 280 objects.  +Y up, turned +Z up.
+and cyborg bodies; about 200 objects.  +Y up, turned +Z up.
 
 The package ships two archives (zip files), ``usr/share/games/warzone2100/base.wz`` and ``mp.wz``,
 that hold the engine's text meshes (``.pie``, versions 2 and 3).  ``read_pie`` reads them: every
