@@ -206,13 +206,22 @@ def cross_collection() -> str:
                      f3(c.get("shipped_before", {}).get("acc15")), f3(c.get("do_nothing", {}).get("acc15")),
                      f3(c.get("resting_face", {}).get("acc15"))])
     return "\n".join([
-        "Leave one collection out: each collection is tested whole, by a model trained on the others; "
-        "uniform random rotations, within 15°.",
+        "Leave one collection out, the yardstick for kinds of shapes never seen: each collection is tested whole "
+        "(at most 300 clouds) by the candidate ranker (`upright_jax/candidates.py`: candidate ups from the hull, "
+        "the principal axes and the classifier's modes, ranked by gradient-boosted trees) trained on the other "
+        "collections' train splits; uniform random rotations, within 15°. It is not the tool's default: it loses "
+        "the worst partial collection. \"Shipped before\" is the default model, which trained on Sweet Home 3D's "
+        "and 0 A.D.'s train splits, so its figures there are not on unseen kinds.",
         "",
         table(["left out", "clouds", "shapes", "within 15° [95 %]", "10° / 5°", "ceiling", "shipped before",
                "do nothing", "hull's resting face"], rows),
         "",
-        f"Mean over collections {f3(d['mean_acc15'])}, worst {f3(d['worst_acc15'])}.",
+        table(["clouds", "ranker mean / worst", "shipped before mean / worst", "candidates hold the truth (mean / worst)"],
+              [[scan, f"{f3(b['model']['mean_acc15'])} / {f3(b['model']['worst_acc15'])} ({b['model']['worst']})",
+                f"{f3(b['shipped_before']['mean_acc15'])} / {f3(b['shipped_before']['worst_acc15'])} "
+                f"({b['shipped_before']['worst']})",
+                f"{f3(b['candidate_oracle']['mean_acc15'])} / {f3(b['candidate_oracle']['worst_acc15'])}"]
+               for scan, b in d.get("by_scan", {}).items()]),
         "",
         provenance(d, [f])])
 
