@@ -171,9 +171,14 @@ def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, st
     voracle = jax.vmap(E.oracle_action, in_axes=(0, None))
     vtargets = jax.vmap(E.oracle_targets, in_axes=(0, None, None))
 
+    policy = encode_once_policy(network, params, state)  # None: the network runs on the observed cloud
+
     def body(c, k):
         lstm, s, o = c
-        lstm, logits, value, up = network.apply(params, lstm, o)
+        if policy is None:
+            lstm, logits, value, up = network.apply(params, lstm, o)
+        else:
+            lstm, logits, value, up = policy(lstm, s)
         ka, km = jax.random.split(k)
         if greedy:
             action = jnp.argmax(logits, axis=-1).astype(jnp.int32)
@@ -190,8 +195,23 @@ def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, st
 
     keys = jax.random.split(key, env_params.t_max)
     (lstm, final, last_obs), traj = jax.lax.scan(body, (carry, state, obs), keys)
-    _, _, last_value, _ = network.apply(params, lstm, last_obs)
+    if policy is None:
+        _, _, last_value, _ = network.apply(params, lstm, last_obs)
+    else:
+        _, _, last_value, _ = policy(lstm, final)
     return final, traj, last_value
+
+
+def encode_once_policy(network, params, state: E.EnvState):
+    """For an encode-once network (``network.encode_once``, ``networks.VNActorCritic``): the
+    features of the batch's input clouds ``state.points`` (B, N, 3), computed here once, and
+    ``policy(lstm, s) -> (lstm, logits, value, up)`` that turns them by each state's rotation
+    ``s.rot`` (the observed cloud is ``P R``) instead of encoding the observed cloud; the gradient
+    reaches the encoder through this one encoding.  None for any other network."""
+    if not getattr(network, "encode_once", False):
+        return None
+    feats = network.apply(params, state.points, method="encode")
+    return lambda lstm, s: network.apply(params, lstm, feats, s.rot, method="step")
 
 
 def n_step_returns(traj: Transition, last_value: jax.Array, gamma: float) -> jax.Array:
@@ -323,11 +343,18 @@ def _build_trainer(config: dict, axis_name: str | None = None):
     if axis_coef > 0 and not config["model"].get("axis_head"):
         raise ValueError("train.axis_coef > 0 needs model.axis_head = True")
     near_max = float(oc["pretrain_near_max"])
+    views = int(oc.get("pretrain_views", 1))
+    if views < 1 or pre_batch % views:
+        raise ValueError(f"oracle.pretrain_views ({views}) must be >= 1 and divide oracle.pretrain_batch ({pre_batch})")
 
     def pretrain_loss(params, key, pts, up, step):
         """Imitation warm start on single states: one forward per sample instead of a rollout."""
         k_reset, k_near, k_scale = jax.random.split(key, 3)
         _, state = reset_batch(k_reset, pts, up, env_params)
+        if views > 1:  # oracle.pretrain_views: several states on each drawn (rotated) cloud
+            state0 = state
+            state = jax.tree_util.tree_map(lambda a: jnp.repeat(a, views, axis=0), state)
+            pts = jnp.repeat(pts, views, axis=0)
         # Half of the states near upright, where the agent spends most of its steps: pull the
         # predicted frame part of the way toward the truth (a partial rotation about u×ẑ).
         frac = jnp.where(jax.random.uniform(k_near, (pts.shape[0],)) < near,
@@ -338,11 +365,16 @@ def _build_trainer(config: dict, axis_name: str | None = None):
         state = state._replace(up_pred=state.rot[:, :, 2])
         obs = jax.vmap(E.observe)(state)
         carry0 = network.initial_carry(pts.shape[0])
+        if views > 1 and getattr(network, "encode_once", False):  # each drawn cloud encoded once
+            feats = jnp.repeat(network.apply(params, state0.points, method="encode"), views, axis=0)
+            args, method = (carry0, feats, state.rot), "step"
+        else:
+            args, method = (carry0, obs), None
         if axis_coef > 0:
-            (_, logits, _, up_hat), inter = network.apply(params, carry0, obs, mutable=["intermediates"])
+            (_, logits, _, up_hat), inter = network.apply(params, *args, method=method, mutable=["intermediates"])
             axis_logits = inter["intermediates"]["axis_logits"][0]
         else:
-            _, logits, _, up_hat = network.apply(params, carry0, obs)
+            _, logits, _, up_hat = network.apply(params, *args, method=method)
         oracle = jax.vmap(E.oracle_action, in_axes=(0, None))(state, env_params)
         target = jnp.einsum("bji,bj->bi", state.rot, state.up_true)
         logp = jax.nn.log_softmax(logits)
@@ -364,7 +396,7 @@ def _build_trainer(config: dict, axis_name: str | None = None):
 
     aug = config.get("augment")
     update = make_sgd_update(loss_fn, optimizer, batch, n_points, axis_name, aug)
-    pretrain = make_sgd_update(pretrain_loss, optimizer, pre_batch, n_points, axis_name, aug)
+    pretrain = make_sgd_update(pretrain_loss, optimizer, pre_batch // views, n_points, axis_name, aug)
     return Trainer(network, env_params, optimizer, jax.jit(init), update, pretrain, int(oc["pretrain_updates"]))
 
 

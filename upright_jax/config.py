@@ -154,6 +154,12 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
         flat.pop("model.edge_k", None)
     if not any(k.startswith("scorer.") for k in flat):  # the retired tilt scorer's section: as when it existed
         flat.update(RETIRED_DEFAULTS)
+    if flat.get("model.encoder_type") == "pointnet" and flat.get("model.vn_pool") == "max":  # the defaults: as before the keys existed
+        flat.pop("model.encoder_type"), flat.pop("model.vn_pool")
+    if flat.get("oracle.pretrain_views") == 1:  # the default: as before the key existed
+        flat.pop("oracle.pretrain_views")
+    if not any(k.startswith("scorer.") for k in flat):  # the retired tilt scorer's section: as when it existed
+        flat.update(RETIRED_DEFAULTS)
     for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout", "model.dropout"):  # unset: the fingerprint of runs made before they existed
         if not flat.get(k):
             flat.pop(k, None)

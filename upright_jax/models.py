@@ -331,9 +331,16 @@ def greedy_rollout(network, params, env_params: E.EnvParams, points: jax.Array, 
     def cond(c):
         return (c[0] < env_params.t_max) & ~jnp.all(c[2].done)
 
+    from .a2c import encode_once_policy
+
+    policy = encode_once_policy(network, params, state)  # an encode-once network: features turned per step
+
     def body(c):
         t, lstm, s, moves, aux, stopped = c
-        lstm2, logits, _, up = network.apply(params, lstm, vobs(s))
+        if policy is None:
+            lstm2, logits, _, up = network.apply(params, lstm, vobs(s))
+        else:
+            lstm2, logits, _, up = policy(lstm, s)
         action = jnp.argmax(logits, axis=-1).astype(jnp.int32)
         live = ~s.done
         _, s2, _, _, _ = vstep(s, action, env_params)
@@ -347,7 +354,7 @@ def greedy_rollout(network, params, env_params: E.EnvParams, points: jax.Array, 
             jnp.broadcast_to(E.Z, (m, 3)), jnp.zeros(m, bool))
     _, lstm, final, moves, aux, stopped = jax.lax.while_loop(cond, body, init)
     # episodes that ran out of turns: read the auxiliary head once more, at the final state
-    _, _, _, up_last = network.apply(params, lstm, vobs(final))
+    _, _, _, up_last = network.apply(params, lstm, vobs(final)) if policy is None else policy(lstm, final)
     aux = jnp.where(stopped[:, None], aux, up_last)
     return final.up_pred, aux, moves
 

@@ -1,0 +1,159 @@
+"""The encode-once Vector Neuron agent (issue 33, ``model.encoder_type = "vn"``): its features turn
+with the cloud, an episode that encodes its cloud once sees what re-encoding every step would
+show, and it trains deterministically.  Tiny sizes: seconds on a CPU."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from upright_jax import env as E
+from upright_jax.a2c import encode_once_policy, make_trainer
+from upright_jax.config import fingerprint, load_config
+from upright_jax.networks import ActorCritic, VNActorCritic, VNEncoder, make_network, turn_features, vn_inputs
+
+
+def _clouds(seed: int, b: int = 3, n: int = 64) -> jax.Array:
+    x = jax.random.normal(jax.random.PRNGKey(seed), (b, n, 3))
+    x = x * jnp.array([1.0, 0.6, 0.3])  # not round: the features have directions to find
+    return x / jnp.linalg.norm(x, axis=-1).max(axis=1)[:, None, None]
+
+
+def _rotations(seed: int, b: int) -> jax.Array:
+    return jax.vmap(E.sample_sphere_rotation)(jax.random.split(jax.random.PRNGKey(seed), b))
+
+
+def test_vn_inputs_turn_with_the_cloud():
+    x, r = _clouds(0), _rotations(1, 3)
+    v, vr = vn_inputs(x, (0.3,)), vn_inputs(x @ r, (0.3,))  # rows P R: each column vector turns by Rᵀ
+    np.testing.assert_allclose(vr, jnp.einsum("bji,bnjk->bnik", r, v), atol=2e-5)
+    assert float(jnp.abs(v).max()) > 0.1
+
+
+@pytest.mark.parametrize("pool", ["max", "mean"])
+def test_vn_features_of_a_turned_cloud_are_the_turned_features(pool):
+    """f(R·X) = R·f(X) for random rotations, to float tolerance, for both pools."""
+    enc = VNEncoder((8, 16), local_scales=(0.3,), pool=pool)
+    x = _clouds(2)
+    params = enc.init(jax.random.PRNGKey(3), x)
+    f = enc.apply(params, x)
+    assert f.shape == (3, 3, 16)
+    scale = float(jnp.abs(f).max())
+    assert scale > 1e-3  # not a trivially zero feature
+    for seed in range(3):
+        r = _rotations(10 + seed, 3)
+        got = enc.apply(params, x @ r)  # the cloud turned: rows P R, i.e. vectors Rᵀ p
+        np.testing.assert_allclose(got, turn_features(f, r), atol=1e-5 * max(scale, 1.0))
+        # and not trivially: the features do change with the turn
+        assert float(jnp.abs(got - f).max()) > 1e-3 * scale
+
+
+def test_vn_max_pool_gradient_is_that_of_the_max():
+    """The max pool's winners-only gradient equals plain autodiff of the same max."""
+    from upright_jax.networks import _vn_scores, _vn_trunk
+
+    enc = VNEncoder((8, 16), pool="max")
+    x = _clouds(4, b=2, n=32)
+    params = enc.init(jax.random.PRNGKey(5), x)
+    c = 16
+
+    def dense(params):  # the same pool, written as a gather from the full last layer
+        ks = [params["params"][f"vn_{i}"] for i in range(2)]
+        xin = jnp.moveaxis(vn_inputs(x), 2, 0)
+        h = _vn_trunk(xin, ks[:-1], 0.2)
+        q = (h @ ks[-1])[..., :c]
+        idx = jnp.argmax(_vn_scores(h, ks[-1]), axis=1)  # (B, C)
+        return jnp.moveaxis(jnp.take_along_axis(q, idx[None, :, None, :], axis=2)[:, :, 0], 0, 1)
+
+    w = jax.random.normal(jax.random.PRNGKey(6), (2, 3, c))
+    np.testing.assert_allclose(enc.apply(params, x), dense(params), atol=1e-6)
+    g1 = jax.grad(lambda p: jnp.sum(w * enc.apply(p, x)))(params)
+    g2 = jax.grad(lambda p: jnp.sum(w * dense(p)))(params)
+    for a, b in zip(jax.tree_util.tree_leaves(g1), jax.tree_util.tree_leaves(g2)):
+        np.testing.assert_allclose(a, b, atol=1e-5)
+        assert float(jnp.abs(a).max()) > 0
+
+
+def test_encoding_once_and_turning_equals_reencoding_every_step():
+    """Along an episode of random moves, the policy's logits, value and aux up at every step are
+    the same whether the observed cloud is encoded at that step or the step-0 features are turned."""
+    env_params = E.make_params((4.0,), t_max=6)
+    net = VNActorCritic(num_actions=env_params.num_actions, encoder=(8, 16), fc=(32,), lstm=16,
+                        local_scales=(0.3,))
+    pts = _clouds(7)
+    b = pts.shape[0]
+    obs0, state = jax.vmap(E.reset, in_axes=(0, 0, 0, None))(
+        jax.random.split(jax.random.PRNGKey(8), b), pts, jnp.tile(E.Z, (b, 1)), env_params)
+    params = net.init(jax.random.PRNGKey(9), net.initial_carry(b), obs0)
+    policy = encode_once_policy(net, params, state)
+    assert policy is not None
+    c_once = c_re = net.initial_carry(b)
+    actions = jax.random.randint(jax.random.PRNGKey(10), (env_params.t_max, b), 0, env_params.num_actions - 1)
+    s = state
+    for t in range(env_params.t_max):
+        c_once, *out_once = policy(c_once, s)
+        c_re, *out_re = net.apply(params, c_re, jax.vmap(E.observe)(s))
+        for a, r in zip(out_once, out_re):
+            np.testing.assert_allclose(a, r, atol=1e-5)
+        np.testing.assert_allclose(c_once[1], c_re[1], atol=1e-5)
+        _, s, _, _, _ = jax.vmap(E.step, in_axes=(0, 0, None))(s, actions[t], env_params)
+    assert float(jnp.abs(s.rot - state.rot).max()) > 0.01  # the episode did turn
+
+
+def test_the_default_agent_is_unchanged_and_old_runs_keep_their_fingerprint():
+    cfg = load_config("tiny")
+    assert cfg["model"]["encoder_type"] == "pointnet"
+    assert isinstance(make_network(cfg["model"], 5), ActorCritic)
+    assert encode_once_policy(make_network(cfg["model"], 5), None, None) is None
+    old = {k: dict(v) if isinstance(v, dict) else v for k, v in cfg.items()}
+    for key in ("encoder_type", "vn_pool"):
+        old["model"].pop(key)
+    old["oracle"].pop("pretrain_views")
+    assert fingerprint(old) == fingerprint(cfg)
+    vn = load_config("tiny", ["model.encoder_type=vn"])
+    assert fingerprint(vn) != fingerprint(cfg)
+    assert isinstance(make_network(vn["model"], 5), VNActorCritic)
+    with pytest.raises(ValueError, match="encoder_type"):
+        make_network({**cfg["model"], "encoder_type": "nope"}, 5)
+
+
+TINY_VN = ["model.encoder_type=vn", "model.encoder=[8, 16]", "model.local_scales=[0.3]",
+           "oracle.pretrain_updates=2", "oracle.pretrain_batch=8", "oracle.pretrain_views=4"]
+
+
+def _train(cfg, seed: int = 0):
+    tr = make_trainer(cfg)  # cached: the runs share one compilation
+    pts = _clouds(11, b=16, n=cfg["env"]["n_points"])
+    up = jnp.tile(E.Z, (16, 1))
+    state = tr.init(jax.random.PRNGKey(seed))
+    pre, upd = jax.jit(tr.pretrain), jax.jit(tr.update)
+    losses = []
+    for _ in range(2):
+        state, m = pre(state, pts, up)
+        losses.append(float(m["loss"]))
+    for _ in range(2):
+        state, m = upd(state, pts, up)
+        losses.append(float(m["loss"]))
+    return state, losses
+
+
+def test_a_short_vn_training_run_is_deterministic_and_finite():
+    cfg = load_config("tiny", TINY_VN)
+    s0 = make_trainer(cfg).init(jax.random.PRNGKey(0))
+    s1, l1 = _train(cfg)
+    s2, l2 = _train(cfg)
+    assert np.all(np.isfinite(l1)) and l1 == l2
+    for a, b in zip(jax.tree_util.tree_leaves(s1.params), jax.tree_util.tree_leaves(s2.params)):
+        np.testing.assert_array_equal(a, b)
+    # the gradient reaches the encoder through the one encoding per episode
+    for k in ("vn_0", "vn_1"):
+        assert float(jnp.abs(s1.params["params"]["vn"][k] - s0.params["params"]["vn"][k]).max()) > 0
+    _, l3 = _train(cfg, seed=1)
+    assert l3 != l1
+
+
+def test_pretrain_views_must_divide_the_batch():
+    with pytest.raises(ValueError, match="pretrain_views"):
+        make_trainer(load_config("tiny", TINY_VN + ["oracle.pretrain_views=3"]), cache=False)
