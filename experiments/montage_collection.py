@@ -20,8 +20,6 @@ import zlib
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import paper_common as C  # noqa: E402
 from upright_jax.data.dataset import DatasetError, load_dataset  # noqa: E402
 
 
