@@ -112,7 +112,7 @@ def test_imitation_learns_the_oracle(tiny_data_path):
     update = jax.jit(update)
     s = init(jax.random.PRNGKey(0))
     hist = []
-    for i in range(300):
+    for i in range(240):  # 2026-12-20: at 200 the two checks below already held (0.72 of the first loss, 0.60 agreement)
         s, m = update(s, pts, up)
         hist.append((float(m["imitation"]), float(m["oracle_agree"])))
     first, last = np.mean(hist[:20], axis=0), np.mean(hist[-20:], axis=0)
@@ -133,7 +133,7 @@ def test_warm_start_learns_the_oracle(tiny_data_path, tau):
     pretrain = jax.jit(tr.pretrain)
     s = tr.init(jax.random.PRNGKey(0))
     hist = []
-    for i in range(200):
+    for i in range(120):  # 2026-12-20: both checks held from update 80 on (agreement 0.57 / 0.58), and at 100 and 150
         s, m = pretrain(s, pts, up)
         hist.append((float(m["imitation"]), float(m["oracle_agree"])))
     first, last = np.mean(hist[:10], axis=0), np.mean(hist[-10:], axis=0)
