@@ -161,7 +161,33 @@ def main(argv=None) -> int:
                     help="add the hemisphere agent's look at each candidate (candidates.AgentCheck) to the features")
     ap.add_argument("--save-ranker", default=None, help="also fit on the train splits of every collection and save here")
     ap.add_argument("--out", default="results/cross_collection")
+    ap.add_argument("--smoke", action="store_true", help="seconds, no real data: two copies of the tiny config's "
+                    "procedural library as the collections, 8 shapes, 5 trees, no caches kept; outputs to a temporary "
+                    "folder unless --out is given (tests/test_smoke.py)")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--smoke" in argv and "--collections" not in argv:
+        argv += ["--collections", "smoke_a", "smoke_b"]
     args = ap.parse_args(argv)
+    if args.smoke:
+        import shutil
+        import tempfile
+
+        import candidate_coverage
+        import paper_common
+
+        tmp = tempfile.mkdtemp(prefix="upright_smoke_cross_collection_")
+        for scan, sfx in (("complete", ""), ("partial", "_partial")):
+            src = paper_common.smoke_data(scan)
+            for c in ("smoke_a", "smoke_b"):
+                shutil.copy(src, os.path.join(tmp, f"{c}{sfx}.npz"))
+        os.environ["UPRIGHT_JAX_CACHE"] = tmp  # where resolve_source finds the two collections
+        candidate_coverage.CACHE = os.path.join(tmp, "prepared")
+        os.makedirs(candidate_coverage.CACHE, exist_ok=True)
+        args.collections, args.train_only = ["smoke_a", "smoke_b"], []
+        args.max_shapes, args.n_estimators, args.agent = 8, 5, False
+        if args.out == ap.get_default("out"):
+            args.out = os.path.join(tmp, "cross_collection")
+        print(f"smoke run: outputs go to {os.path.dirname(os.path.abspath(args.out))}", flush=True)
     t0 = time.time()
     from upright_jax.data.sources import resolve_source
 

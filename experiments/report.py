@@ -381,7 +381,20 @@ def main(argv=None) -> int:
     ap.add_argument("--check", action="store_true", help="compare with the committed files instead of writing")
     ap.add_argument("--readme", default=os.path.join(REPO, "README.md"))
     ap.add_argument("--out", default=os.path.join(REPO, "docs", "results.md"))
+    ap.add_argument("--smoke", action="store_true", help="write the page and a copy of the README, filled, into a "
+                    "temporary folder (or --out's), leaving the committed ones alone (tests/test_smoke.py)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        import shutil
+        import tempfile
+
+        if args.out == ap.get_default("out"):
+            args.out = os.path.join(tempfile.mkdtemp(prefix="upright_smoke_report_"), "results.md")
+        copy = os.path.join(os.path.dirname(os.path.abspath(args.out)), "README.md")
+        os.makedirs(os.path.dirname(copy), exist_ok=True)
+        shutil.copy(args.readme, copy)
+        args.readme = copy
+        print(f"smoke run: outputs go to {os.path.dirname(copy)}", flush=True)
     with open(args.readme) as f:
         readme = f.read()
     want = {args.out: results_page(), args.readme: fill_readme(readme)}

@@ -333,3 +333,9 @@ python experiments/candidate_coverage.py --on sh3d sh3d_partial sh3d_default sh3
   zeroad zeroad_partial warzone warzone_partial megaglest megaglest_partial kicad kicad_partial --max-shapes 300 --out results/candidate_coverage
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
   --train-only cand_proc --agent --n-estimators 200 --out results/cross_collection
+# the README's main job, timed from a fresh library cache (issue 30)
+python experiments/main_job.py
+# grasp-and-place with the Franka Panda arm (issue 34; about 20 minutes on 2 cores)
+python experiments/grasp_arm.py --no-progress --frames assets/grasp_arm_frames.png
+# the README's tables and docs/results.md, from the result files above
+python experiments/report.py

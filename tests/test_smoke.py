@@ -5,6 +5,10 @@ names exists and parses.  ``--smoke`` is tiny sizes and no real data: the tiny c
 library (``paper_common.smoke_data``), the shipped models on it, synthetic meshes, procedural grasp
 objects.  The subprocesses share the run's persistent compilation cache (``tests/conftest.py``).
 
+The runs are marked ``smoke`` and left out of the default suite (``pyproject.toml``: ``-m "not smoke"``),
+which must stay within five minutes on 2 cores; ``.ci/run`` runs them as a second step,
+``python -m pytest -q -n 2 --dist load -m smoke tests/test_smoke.py``.
+
 A script named in ``reproduce.sh`` that has no entry here fails ``test_every_reproduced_script_has_a_smoke_run``:
 a new experiment comes with its smoke run, so a crash like the benchmark's (issue 30) cannot land
 unseen again."""
@@ -73,6 +77,11 @@ SMOKE = {
     "montage_collection": (["--out", "{d}/montage.png"], ["montage.png"]),
     "review_demo": (["--work", "{d}/work", "--out", "{d}/review_demo", "--no-browser"], ["review_demo.json"]),
     "gpu_check": (["--out", "{d}/gpu_check"], ["gpu_check.json"]),
+    "candidate_coverage": (["--out", "{d}/coverage"], ["coverage.json", "coverage.md"]),
+    "cross_collection": (["--out", "{d}/cross"], ["cross.json", "cross.md"]),
+    "grasp_arm": (["--out", "{d}/grasp_arm", "--no-frames"], ["grasp_arm.json", "grasp_arm.md"]),
+    "main_job": (["--out", "{d}"], ["main_job.json"]),
+    "report": (["--out", "{d}/results.md"], ["results.md", "README.md"]),
 }
 #: scripts whose --smoke another change adds: run when their --help names it, skipped (saying so) until then
 PENDING = {"bench_train", "gpu_check", "review_demo"}
@@ -110,6 +119,7 @@ def run_smoke(name: str, out_dir: str, extra=()):
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize("name", sorted(SMOKE))
 def test_smoke(name, tmp_path, smoke_data):
     path = os.path.join(EXPERIMENTS, f"{name}.py")
