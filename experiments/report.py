@@ -302,12 +302,15 @@ def bench() -> str:
     d = load(f)
     rows = []
     for r in d["rows"]:
-        rows.append([r["config"], r.get("encoder", "pointnet"), r["n_points"], r["batch"],
+        rows.append([r["config"], f"{r.get('encoder_type', 'pointnet')} {r.get('encoder', '')}", r["n_points"], r["batch"],
                      f"{r['env_steps_per_s']:.0f}", f"{r.get('achieved_gflops', float('nan')):.0f}",
                      f"{r['achieved_gflops'] / d['matmul_gflops']:.2f}" if r.get("achieved_gflops") else "–"])
     return "\n".join([
         f"Training throughput in one run (matrix-product rate of this machine in the same run: "
-        f"{d['matmul_gflops']:.0f} GFLOP/s; devices {', '.join(d.get('devices', []))}):", "",
+        f"{d['matmul_gflops']:.0f} GFLOP/s; devices {', '.join(d.get('devices', []))}). `vn` is the encode-once "
+        "Vector Neuron agent (`model.encoder_type = vn`: the cloud encoded once per episode, its features turned by "
+        "each step's rotation); its accuracy is not yet the PointNet agent's (`results/quick_vn.md`)."
+        + (f" {d['note']}" if d.get("note") else ""), "",
         table(["config", "encoder", "points", "batch", "env steps/s", "GFLOP/s", "of matmul rate"], rows), "",
         provenance(d, [f], "python experiments/bench_train.py")])
 
