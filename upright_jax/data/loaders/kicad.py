@@ -26,10 +26,9 @@ import re
 import zlib
 
 import numpy as np
-import trimesh
 
 from ..dataset import DatasetError, ShapeDataset
-from .meshes import MeshSource, build_dataset, search_roots
+from .meshes import MeshSource, build_dataset, search_roots, solid_mesh
 
 KI_ENV = "KICAD_3DMODELS"
 KI_DIR = os.path.join("usr", "share", "kicad", "3dmodels")
@@ -124,13 +123,7 @@ def kicad_sources(root=None, per_library: int | None = 10, min_faces: int = 20,
                 def load(f=f):
                     with open(f, encoding="utf-8", errors="replace") as fh:
                         v, fc = read_wrl(fh.read(), f)
-                    mesh = trimesh.Trimesh(v, fc, process=True)
-                    if len(mesh.faces) < min_faces:
-                        raise DatasetError(f"{len(mesh.faces)} triangles (< {min_faces})")
-                    ext = mesh.extents
-                    if ext.min() < min_flat * ext.max():
-                        raise DatasetError(f"flat (extents {np.round(ext, 2).tolist()})")
-                    return mesh
+                    return solid_mesh(v, fc, min_faces, min_flat)
 
                 part = os.path.splitext(os.path.basename(f))[0]
                 sources.append(MeshSource(name=f"kicad/{lib}/{part}", category=family_of(lib), path=f, load=load,

@@ -28,10 +28,9 @@ import re
 import struct
 
 import numpy as np
-import trimesh
 
 from ..dataset import DatasetError, ShapeDataset
-from .meshes import MeshSource, build_dataset, search_roots, up_rotation
+from .meshes import MeshSource, build_dataset, search_roots, solid_mesh, up_rotation
 
 MG_ENV = "MEGAGLEST_ROOT"
 MG_DIR = os.path.join("usr", "share", "games", "megaglest")
@@ -157,13 +156,7 @@ def megaglest_sources(root=None, min_faces: int = 20, min_flat: float = 0.05) ->
         def load(path=path):
             with open(path, "rb") as fh:
                 v, f = read_g3d(fh.read(), path)
-            mesh = trimesh.Trimesh(v, f, process=True)
-            if len(mesh.faces) < min_faces:
-                raise DatasetError(f"{len(mesh.faces)} triangles (< {min_faces})")
-            ext = mesh.extents
-            if ext.min() < min_flat * ext.max():
-                raise DatasetError(f"flat (extents {np.round(ext, 2).tolist()})")
-            return mesh
+            return solid_mesh(v, f, min_faces, min_flat)
 
         sources.append(MeshSource(name=name, category=cat, path=path, load=load, up_rotation=up_rotation("+y"),
                                   group=group))

@@ -198,6 +198,18 @@ def check_mesh(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     return mesh
 
 
+def solid_mesh(vertices, faces, min_faces: int, min_flat: float) -> trimesh.Trimesh:
+    """A processed mesh of ``vertices`` and ``faces``; ``DatasetError`` when it has fewer than
+    ``min_faces`` triangles or is flat (its smallest extent under ``min_flat`` of its largest)."""
+    mesh = trimesh.Trimesh(vertices, faces, process=True)
+    if len(mesh.faces) < min_faces:
+        raise DatasetError(f"{len(mesh.faces)} triangles (< {min_faces})")
+    ext = mesh.extents
+    if ext.min() < min_flat * ext.max():
+        raise DatasetError(f"flat (extents {np.round(ext, 2).tolist()})")
+    return mesh
+
+
 def _rotated(mesh: trimesh.Trimesh, R: np.ndarray | None) -> trimesh.Trimesh:
     if R is None or np.allclose(R, np.eye(3)):
         return mesh

@@ -27,10 +27,9 @@ import re
 import zipfile
 
 import numpy as np
-import trimesh
 
 from ..dataset import DatasetError, ShapeDataset
-from .meshes import MeshSource, build_dataset, search_roots, up_rotation
+from .meshes import MeshSource, build_dataset, search_roots, solid_mesh, up_rotation
 
 WZ_ENV = "WARZONE2100_ROOT"
 WZ_DIR = os.path.join("usr", "share", "games", "warzone2100")
@@ -158,13 +157,7 @@ def warzone_sources(root=None, min_faces: int = 12, min_flat: float = 0.05) -> l
             with zipfile.ZipFile(arch) as z:
                 text = z.read(member).decode("latin-1")
             v, f = read_pie(text, where)
-            mesh = trimesh.Trimesh(v, f, process=True)
-            if len(mesh.faces) < min_faces:
-                raise DatasetError(f"{len(mesh.faces)} triangles (< {min_faces})")
-            ext = mesh.extents
-            if ext.min() < min_flat * ext.max():
-                raise DatasetError(f"flat (extents {np.round(ext, 2).tolist()})")
-            return mesh
+            return solid_mesh(v, f, min_faces, min_flat)
 
         sources.append(MeshSource(name="wz2100/" + rel, category=cat, path=f"{arch}:{member}", load=load,
                                   up_rotation=up_rotation("+y"), group=variant_group(rel)))
