@@ -38,7 +38,7 @@ def get_config():
             "mu": 0.001,
             "reward_better": 5.0,
             "reward_worse": -1.0,
-            "rotations": "hemisphere",  # hemisphere | sphere | none
+            "rotations": "hemisphere",  # hemisphere | sphere | cube (the 24 turns between signed axes) | none
             # the frame an episode starts from: identity (the cloud as given, the paper) | pca (its
             # principal axes, in one of four sign variants; env.start_state)
             "start": "identity",
