@@ -170,7 +170,7 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     cache = args.cache or os.environ.get("UPRIGHT_JAX_CACHE") or os.path.join(REPO, "data", "cache")
     os.environ["UPRIGHT_JAX_CACHE"] = cache
-    from upright_jax.grasp import arm as A
+    from upright_jax.grasp import arm as A, arm_episode as AE
     from upright_jax.grasp import grasps as GR
     from upright_jax.grasp import run as RN
     from upright_jax.grasp.perception import ModelUp, PCAUp, TruthUp, angle_deg
@@ -221,7 +221,7 @@ def main(argv=None) -> int:
 
         def _case(item, set_name=set_name, scenes=scenes):
             i, (o, pose) = item
-            return A.make_arm_case(set_name, scenes[o], pose, spec, args.seed, 1000 * (set_name == "arbitrary") + i,
+            return AE.make_arm_case(set_name, scenes[o], pose, spec, args.seed, 1000 * (set_name == "arbitrary") + i,
                                    n_seeds=args.n_seeds, views=views)
 
         cases = RN.threaded(_case, list(enumerate(poses)), args.workers, f"{set_name}: drop, settle, scan, sample",
@@ -252,8 +252,8 @@ def main(argv=None) -> int:
     def _episode(job):
         ci, row, view, up, place = job
         case = all_cases[ci]
-        plan, info = A.select_and_plan(case, view, up, place, spec)
-        res = A.run_arm_episode(case, plan, info, spec)
+        plan, info = AE.select_and_plan(case, view, up, place, spec)
+        res = AE.run_arm_episode(case, plan, info, spec)
         return dict(res, selection=info, grasp=None if plan is None else plan.grasp.to_dict())
 
     t = time.perf_counter()
@@ -268,9 +268,9 @@ def main(argv=None) -> int:
                       + " (kitchen_franka/franka_assets; MIT, the model Apache-2.0)",
                       "base": list(A.ARM_BASE), "home": A.HOME.round(3).tolist(),
                       "joint_damping": A.JOINT_DAMPING, "ik_tol": [A.IK_TOL_M, A.IK_TOL_DEG]},
-              "success_deg": RN.SUCCESS_DEG, "rest": {"v": A.REST_V, "w": A.REST_W, "hold_s": A.REST_HOLD,
-                                                      "cap_s": A.REST_CAP},
-              "settle": {"cap_s": A.SETTLE_CAP, "drop_tries": A.DROP_TRIES, "pick_radius_m": A.PICK_RADIUS},
+              "success_deg": RN.SUCCESS_DEG, "rest": {"v": AE.REST_V, "w": AE.REST_W, "hold_s": AE.REST_HOLD,
+                                                      "cap_s": AE.REST_CAP},
+              "settle": {"cap_s": AE.SETTLE_CAP, "drop_tries": AE.DROP_TRIES, "pick_radius_m": AE.PICK_RADIUS},
               "machine": args.machine, "paper": PAPER, "goals": GOALS, "sets": {}}
     by_case = {}
     for job, res in zip(jobs, results):
@@ -439,7 +439,7 @@ def write_results(rep: dict, text: str, out: str) -> None:
 def render_frames(sets, scored, ups, all_cases, spec, path):
     """The arm grasping and placing: the model's episode on the first successful case of each set
     (scan, grasp, lift, rotate, place, settle), re-run with a recorder."""
-    from upright_jax.grasp import arm as A
+    from upright_jax.grasp import arm_episode as AE
     from upright_jax.grasp import render as RD
 
     rows = []
@@ -447,18 +447,18 @@ def render_frames(sets, scored, ups, all_cases, spec, path):
         for case in scored[set_name]:
             ci = all_cases.index(case)
             up = ups[("partial", "model")][ci]
-            plan, info = A.select_and_plan(case, "partial", up, "upright", spec)
+            plan, info = AE.select_and_plan(case, "partial", up, "upright", spec)
             if plan is None:
                 continue
             rend = RD.KeyframeRenderer(case.scene.model, width=320, height=240)
             rend.cam.lookat[:] = [0.12, 0.14, 0.2]
             rend.cam.distance, rend.cam.azimuth, rend.cam.elevation = 1.5, -30.0, -22.0
             frames = []
-            d0 = A.ArmEpisode(case.scene, case.state, plan, case.views["partial"][0].true_up, spec)._restore()
+            d0 = AE.ArmEpisode(case.scene, case.state, plan, case.views["partial"][0].true_up, spec)._restore()
             scan = case.views["partial"][0]
             frames.append(RD.label(rend.frame(d0, points=scan.points, up=up, up_origin=scan.points.mean(0)),
                                    f"{case.key}: scan"))
-            res = A.ArmEpisode(case.scene, case.state, plan, scan.true_up, spec,
+            res = AE.ArmEpisode(case.scene, case.state, plan, scan.true_up, spec,
                                record=lambda ph, d: frames.append(RD.label(rend.frame(d), ph))).run()
             rend.close()
             if not res["success"] or len(frames) < 6:

@@ -10,7 +10,7 @@ import trimesh
 
 mujoco = pytest.importorskip("mujoco")
 
-from upright_jax.grasp import arm as A  # noqa: E402
+from upright_jax.grasp import arm as A, arm_episode as AE  # noqa: E402
 from upright_jax.grasp import grasps as GR  # noqa: E402
 from upright_jax.grasp import scene as S  # noqa: E402
 
@@ -79,11 +79,11 @@ def test_an_unreachable_grasp_is_rejected_by_the_filter(box_arm, spec):
     up = sc.object_up(d)
     far = _top_down(center + np.array([-0.9, 0.0, 0.0]), 0.99)  # 1.5 m from the base: out of reach
     near = _top_down(center, 0.90)
-    assert A.plan_episode(sc, far, pts, "upright", up, spec) is None
-    assert A.plan_episode(sc, near, pts, "upright", up, spec) is not None
+    assert AE.plan_episode(sc, far, pts, "upright", up, spec) is None
+    assert AE.plan_episode(sc, near, pts, "upright", up, spec) is not None
 
     def reachable(g):
-        return A.plan_episode(sc, g, pts, "upright", up, spec) is not None
+        return AE.plan_episode(sc, g, pts, "upright", up, spec) is not None
 
     g, info = GR.select_grasp([far, near], reachable=reachable)  # the most confident first: rejected
     assert g is near and info["n_unreachable"] == 1
@@ -97,22 +97,22 @@ def test_a_success_needs_the_object_at_rest(box_arm):
     sc.set_object(d, S.drop_pose(sc.obj, np.eye(3)), np.eye(3))  # standing upright
     mujoco.mj_forward(sc.model, d)
     assert S.settle(sc, d)
-    plan = A.ArmPlan(None, np.eye(3), "upright", np.array([0.0, 0.0, 1.0]), A.HOME, None, [], [], None, None, False)
+    plan = AE.ArmPlan(None, np.eye(3), "upright", np.array([0.0, 0.0, 1.0]), A.HOME, None, [], [], None, None, False)
     d.qvel[sc.object_qvel + 5] = 4.0  # spinning about its (vertical) up axis: upright, not at rest
-    rest, waited = A.at_rest(sc, d, cap=0.1)
+    rest, waited = AE.at_rest(sc, d, cap=0.1)
     assert not rest and waited >= 0.1
-    verdict = A.judge(sc, d, plan, sc.object_up(d), rest)
+    verdict = AE.judge(sc, d, plan, sc.object_up(d), rest)
     assert verdict["final_tilt_deg"] <= 15 and not verdict["success"] and verdict["reason"] == "not_at_rest"
-    rest, _ = A.at_rest(sc, d)  # friction stops it
+    rest, _ = AE.at_rest(sc, d)  # friction stops it
     assert rest
-    assert A.judge(sc, d, plan, sc.object_up(d), rest)["success"]
+    assert AE.judge(sc, d, plan, sc.object_up(d), rest)["success"]
 
 
 def _one_run(sc, spec, seed):
-    case = A.make_arm_case("test", sc, "lying@60", spec, seed, 0, n_seeds=60, views=("partial",))
+    case = AE.make_arm_case("test", sc, "lying@60", spec, seed, 0, n_seeds=60, views=("partial",))
     up = case.views["partial"][0].true_up
-    plan, info = A.select_and_plan(case, "partial", up, "upright", spec)
-    out = A.run_arm_episode(case, plan, info, spec)
+    plan, info = AE.select_and_plan(case, "partial", up, "upright", spec)
+    out = AE.run_arm_episode(case, plan, info, spec)
     out.pop("wall_s")
     return case, out
 

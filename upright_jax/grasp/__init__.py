@@ -21,8 +21,10 @@ Modules
                 object sets, the cases and the threaded runner
 ``render``      the offscreen keyframe strip (EGL or OSMesa)
 ``arm``         the real arm (issue 34): the Franka Panda of ``gymnasium-robotics`` carrying the gripper,
-                its inverse kinematics, the reachability check in the selection's filter, the
-                arm's episode, settling and the at-rest verdict (``experiments/grasp_arm.py``)
+                its scene and its inverse kinematics
+``arm_episode`` the arm's episodes: the whole motion planned through the IK (the reachability check
+                in the selection's filter), its replay, settling, the at-rest verdict and the
+                cases (``experiments/grasp_arm.py``)
 ``depth``       the scene's own depth camera (MuJoCo rays: the arm and the table occlude) and the
                 full-cloud variant
 """

@@ -1,0 +1,497 @@
+"""The arm's episodes (issue 34): the motion plan of a whole grasp-and-place episode through the
+arm's inverse kinematics (``arm.IK``), its replay under physics, settling and the at-rest verdict,
+and the cases of the experiment (lying bottles, objects dropped from random orientations).  The
+arm, its scene and its IK are in ``arm``; see its docstring."""
+
+from __future__ import annotations
+import dataclasses
+import math
+import numpy as np
+from . import scene as S
+
+from .arm import (ARM_BASE, ArmScene, HOME, IK)
+
+
+def flipped(R: np.ndarray) -> np.ndarray:
+    """The same grasp with the (symmetric) hand turned 180° about its approach."""
+    return R @ np.diag([-1.0, -1.0, 1.0])
+
+
+@dataclasses.dataclass
+class MotionPlan:
+    """Joint targets per control step for a list of segments; ``reached`` False names the first
+    segment that failed."""
+
+    q: list  # per segment: (n_steps, 7)
+    reached: bool
+    failed_segment: str | None = None
+    max_error: tuple = (0.0, 0.0)
+
+
+#: the arm's links and the gripper must stay this far above the table in a plan (m), except the
+#: fingertips at the grasp (the sampler's own clearance)
+PLAN_TABLE_CLEARANCE = 0.005
+#: segments where the pads are at the object, near the table: the clearance is checked on the arm's
+#: links only (the sampler placed the fingertips)
+NEAR_TABLE = ("approach", "pause", "close")
+
+
+def plan_motion(ik: IK, q_start, segments, dt: float, stride: int = 2) -> MotionPlan:
+    """Joint targets for ``segments`` (objects with ``name``, ``duration`` and ``pose(t)``): IK at
+    every ``stride``-th control step, warm-started, linearly interpolated in between; every solved
+    step must be reached and keep the arm and gripper ``PLAN_TABLE_CLEARANCE`` above the table
+    (the gripper's boxes are exempt near the grasp, ``NEAR_TABLE``: the sampler cleared them)."""
+    q = np.asarray(q_start, np.float64)
+    out, worst = [], [0.0, 0.0]
+    for seg in segments:
+        n = max(1, int(round(seg.duration / dt)))
+        ks = sorted(set(list(range(stride, n + 1, stride)) + [n]))
+        solved = {0: q}
+        for k in ks:
+            p, R = seg.pose(k * dt)
+            q, ok, err = ik.solve(p, R, q, iters=40)
+            worst = [max(worst[0], err[0]), max(worst[1], err[1])]
+            if not ok:
+                return MotionPlan(out, False, seg.name, tuple(worst))
+            if seg.name not in NEAR_TABLE and ik.table_clearance(q) < PLAN_TABLE_CLEARANCE:
+                return MotionPlan(out, False, seg.name + " (table)", tuple(worst))
+            solved[k] = q
+        keys = sorted(solved)
+        qs = np.empty((n, 7))
+        for k in range(1, n + 1):
+            i = np.searchsorted(keys, k)
+            k1 = keys[i]
+            k0 = keys[i - 1] if keys[i] != k else k
+            if k1 == k0:
+                qs[k - 1] = solved[k1]
+            else:
+                w = (k - k0) / (k1 - k0)
+                qs[k - 1] = (1 - w) * solved[k0] + w * solved[k1]
+        out.append(qs)
+    return MotionPlan(out, True, None, tuple(worst))
+
+
+# ----------------------------------------------------------------------------- episodes with the arm
+
+#: the arm's first move, from HOME to the pre-grasp pose (joint space, min-jerk), s
+MOVE_S = 1.0
+#: after a segment, wait at most this long (s) for the joints to come within TRACK_TOL rad of the target
+SETTLE_TRACK_S = 0.4
+TRACK_TOL = 0.004
+#: after the 200 control steps that follow the release, the object must come to rest: linear speed
+#: < REST_V m/s and angular < REST_W rad/s for REST_HOLD s, within REST_CAP s (else "not_at_rest")
+REST_V, REST_W, REST_HOLD, REST_CAP = 0.01, 0.05, 0.2, 3.0
+
+
+@dataclasses.dataclass
+class ArmPlan:
+    """A grasp's whole episode as joint targets (``MotionPlan``) with the poses it was planned from."""
+
+    grasp: object
+    R_grasp: np.ndarray
+    place: str
+    up: np.ndarray | None
+    q_pre: np.ndarray
+    motion: MotionPlan
+    names: list
+    ctrls: list  # the gripper command per segment (None: unchanged)
+    p_place: np.ndarray
+    R_place: np.ndarray
+    flipped: bool
+
+
+def episode_segments(g, R_g, points, place: str, up, spec, open_w: float, closed: float, opened: float,
+                     yaw: float = 0.0):
+    """The Cartesian segments of an episode (after the first joint-space move), as in
+    ``run.Episode``, planned from the commanded grasp pose.  ``yaw``: a turn about the vertical
+    added to the placement rotation (the predicted up still goes to +Z; the arm picks the yaw it
+    can reach)."""
+    from . import place as PL
+    from .run import PREGRASP_BACK, Segment
+
+    pre = g.center - PREGRASP_BACK * g.approach
+    local = (np.asarray(points, np.float64) - g.center) @ R_g
+    reach = max(np.linalg.norm(local, axis=1).max(), np.linalg.norm(spec.keypoints(open_w), axis=1).max())
+    H = S.TABLE_TOP + reach + 0.04
+    top = np.array([g.center[0], g.center[1], max(H, g.center[2] + 0.1)])
+    turn = PL.placement_rotation(up) if place == "upright" else PL.level_rotation(R_g)
+    turn = S.rot_z(yaw) @ turn
+    p_place, R_place = PL.place_pose(g.center, R_g, points, turn)
+    above = np.array([p_place[0], p_place[1], top[2]])
+    a = -R_place[:, 2]
+    back = p_place - 0.08 * a
+    rise = back + np.array([0.0, 0.0, 0.12])
+    segs = [Segment("approach", 0.6, pre, R_g, g.center, R_g), Segment("pause", 0.1, g.center, R_g),
+            Segment("close", 0.5, g.center, R_g, ctrl=closed), Segment("lift", 1.0, g.center, R_g, top, R_g),
+            Segment("hold_lift", 0.2, top, R_g), Segment("transport", 1.6, top, R_g, above, R_place),
+            Segment("hold_transport", 0.2, above, R_place), Segment("lower", 1.0, above, R_place, p_place, R_place),
+            Segment("hold_place", 0.2, p_place, R_place), Segment("open", 0.4, p_place, R_place, ctrl=opened),
+            Segment("back", 0.8, p_place, R_place, back, R_place), Segment("rise", 0.8, back, R_place, rise, R_place)]
+    return pre, segs, p_place, R_place
+
+
+#: placement yaws tried, relative to the one that turns the hand toward the arm's base (degrees)
+PLACE_YAWS_DEG = (0.0, 60.0, -60.0)
+
+
+def preferred_yaw(R_g, place: str, up) -> float:
+    """The turn about the vertical that points the hand's back (its +z, toward the flange), after
+    the placement rotation, horizontally toward the arm's base."""
+    from . import place as PL
+
+    turn = PL.placement_rotation(up) if place == "upright" else PL.level_rotation(R_g)
+    hz = turn @ R_g[:, 2]
+    if np.linalg.norm(hz[:2]) < 0.2:
+        return 0.0
+    b = np.asarray(ARM_BASE[:2]) - np.asarray(S.PLACE_XY)
+    return math.atan2(b[1], b[0]) - math.atan2(hz[1], hz[0])
+
+
+def plan_episode(scene: ArmScene, g, points, place: str, up, spec) -> ArmPlan | None:
+    """The episode's joint plan for grasp ``g`` (the hand as sampled, else turned 180° about the
+    approach; the placement yaw toward the base first, then ``PLACE_YAWS_DEG`` beside it), or
+    None when no plan is reachable within the joint limits."""
+    from . import grasps as GR
+
+    dt = scene.model.opt.timestep * S.SUBSTEPS
+    open_w = g.opening or min(g.width + 2 * GR.APPROACH_CLEARANCE, spec.max_opening)
+    for flip in (False, True):
+        R_g = flipped(g.rotation) if flip else g.rotation
+        pre = g.center - 0.10 * g.approach
+        q_pre, ok, _ = scene.ik.solve_any(pre, R_g, HOME)
+        if not ok:
+            continue
+        y0 = preferred_yaw(R_g, place, up)
+        for dy in PLACE_YAWS_DEG:
+            _, segs, p_place, R_place = episode_segments(g, R_g, points, place, up, spec, open_w,
+                                                         scene.ctrl_range[0], scene.ctrl_range[1],
+                                                         yaw=y0 + math.radians(dy))
+            motion = plan_motion(scene.ik, q_pre, segs, dt)
+            if motion.reached:
+                return ArmPlan(g, R_g, place, None if up is None else np.asarray(up), q_pre, motion,
+                               [s.name for s in segs], [s.ctrl for s in segs], p_place, R_place, flip)
+            if motion.failed_segment in ("approach", "pause", "close", "lift", "hold_lift"):
+                break  # the grasp itself is out of reach with this hand: no yaw helps
+    return None
+
+
+def at_rest(scene, d, cap: float = REST_CAP, v_tol: float = REST_V, w_tol: float = REST_W,
+            hold: float = REST_HOLD) -> tuple:
+    """Step (the robot holding its targets) until the object is at rest or ``cap`` s have passed:
+    ``(at rest, seconds waited)``.  Checks the current state first: an object already at rest
+    for ``hold`` s of steps returns after them."""
+    import mujoco
+
+    m = scene.model
+    dt = m.opt.timestep * S.SUBSTEPS
+    still, t = 0.0, 0.0
+    while True:
+        v = d.qvel[scene.object_qvel:scene.object_qvel + 6]
+        ok = np.linalg.norm(v[:3]) < v_tol and np.linalg.norm(v[3:]) < w_tol
+        still = still + dt if ok else 0.0
+        if still >= hold:
+            return True, round(t, 3)
+        if t >= cap:
+            return False, round(t, 3)
+        mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
+        t += dt
+
+
+class ArmEpisode:
+    """One planned grasp and placement executed by the arm (the phases and failure reasons of
+    ``run.Episode``; ``unreachable`` when no plan exists, ``not_at_rest`` when the object has not
+    come to rest within ``REST_CAP`` after the 200 control steps)."""
+
+    def __init__(self, scene: ArmScene, state: dict, plan: ArmPlan | None, true_up, spec, record=None,
+                 no_plan_reason: str = "no_grasp"):
+        self.scene, self.state, self.plan, self.true_up, self.spec = scene, state, plan, true_up, spec
+        self.record, self.no_plan_reason = record, no_plan_reason
+
+    def _restore(self):
+        import mujoco
+
+        sc = self.scene
+        d = mujoco.MjData(sc.model)
+        d.qpos[:], d.qvel[:] = self.state["qpos"], self.state["qvel"]
+        d.ctrl[:] = self.state["ctrl"]
+        d.time = self.state["time"]
+        mujoco.mj_forward(sc.model, d)
+        return d
+
+    def _table(self, d):
+        sc = self.scene
+        return "table_collision" if sc.touching(d, sc.gripper_geoms, sc.table_geom) else None
+
+    def _play(self, d, qs, ctrl=None, check=None, track_wait: bool = False):
+        import mujoco
+
+        sc, m = self.scene, self.scene.model
+        if ctrl is not None:
+            d.ctrl[0] = ctrl
+        for q in qs:
+            d.ctrl[sc.arm_act] = q
+            mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
+            if check is not None:
+                r = check(d)
+                if r:
+                    return r
+        if track_wait:  # let the joints catch up with the last target (bounded)
+            dt = m.opt.timestep * S.SUBSTEPS
+            for _ in range(int(round(SETTLE_TRACK_S / dt))):
+                if np.abs(sc.arm_q(d) - qs[-1]).max() < TRACK_TOL:
+                    break
+                mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
+                if check is not None:
+                    r = check(d)
+                    if r:
+                        return r
+        return None
+
+    def run(self) -> dict:
+        from .perception import angle_deg
+        from .run import LIFT_DRIFT, POST_RELEASE_STEPS, SUCCESS_DEG, TRANSIT_DRIFT, _drift, _relative
+
+        sc, plan = self.scene, self.plan
+        if plan is None:
+            return dict(success=False, reason=self.no_plan_reason, phase="select")
+        out = {"place": plan.place, "hand_flipped": plan.flipped}
+        d = self._restore()
+        dt = sc.model.opt.timestep * S.SUBSTEPS
+        g = plan.grasp
+        open_w = g.opening or min(g.width + 2 * 0.012, self.spec.max_opening)
+        d.ctrl[0] = open_w / 2
+        # the first move: HOME to the pre-grasp pose in joint space
+        q0 = sc.arm_q(d)
+        n = int(round(MOVE_S / dt))
+        from .run import _min_jerk
+
+        move = [q0 + _min_jerk(k / n) * (plan.q_pre - q0) for k in range(1, n + 1)]
+        r = self._play(d, move, check=self._table, track_wait=True)
+        if r:
+            return dict(out, success=False, reason=r, phase="move")
+        obj0 = sc.object_pose(d)[0]
+        seg = dict(zip(plan.names, plan.motion.q))
+        ctrl = dict(zip(plan.names, plan.ctrls))
+        for name in ("approach", "pause"):
+            r = self._play(d, seg[name], ctrl[name], self._table, track_wait=(name == "pause"))
+            if r:
+                return dict(out, success=False, reason=r, phase="approach")
+        out["tcp_error_m"] = round(float(np.linalg.norm(sc.tcp_pose(d)[0] - g.center)), 4)
+        r = self._play(d, seg["close"], ctrl["close"], self._table)
+        if r:
+            return dict(out, success=False, reason=r, phase="close")
+        touching = [sc.touching(d, pad, sc.object_geoms) for pad in sc.pad_geoms]
+        out["closed_opening"] = round(sc.opening(d), 4)
+        if not all(touching) or sc.opening(d) < 0.003:
+            return dict(out, success=False, reason="grasp_missed", phase="close")
+        if self.record:
+            self.record("grasp", d)
+        rel0 = _relative(*sc.hand_pose(d), *sc.object_pose(d))
+        drift_max = [0.0, 0.0]
+
+        def lift_check(dd):
+            r = self._table(dd)
+            if r:
+                return r
+            dr = _drift(rel0, _relative(*sc.hand_pose(dd), *sc.object_pose(dd)))
+            drift_max[0], drift_max[1] = max(drift_max[0], dr[0]), max(drift_max[1], dr[1])
+            return None
+
+        r = self._play(d, seg["lift"], None, lift_check)
+        if not r:
+            r = self._play(d, seg["hold_lift"], None, lift_check)
+        out["lift_drift_m"], out["lift_drift_deg"] = round(drift_max[0], 4), round(drift_max[1], 2)
+        out["lift_height_m"] = round(float(sc.object_pose(d)[0][2] - obj0[2]), 4)
+        if r:
+            return dict(out, success=False, reason=r, phase="lift")
+        if (sc.touching(d, sc.object_geoms, sc.table_geom) or drift_max[0] > LIFT_DRIFT[0]
+                or drift_max[1] > LIFT_DRIFT[1]):
+            return dict(out, success=False, reason="lift_failed", phase="lift")
+        if self.record:
+            self.record("lift", d)
+
+        def transit_check(dd):
+            r = self._table(dd)
+            if r:
+                return r
+            dr = _drift(rel0, _relative(*sc.hand_pose(dd), *sc.object_pose(dd)))
+            if dr[0] > TRANSIT_DRIFT[0] or dr[1] > TRANSIT_DRIFT[1]:
+                return "dropped_in_transit"
+            return None
+
+        r = self._play(d, seg["transport"], None, transit_check)
+        if not r:
+            r = self._play(d, seg["hold_transport"], None, transit_check)
+        if r:
+            return dict(out, success=False, reason=r, phase="transport")
+        if self.record:
+            self.record("rotate", d)
+        r = self._play(d, seg["lower"], None, self._table)
+        if not r:
+            r = self._play(d, seg["hold_place"], None, self._table, track_wait=True)
+        if r:
+            return dict(out, success=False, reason=r, phase="place")
+        out["release_tilt_deg"] = round(angle_deg(sc.object_up(d), [0.0, 0.0, 1.0]), 2)
+        if self.record:
+            self.record("place", d)
+        used = 0
+        for name in ("open", "back", "rise"):
+            self._play(d, seg[name], ctrl[name])
+            used += len(seg[name])
+        self._play(d, [seg["rise"][-1]] * max(0, POST_RELEASE_STEPS - used))
+        rest, waited = at_rest(sc, d)
+        out["rest_wait_s"] = waited
+        if self.record:
+            self.record("settle", d)
+        return dict(out, **judge(sc, d, plan, self.true_up, rest))
+
+
+def judge(scene, d, plan: ArmPlan, true_up, rest: bool) -> dict:
+    """The verdict on a placed object: a success needs it at rest and its up within 15° of +Z."""
+    from .perception import angle_deg
+    from .run import SUCCESS_DEG
+
+    tilt = angle_deg(scene.object_up(d), [0.0, 0.0, 1.0])
+    out = {"final_tilt_deg": round(tilt, 2), "at_rest": bool(rest)}
+    pos = scene.object_pose(d)[0]
+    if not rest:
+        return dict(out, success=False, reason="not_at_rest", phase="settle")
+    if tilt <= SUCCESS_DEG:
+        return dict(out, success=True, reason="success", phase="done")
+    if pos[2] < S.TABLE_TOP - 0.05:
+        return dict(out, success=False, reason="fell_off_table", phase="settle")
+    if plan.place == "level":
+        return dict(out, success=False, reason="not_upright", phase="settle")
+    err = angle_deg(plan.up, true_up)
+    return dict(out, success=False, reason="wrong_up" if err > SUCCESS_DEG else "fell_over", phase="settle")
+
+
+# ----------------------------------------------------------------------------- cases with the arm
+
+#: the fingertips' extra clearance over the table for the arm's grasps (its tracking error), m
+ARM_TABLE_MARGIN = 0.006
+#: a dropped object must come to rest within this radius of the pick point (m), else it is dropped again
+PICK_RADIUS = 0.15
+#: random drops: the lowest point this high above the table (m); attempts per case
+DROP_GAP = 0.03
+DROP_TRIES = 4
+#: settling of the dropped object before the scan: at rest (S.settle's thresholds: < 0.01 m/s,
+#: < 0.05 rad/s for 0.2 s, after 0.6 s) within SETTLE_CAP s
+SETTLE_CAP = 4.0
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
+
+
+def drop_and_settle(scene: ArmScene, R: np.ndarray, gap: float = 0.005):
+    """A fresh ``MjData`` with the object dropped in orientation ``R`` over the pick point, the
+    arm parked at HOME, stepped until the object is at rest or ``SETTLE_CAP``: ``(data, settled)``."""
+    import mujoco
+
+    d = scene.new_data()
+    scene.set_object(d, S.drop_pose(scene.obj, R, gap=gap), R)
+    mujoco.mj_forward(scene.model, d)
+    ok = S.settle(scene, d, max_time=SETTLE_CAP)
+    return d, ok
+
+
+@dataclasses.dataclass
+class ArmCase:
+    """A settled starting pose and its two perceptions (the partial scan from the scene's depth
+    camera, and the full cloud), each with its grasp candidates."""
+
+    set_name: str
+    name: str
+    pose: str  # "lying@θ" or "drop#k"
+    scene: ArmScene
+    state: dict
+    settled: bool
+    drops: int  # drops until at rest in the pick area
+    views: dict  # "partial" / "full" -> (Scan, candidates)
+    initial_tilt_deg: float
+
+    @property
+    def key(self) -> str:
+        return f"{self.name}@{self.pose}"
+
+
+#: the sampler's approaches for the lying cases (as the floating hand's: within 45° of straight
+#: down) and for arbitrary poses (side grasps too: an object may rest on its top)
+LYING_APPROACHES = dict(max_tilt_deg=45.0, turns_deg=(0.0, -20.0, 20.0, -40.0, 40.0))
+ANY_APPROACHES = dict(max_tilt_deg=80.0, turns_deg=(0.0, -25.0, 25.0, -50.0, 50.0, -75.0, 75.0))
+
+
+def make_arm_case(set_name: str, scene: ArmScene, pose: str, spec, seed: int, case_index: int,
+                  n_seeds: int = 200, views=("partial", "full")) -> ArmCase:
+    """``pose``: ``"lying@θ"`` (on its side, turned by θ about the vertical: the paper's cases) or
+    ``"drop#k"`` (dropped from a random orientation, settled; dropped again, at most
+    ``DROP_TRIES`` times, until it is at rest within ``PICK_RADIUS`` of the pick point)."""
+    from . import grasps as GR
+    from .depth import full_cloud, scan_scene
+    from .perception import angle_deg
+    from .run import _snapshot
+
+    rng = np.random.default_rng([seed, case_index, 0x34])
+    drops = 0
+    if pose.startswith("lying@"):
+        th = float(pose.split("@")[1])
+        R = S.lying_rotation(th)
+        d, ok = drop_and_settle(scene, R)
+        drops = 1
+    else:
+        for drops in range(1, DROP_TRIES + 1):
+            d, ok = drop_and_settle(scene, random_rotation(rng), gap=DROP_GAP)
+            p = scene.object_pose(d)[0]
+            near = np.hypot(*(scene.world_mesh(d).vertices.mean(0)[:2] - np.asarray(S.PICK_XY))) < PICK_RADIUS
+            ok = ok and near and p[2] > S.TABLE_TOP - 0.05  # at rest, on the table, in the pick area
+            if ok:
+                break
+    up = scene.object_up(d)
+    wanted, views = tuple(views), {}
+    scan = scan_scene(scene.model, d, scene.object_vis_geom, true_up=up, rng=rng)
+    table_z = S.TABLE_TOP + ARM_TABLE_MARGIN
+    appr = LYING_APPROACHES if pose.startswith("lying@") else ANY_APPROACHES
+    views["partial"] = (scan, GR.sample_antipodal(scan.points, scan.normals, spec, rng=rng, eye=scan.eye,
+                                                  n_seeds=n_seeds, table_z=table_z, **appr))
+    if "full" in wanted:
+        full = full_cloud(scene.world_mesh(d), true_up=up, rng=rng)
+        views["full"] = (full, GR.sample_antipodal(full.points, full.normals, spec, rng=rng, n_seeds=n_seeds,
+                                                   table_z=table_z, **appr))
+    return ArmCase(set_name, scene.obj.name, pose, scene, _snapshot(d), bool(ok), drops, views,
+                   round(angle_deg(up, [0.0, 0.0, 1.0]), 2))
+
+
+def select_and_plan(case: ArmCase, view: str, up, place: str, spec):
+    """The grasp the selection picks with the arm's reachability in its filter, and its plan:
+    ``(plan or None, info)``."""
+    from . import grasps as GR
+
+    scan, cands = case.views[view]
+    plans = {}
+
+    def reachable(g):
+        p = plan_episode(case.scene, g, scan.points, place, up, spec)
+        plans[id(g)] = p
+        return p is not None
+
+    if up is None:
+        g, info = GR.select_grasp(cands, reachable=reachable)
+    else:
+        g, info = GR.select_grasp(cands, scan.points, up, spec, reachable=reachable)
+    return (plans.get(id(g)) if g is not None else None), info
+
+
+def run_arm_episode(case: ArmCase, plan, info, spec, record=None) -> dict:
+    import time
+
+    t = time.perf_counter()
+    reason = "unreachable" if info.get("n_unreachable") and info.get("reach_exhausted") else "no_grasp"
+    if plan is None and info.get("n_valid", 0) > 0 and info.get("n_unreachable", 0) >= info.get("n_valid", 0):
+        reason = "unreachable"
+    out = ArmEpisode(case.scene, case.state, plan, case.views["partial"][0].true_up, spec, record,
+                     no_plan_reason=reason).run()
+    out["wall_s"] = round(time.perf_counter() - t, 3)
+    return out
