@@ -14,23 +14,7 @@ import numpy as np
 import trimesh
 
 from ..data.scans import camera_rays
-from .perception import CAMERA, DEPTH_NOISE, MIN_POINTS, NORMAL_K, Scan, estimate_normals
-from .scene import GraspError
-
-
-def _finish_scan(locs, dirs_hit, fn, eye, true_up, depth_noise, rng, max_points, k) -> Scan:
-    if len(locs) < MIN_POINTS:
-        raise GraspError(f"the scan saw only {len(locs)} points of the object (need {MIN_POINTS})")
-    if depth_noise:
-        locs = locs + rng.normal(0.0, depth_noise, size=(len(locs), 1)) * dirs_hit
-    fn = np.asarray(fn, np.float64).copy()
-    fn[np.einsum("ij,ij->i", fn, eye - locs) < 0] *= -1  # the side the camera saw
-    normals, var = estimate_normals(locs, eye, k, return_variation=True)
-    if len(locs) > max_points:
-        keep = rng.choice(len(locs), size=max_points, replace=False)
-        locs, normals, fn, var = locs[keep], normals[keep], fn[keep], var[keep]
-    up = np.zeros(3) if true_up is None else np.asarray(true_up, np.float64)
-    return Scan(locs, normals, fn, eye, up, var)
+from .perception import CAMERA, DEPTH_NOISE, NORMAL_K, Scan, finish_scan
 
 
 #: the geom groups the scene's depth camera sees: 0 (robot, table), 1 (the object's visual mesh),
@@ -60,7 +44,7 @@ def scan_scene(model, data, object_geom: int, true_up=None, camera: dict | None 
                        normal.reshape(-1), n, 10.0)
     hit = (geomid == object_geom) & (dist > 0)
     locs = eye + dist[hit, None] * dirs[hit]
-    return _finish_scan(locs, dirs[hit], normal[hit], eye, true_up, depth_noise, rng, max_points, k)
+    return finish_scan(locs, dirs[hit], normal[hit], eye, true_up, depth_noise, rng, max_points, k)
 
 
 def full_cloud(mesh_world: trimesh.Trimesh, true_up=None, n: int = 3000, rng: np.random.Generator | None = None) -> Scan:

@@ -84,11 +84,19 @@ def scan_object(mesh_world: trimesh.Trimesh, true_up=None, camera: dict | None =
     locs, idx_ray, idx_tri = mesh_world.ray.intersects_location(np.ascontiguousarray(origins), dirs,
                                                                 multiple_hits=False)
     locs = np.asarray(locs, np.float64)
+    fn = np.asarray(mesh_world.face_normals)[np.asarray(idx_tri)]
+    return finish_scan(locs, dirs[idx_ray], fn, eye, true_up, depth_noise, rng, max_points, k)
+
+
+def finish_scan(locs, dirs_hit, fn, eye, true_up, depth_noise, rng, max_points, k) -> Scan:
+    """A scan from the camera's hits: ``locs`` (N, 3), the rays that hit (``dirs_hit``) and the faces'
+    normals there (``fn``): depth noise along the rays, the normals turned to the side the camera saw,
+    estimated normals, at most ``max_points`` kept (``scan_object`` and ``depth.scan_scene``)."""
     if len(locs) < MIN_POINTS:
         raise GraspError(f"the scan saw only {len(locs)} points of the object (need {MIN_POINTS})")
     if depth_noise:
-        locs = locs + rng.normal(0.0, depth_noise, size=(len(locs), 1)) * dirs[idx_ray]
-    fn = np.asarray(mesh_world.face_normals)[np.asarray(idx_tri)]
+        locs = locs + rng.normal(0.0, depth_noise, size=(len(locs), 1)) * dirs_hit
+    fn = np.asarray(fn, np.float64).copy()
     fn[np.einsum("ij,ij->i", fn, eye - locs) < 0] *= -1  # the side the camera saw
     normals, var = estimate_normals(locs, eye, k, return_variation=True)
     if len(locs) > max_points:
