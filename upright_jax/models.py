@@ -110,22 +110,25 @@ class Model:
             spins = jnp.stack([spin_z(i, k) for i in range(k)])  # (K, 3, 3)
         pts = jnp.einsum("bknj,kij->bkni", clouds, spins).reshape(b * k, n, 3)  # copy i: P A_iᵀ
         got = self.orient_points(params, pts, flips, alternatives)
-        alt = {}
-        if "alt_ups" in got:
-            a = got["alt_ups"].shape[1]
-            alt = {"alt_ups": jnp.einsum("bkai,kij->bkaj", got["alt_ups"].reshape(b, k, a, 3), spins),
-                   "alt_mass": got["alt_mass"].reshape(b, k, a)}
-        ups = jnp.einsum("bki,kij->bkj", got["up"].reshape(b, k, 3), spins)  # back to the input frame: A_iᵀ u
-        out = {"up": robust_mean(ups), "ups": ups, "check_deg": got["check"].reshape(b, k),
-               "moves": got["moves"].reshape(b, k), **alt}
+
+        def per_cloud(x):  # (B·K, ...) → (B, K, ...)
+            return x.reshape(b, k, *x.shape[1:])
+
+        def answers(up: str, check: str, alt: str) -> dict:
+            """One answer of every copy turned back to the input frame (A_iᵀ u), combined, with its
+            copies' checks and, where the kind names them, their next answers."""
+            ups = jnp.einsum("bki,kij->bkj", per_cloud(got[up]), spins)
+            res = {"up": robust_mean(ups), "ups": ups, "check_deg": per_cloud(got[check])}
+            if f"{alt}_ups" in got:
+                res.update(alt_ups=jnp.einsum("bkai,kij->bkaj", per_cloud(got[f"{alt}_ups"]), spins),
+                           alt_mass=per_cloud(got[f"{alt}_mass"]))
+            return res
+
+        out = {**answers("up", "check", "alt"), "moves": per_cloud(got["moves"])}
         if "axis_up" in got:  # the axis choice beside the answer (``DirectionClassifier``, ``with_axes``)
-            ax_ups = jnp.einsum("bki,kij->bkj", got["axis_up"].reshape(b, k, 3), spins)
-            ax = {"up": robust_mean(ax_ups), "ups": ax_ups, "check_deg": got["axis_check"].reshape(b, k)}
-            out.update(axis_up=ax["up"], axis_confidence=confidence(ax)["confidence"])
-            if "axis_alt_ups" in got:
-                a = got["axis_alt_ups"].shape[1]
-                out.update(axis_alt_ups=jnp.einsum("bkai,kij->bkaj", got["axis_alt_ups"].reshape(b, k, a, 3), spins),
-                           axis_alt_mass=got["axis_alt_mass"].reshape(b, k, a))
+            ax = answers("axis_up", "axis_check", "axis_alt")
+            out.update(axis_up=ax["up"], axis_confidence=confidence(ax)["confidence"],
+                       **{f"axis_{key}": ax[key] for key in ("alt_ups", "alt_mass") if key in ax})
         return {**out, **confidence(out)}
 
 
