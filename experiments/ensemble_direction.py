@@ -9,6 +9,9 @@ hemisphere agent, the retired cascade: docs/history.md.)
 
     python experiments/ensemble_direction.py --members runs/orient_local/best runs/orient_0ad_ft/best \\
            --on sh3d:val sh3d_partial:val [--rotations sphere] [--md results/ensemble_direction_val.md]
+
+A member may be one classifier of a shipped ensemble (``assets/models/orient#1``); ``--ensembles 0,1 0,2``
+scores those sets of members instead of all of them together.
 """
 
 from __future__ import annotations
@@ -37,6 +40,8 @@ def main(argv=None) -> int:
     ap.add_argument("--on", nargs="+", default=None, metavar="SOURCE:SPLIT",
                     help="default sh3d:val sh3d_partial:val (--smoke: the tiny procedural library)")
     ap.add_argument("--rotations", nargs="+", default=["sphere"], choices=["hemisphere", "sphere"])
+    ap.add_argument("--ensembles", nargs="+", default=None, metavar="I,J",
+                    help="which ensembles to score, as member indices (default: all members together)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--md", default=None)
     ap.add_argument("--json", default=None)
@@ -77,13 +82,20 @@ def main(argv=None) -> int:
     settings = DirectionClassifier.settings_of(c1)
     names = [f"{os.path.relpath(d, REPO)} ({c['name']}, {c['env']['n_points']} points)" for c, _, _, _, d in members]
     variants = [(names[k], (k,)) for k in range(len(members))]
-    variants.append(("ensemble of all" if len(members) > 1 else "the member", tuple(range(len(members)))))
+    if args.ensembles:
+        for e in args.ensembles:
+            idx = tuple(int(i) for i in e.split(","))
+            if not idx or min(idx) < 0 or max(idx) >= len(members):
+                ap.error(f"--ensembles {e}: indices run from 0 to {len(members) - 1}")
+            variants.append(("ensemble of " + " + ".join(f"member {i}" for i in idx), idx))
+    else:
+        variants.append(("ensemble of all" if len(members) > 1 else "the member", tuple(range(len(members)))))
 
     head = (f"{datetime.date.today()} {platform.machine()} {os.cpu_count()} CPUs; direction classifiers and their "
             f"ensemble; {n} points per sample (a member with fewer takes the first of them); TTA 1; "
             f"within 15° / 10° / 5°")
     print(head)
-    md = [head, "", "| model | tested on | rotations | n | model | do nothing | oracle |",
+    md = [head, "", "| model | tested on | rotations | n | model [95 % CI of ≤15°] | do nothing | oracle |",
           "|---|---|---|---|---|---|---|"]
     rows = []
     for label, idx in variants:
@@ -97,7 +109,8 @@ def main(argv=None) -> int:
                 s = {k: summarize(v) for k, v in err.items()}
                 rows.append({"first": label, "members": [args.members[k] for k in idx], "on": item,
                              "rotations": rot, "n": len(ds), **s})
-                line = (f"| {label} | {item} | {rot} | {len(ds)} | **{fmt(s['agent'])}** | "
+                lo, hi = C.wilson(s["agent"]["acc15"], len(ds))
+                line = (f"| {label} | {item} | {rot} | {len(ds)} | **{fmt(s['agent'])}** [{lo:.3f}, {hi:.3f}] | "
                         f"{fmt(s['identity'])} | {fmt(s['oracle'])} |")
                 print(line, flush=True)
                 md.append(line)

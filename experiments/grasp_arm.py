@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import math
 import os
 import sys
 import time
@@ -147,14 +146,11 @@ ROWS = (("place as-is", "partial", None, "level"), ("model", "partial", "model",
         ("model (full cloud)", "full", "model", "upright"))
 
 
-def wilson(k: int, n: int, z: float = 1.96):
-    if n == 0:
-        return (None, None)
-    p = k / n
-    den = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / den
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (round(max(0.0, c - h), 3), round(min(1.0, c + h), 3))
+def wilson(k: int, n: int):
+    """The 95 % Wilson interval of ``k`` of ``n``, rounded to 3 places ((None, None) when ``n`` is 0)."""
+    import paper_common as C
+
+    return (None, None) if n == 0 else tuple(round(x, 3) for x in C.wilson(k / n, n))
 
 
 def main(argv=None) -> int:

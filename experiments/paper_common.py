@@ -126,6 +126,16 @@ def header(what: str) -> str:
     return f"{datetime.date.today()} {machine()}; {what}"
 
 
+def wilson(p: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a proportion ``p`` of ``n`` trials ((nan, nan) when ``n`` is 0)."""
+    if not n:
+        return float("nan"), float("nan")
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * float(np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
 def angle(u, v) -> np.ndarray:
     """Degrees between the vectors of ``u`` and ``v`` (..., 3), broadcast; need not be unit."""
     u = u / np.linalg.norm(u, axis=-1, keepdims=True)

@@ -14,13 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import sys
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = os.path.join(REPO, "results")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from paper_common import wilson  # noqa: E402
 
 
 class Missing(Exception):
@@ -36,16 +38,6 @@ def load(name: str) -> dict:
         raise Missing(name)
     with open(path) as f:
         return json.load(f)
-
-
-def wilson(p: float, n: int, z: float = 1.96) -> tuple[float, float]:
-    """The 95 % Wilson score interval of a proportion ``p`` of ``n``."""
-    if not n:
-        return float("nan"), float("nan")
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, c - h), min(1.0, c + h)
 
 
 def f3(x) -> str:

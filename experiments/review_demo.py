@@ -51,14 +51,11 @@ from upright_jax.orient.geometry import AXES, angle_deg  # noqa: E402
 RIGHT_DEG = 15.0
 
 
-def wilson(k: int, n: int, z: float = 1.96):
-    if n == 0:
-        return None
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return [round(float(c - h), 4), round(float(c + h), 4)]
+def wilson(k: int, n: int):
+    """The 95 % Wilson interval of ``k`` of ``n``, rounded to 4 places (None when ``n`` is 0)."""
+    import paper_common as C
+
+    return None if n == 0 else [round(x, 4) for x in C.wilson(k / n, n)]
 
 
 def rate(ok) -> dict:

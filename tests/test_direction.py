@@ -265,6 +265,14 @@ def test_exported_ensemble_loads_as_one_model(tmp_path):
     one = make_trainer(_tiny_direction()).network
     want = DirectionEnsemble(members=(one, one), n_points=(32, 64)).apply(ensemble_params(params), pts)
     np.testing.assert_allclose(np.asarray(network.apply(p, pts)), np.asarray(want), atol=1e-5)
+    # ens#k: member k alone, its own points and parameters, the same answers as the member
+    for k, n in enumerate((32, 64)):
+        ck_, net_k, env_k, p_k, _ = load_model(f"{out}#{k}")
+        assert ck_["env"]["n_points"] == n and not ck_["model"]["members"]
+        np.testing.assert_allclose(np.asarray(net_k.apply(p_k, pts[:, :n])),
+                                   np.asarray(one.apply(params[k], pts[:, :n])), atol=1e-6)
+    with pytest.raises(CheckpointError, match="no member 2"):
+        load_model(f"{out}#2")
     flips = jnp.broadcast_to(jnp.eye(3), (2, 3, 3))
     up = direction_ups(network, p, DirectionClassifier.settings_of(config), pts, flips)[0]
     np.testing.assert_allclose(np.linalg.norm(np.asarray(up), axis=-1), 1.0, atol=1e-5)

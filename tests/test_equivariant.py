@@ -68,9 +68,11 @@ def test_vn_max_pool_gradient_is_that_of_the_max():
         return jnp.moveaxis(jnp.take_along_axis(q, idx[None, :, None, :], axis=2)[:, :, 0], 0, 1)
 
     w = jax.random.normal(jax.random.PRNGKey(6), (2, 3, c))
-    np.testing.assert_allclose(enc.apply(params, x), dense(params), atol=1e-6)
-    g1 = jax.grad(lambda p: jnp.sum(w * enc.apply(p, x)))(params)
-    g2 = jax.grad(lambda p: jnp.sum(w * dense(p)))(params)
+    # compiled as two programs (op by op, the many small ops of the trunk cost most of this test's time)
+    both = jax.jit(lambda p: (enc.apply(p, x), dense(p)))
+    np.testing.assert_allclose(*both(params), atol=1e-6)
+    g1, g2 = jax.jit(lambda p: (jax.grad(lambda q: jnp.sum(w * enc.apply(q, x)))(p),
+                                jax.grad(lambda q: jnp.sum(w * dense(q)))(p)))(params)
     for a, b in zip(jax.tree_util.tree_leaves(g1), jax.tree_util.tree_leaves(g2)):
         np.testing.assert_allclose(a, b, atol=1e-5)
         assert float(jnp.abs(a).max()) > 0

@@ -65,10 +65,11 @@ def test_losses_ignore_steps_after_the_end():
                 reward=jnp.ones((T, B)), stopped=jnp.zeros((T, B), bool),
                 up=jnp.zeros((T, B, 3)), up_target=jnp.ones((T, B, 3)))
     valid = jnp.array([[1, 1], [1, 1], [0, 1], [0, 1]], bool)
-    L1 = a2c_losses(Transition(valid=valid, **base), jnp.ones((T, B)), {})
+    losses = jax.jit(lambda tr: a2c_losses(tr, jnp.ones((T, B)), {}))  # one compile, not one per primitive
+    L1 = losses(Transition(valid=valid, **base))
     # garbage at the invalid steps changes nothing
     logits2 = logits.at[2:, 0].set(100.0)
-    L2 = a2c_losses(Transition(valid=valid, **{**base, "logits": logits2}), jnp.ones((T, B)), {})
+    L2 = losses(Transition(valid=valid, **{**base, "logits": logits2}))
     for k in L1:
         assert np.isclose(float(L1[k]), float(L2[k]), atol=1e-5), k
 
@@ -271,9 +272,11 @@ def test_commands_end_to_end(tmp_path, tiny_data_path):
     assert rep["n"] == 40 and set(rep["baselines"]) == {"identity", "oracle"}
     assert rep["acc15"] >= rep["acc10"] >= rep["acc5"]
     assert rep["baselines"]["oracle"]["acc15"] >= rep["baselines"]["identity"]["acc15"]
-    # deterministic for a seed
+    # deterministic for a seed (in this process: the same numbers as the command's)
+    from upright_jax.eval import main as eval_main
+
     out2 = str(tmp_path / "eval2.json")
-    _cli("upright_jax.eval", "--checkpoint", wd, "--split", "all", "--json", out2, "--tta", "2", "--baselines")
+    assert eval_main(["--checkpoint", wd, "--split", "all", "--json", out2, "--tta", "2", "--baselines"]) == 0
     rep2 = json.load(open(out2))
     assert rep2["per_category"] == rep["per_category"]  # the baselines do not change the agent's samples
     assert set(rep2["baselines"]) == {"identity", "oracle", "stable_pose", "pca_least_more", "pca_least_fewer",
@@ -291,14 +294,25 @@ def _shown(r):
     return f"exit {r.returncode}, see the captured stdout"
 
 
-def test_commands_reject_bad_input(tmp_path, tiny_data_path):
+def _in_process(main, argv, capsys):
+    """``main(argv)`` of a command in this process: (exit code, stderr).  What ``python -m`` adds is
+    ``sys.exit`` of that code; the subprocess checks above and below keep that path covered."""
+    capsys.readouterr()
+    rc = main(argv)
+    return rc, capsys.readouterr().err
+
+
+def test_commands_reject_bad_input(tmp_path, tiny_data_path, capsys):
+    from upright_jax.eval import main as eval_main
+    from upright_jax.train import main as train_main
+
     # config typo
-    r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "a"), "-o", "train.lrr=1")
-    assert r.returncode == 2 and "unknown config key 'train.lrr'" in r.stderr and "train.lr" in r.stderr, _shown(r)
+    rc, err = _in_process(train_main, ["--config", "tiny", "--workdir", str(tmp_path / "a"), "-o", "train.lrr=1"], capsys)
+    assert rc == 2 and "unknown config key 'train.lrr'" in err and "train.lr" in err, err
     assert not (tmp_path / "a").exists()
     # missing checkpoint
-    r = _cli("upright_jax.eval", "--checkpoint", str(tmp_path / "missing"))
-    assert r.returncode == 2 and "missing" in r.stderr and "Traceback" not in r.stderr, _shown(r)
+    rc, err = _in_process(eval_main, ["--checkpoint", str(tmp_path / "missing")], capsys)
+    assert rc == 2 and "missing" in err and "Traceback" not in err, err
     # a dataset with a NaN cloud
     from upright_jax.data import load_dataset
 
@@ -308,16 +322,19 @@ def test_commands_reject_bad_input(tmp_path, tiny_data_path):
     pts[3, 5, 1] = np.nan
     np.savez(bad, points=pts, up=ds.up, category=ds.category, category_names=np.asarray(ds.category_names),
              name=ds.name, split=ds.split)
-    r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "b"), "-o", f"data.source={bad}")
-    assert r.returncode == 2 and "nan.npz" in r.stderr and "NaN" in r.stderr, _shown(r)
+    rc, err = _in_process(train_main, ["--config", "tiny", "--workdir", str(tmp_path / "b"), "--no-progress",
+                                       "-o", f"data.source={bad}"], capsys)
+    assert rc == 2 and "nan.npz" in err and "NaN" in err, err
     assert not (tmp_path / "b" / "checkpoints").exists()
     # empty clouds
     empty = str(tmp_path / "empty.npz")
     np.savez(empty, points=np.zeros((4, 0, 3), np.float32), up=ds.up[:4], category=ds.category[:4],
              category_names=np.asarray(ds.category_names), name=ds.name[:4], split=ds.split[:4])
-    r = _cli("upright_jax.train", "--config", "tiny", "--workdir", str(tmp_path / "c"), "-o", f"data.source={empty}")
-    assert r.returncode == 2 and "empty.npz" in r.stderr and "empty" in r.stderr, _shown(r)
-    # a corrupt checkpoint
+    rc, err = _in_process(train_main, ["--config", "tiny", "--workdir", str(tmp_path / "c"), "--no-progress",
+                                       "-o", f"data.source={empty}"], capsys)
+    assert rc == 2 and "empty.npz" in err and "empty" in err, err
+    # a corrupt checkpoint, as a real command: a reader's clean-up thread once printed a traceback as
+    # the process ended (see _shown)
     wd = tmp_path / "corrupt"
     (wd / "checkpoints" / "3").mkdir(parents=True)
     (wd / "checkpoints" / "3" / "junk").write_text("x")
@@ -337,8 +354,9 @@ def test_sparse_maxpool_gradient_is_exact():
         if dup:
             x = jnp.concatenate([x, x], axis=1)
         enc_s, enc_d = PointNetEncoder(feats, sparse_grad=True), PointNetEncoder(feats, sparse_grad=False)
-        p = enc_d.init(jax.random.PRNGKey(1), x)
-        ps = enc_s.init(jax.random.PRNGKey(1), x)  # the same layout and the same initial values
+        # jitted: one compile each instead of one per primitive and shape (most of this test's time)
+        p = jax.jit(enc_d.init)(jax.random.PRNGKey(1), x)
+        ps = jax.jit(enc_s.init)(jax.random.PRNGKey(1), x)  # the same layout and the same initial values
         assert jax.tree_util.tree_structure(p) == jax.tree_util.tree_structure(ps)
         for a, b in zip(jax.tree_util.tree_leaves(p), jax.tree_util.tree_leaves(ps)):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
@@ -347,7 +365,7 @@ def test_sparse_maxpool_gradient_is_exact():
         def loss(enc, params, x):
             return jnp.sum(jnp.sin(enc.apply(params, x) * w))
 
-        np.testing.assert_allclose(loss(enc_s, p, x), loss(enc_d, p, x), rtol=1e-6)
+        np.testing.assert_allclose(*jax.jit(lambda p, x: (loss(enc_s, p, x), loss(enc_d, p, x)))(p, x), rtol=1e-6)
         gs = jax.jit(jax.grad(lambda p, x: loss(enc_s, p, x), argnums=(0, 1)))(p, x)
         gd = jax.jit(jax.grad(lambda p, x: loss(enc_d, p, x), argnums=(0, 1)))(p, x)
         assert float(jnp.abs(gd[1]).max()) > 0  # the points do receive gradient
@@ -364,7 +382,7 @@ def test_sparse_maxpool_gradient_is_exact():
     x = jax.random.normal(jax.random.PRNGKey(5), (2, 10, 3))
     layers = [[jax.random.normal(jax.random.PRNGKey(6), (3, 8)), jnp.zeros(8)],
               [jax.random.normal(jax.random.PRNGKey(7), (8, 16)), jnp.zeros(16)]]
-    g = jax.grad(lambda l: pointnet_maxpool(x, l).sum())(layers)
+    g = jax.jit(jax.grad(lambda l: pointnet_maxpool(x, l).sum()))(layers)
     assert jax.tree_util.tree_structure(g) == jax.tree_util.tree_structure(layers)
 
 
@@ -400,6 +418,13 @@ def test_trainer_is_cached_by_config_and_isolated_from_later_edits(tiny_data_pat
     cfg["train"]["gamma"] = 0.99  # the caller edits its dict afterwards: a new config, a new Trainer
     b = make_trainer(cfg)
     assert b is not a and make_trainer(tiny(tiny_data_path)) is a
+    # what the Trainer is not built from is not in its key: the data, the saves, validation, the count
+    # of updates under a constant schedule; under a cosine schedule the count is
+    assert make_trainer(load_config("tiny", ["data.source=elsewhere.npz", "train.num_updates=9",
+                                             "checkpoint.every=5", "eval.every=4"])) is a
+    cos = tiny(tiny_data_path, "train.lr_schedule=cosine")
+    assert make_trainer(cos) is not a
+    assert make_trainer({**cos, "train": {**cos["train"], "num_updates": 99}}) is not make_trainer(cos)
 
 
 def test_killed_save_leaves_previous_checkpoint_usable(tmp_path, tiny_data_path):

@@ -285,8 +285,10 @@ def make_trainer(config: dict, axis_name: str | None = None, cache: bool = True)
     ``axis_name``: when the update runs under ``pmap``/``shard_map`` with that axis, gradients and
     metrics are averaged across it (data parallel).
 
-    ``cache``: the Trainer is a pure function of its arguments, so the same config (equal as JSON)
-    gets the same Trainer object within a process (the last 16 kept).  Its functions are then
+    ``cache``: the Trainer is a pure function of its arguments, so configs equal as JSON in what it is
+    built from (``_trainer_part``: not the data, checkpoint, log or validation settings, nor the
+    number of updates unless the schedule uses it) get the same Trainer object within a process
+    (the last 16 kept).  Its functions are then
     traced and compiled once however many runs use them (``jax.jit`` of the same function reuses
     its compilation): a resumed run, an evaluation after training, the test suite.  ``cache=False``
     builds afresh (a benchmark that patches a module between builds).
@@ -295,9 +297,24 @@ def make_trainer(config: dict, axis_name: str | None = None, cache: bool = True)
         return _build_trainer(config, axis_name)
     from .config import memo
 
-    key = (json.dumps(config, sort_keys=True, default=str), axis_name)
+    key = (json.dumps(_trainer_part(config), sort_keys=True, default=str), axis_name)
     # a deep copy: a caller's later edits to its dict stay out of the cached Trainer
     return memo(_TRAINERS, key, lambda: _build_trainer(copy.deepcopy(config), axis_name))
+
+
+# what a Trainer is built from: runs whose configs differ elsewhere (the data, its checkpoint and log
+# settings, validation, the number of updates under a schedule that does not use it) share it
+_TRAINER_SECTIONS = ("env", "model", "train", "oracle", "augment", "direction")
+_RUN_ONLY_TRAIN_KEYS = ("init_from", "stop_at_update", "time_limit_minutes", "devices")
+
+
+def _trainer_part(config: dict) -> dict:
+    part = {k: config.get(k) for k in _TRAINER_SECTIONS}
+    tc = {k: v for k, v in (part["train"] or {}).items() if k not in _RUN_ONLY_TRAIN_KEYS}
+    if tc.get("lr_schedule") != "cosine":
+        tc.pop("num_updates", None)
+    part["train"] = tc
+    return part
 
 
 def _build_trainer(config: dict, axis_name: str | None = None):

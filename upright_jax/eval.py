@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import sys
 
 import jax
@@ -250,10 +251,28 @@ def agent_trajectory(network, params, env_params: E.EnvParams, state: E.EnvState
 def load_model(checkpoint: str, which: str = "best", step: int | None = None):
     """``(config, network, env_params, params, folder)`` from a run directory or a checkpoint
     folder: its latest save, or the save of update ``step`` (``checkpoint.load``); the shipped
-    model when ``checkpoint`` is empty."""
-    from .checkpoint import load
+    model when ``checkpoint`` is empty.
 
-    config, trainer, params, d = load(checkpoint or default_checkpoint(), which, step)
+    ``folder#k`` is member ``k`` of an ensemble, alone: its own config (the ensemble's with the
+    member's layers and points), network and parameters (``assets/models/orient#1``).
+    """
+    from .a2c import make_trainer
+    from .checkpoint import CheckpointError, load
+
+    path, _, member = (checkpoint or default_checkpoint()).partition("#")
+    config, trainer, params, d = load(path, which, step)
+    if member:
+        members = config["model"].get("members") or []
+        if not member.isdigit() or int(member) >= len(members):
+            raise CheckpointError(f"{path}#{member}: no member {member} there "
+                                  f"({len(members)} members)" if members else f"{path}: not an ensemble")
+        m = members[int(member)]
+        config = json.loads(json.dumps(config))
+        config["name"] = f"{config['name']}#{member}"
+        config["model"].update({k: v for k, v in m.items() if k != "n_points"}, members=[])
+        config["env"]["n_points"] = int(m["n_points"])
+        trainer = make_trainer(config)
+        params = {"params": params["params"][f"member_{member}"]}
     return config, trainer.network, trainer.env_params, params, d
 
 

@@ -127,12 +127,13 @@ def init_params(path: str, template):
     """The network parameters of the model or run at ``path`` (``train.init_from``), read with that
     model's own config (so its optimiser may differ), checked against the tree and shapes of
     ``template`` (a TrainState): a fine-tuning start.  The points per cloud may differ, as pooling
-    makes a PointNet independent of their number; the layers may not."""
+    makes a PointNet independent of their number; the layers may not.  ``path#k`` starts from member
+    ``k`` of an ensemble (``assets/models/orient#1``: the shipped ensemble's second classifier)."""
     from .checkpoint import CheckpointError
     from .eval import load_model
 
     try:
-        params = load_model(path)[3]
+        params = load_model(path)[3]  # path#k: member k of an ensemble
     except CheckpointError as e:
         raise RunError(f"train.init_from={path}: {e}") from None
     want = jax.tree_util.tree_map(lambda a: (a.shape, a.dtype), template.params)
