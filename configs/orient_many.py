@@ -12,8 +12,12 @@ collection it trains on, pooled.
 
 ``HOLDOUT`` names the collections kept out of training entirely, so that what the run gains on them
 measures kinds never seen: MegaGlest (human figures, animals, buildings) and the Sweet Home 3D
-default catalog (furniture of other kinds than the furniture library's).  ``configs/orient_all.py``
-is the same run with nothing held out, for shipping.
+default catalog (furniture of other kinds than the furniture library's).
+
+Measured (``results/many_collections_heldout.md``, sphere rotations, TTA 1): on the two collections
+it never saw, the fine-tuned classifier is within the 95 % interval of the one it started from
+(MegaGlest 0.629 against 0.620 complete, 0.527 against 0.541 partial; the default catalog 0.446
+against 0.413, 0.408 against 0.418), so it was not shipped.
 """
 
 from orient_0ad_ft import get_config as ft_config
@@ -23,6 +27,7 @@ NEW = ("flightgear", "warzone_unique", "kicad_unique", "megaglest_unique", "sh3d
 
 
 def many_collections(name: str, holdout=HOLDOUT) -> dict:
+    """The run, with the collections of ``holdout`` (names or name prefixes) kept out of it."""
     c = ft_config()
     c["name"] = name
     for src in NEW:
