@@ -302,7 +302,7 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
                 bar.set_postfix(post)
             if step % ckpt_every == 0 or step == total:
                 ckpt.save(state, config)  # every process: orbax writes multi-host saves together
-                if primary:
+                if primary and step != total:  # at the end the run's last plot below draws the same rows
                     plot_curve(rows, os.path.join(workdir, "learning_curve.png"), f"{config['name']} on {ds.source}")
             if tc.get("stop_at_update") and step >= int(tc["stop_at_update"]):
                 if primary:
