@@ -189,7 +189,7 @@ def _save_untrained(config, wd):
     return wd
 
 
-def test_eval_cli_lists_the_misses_worst_first(tmp_path, tiny_data_path):
+def test_eval_cli_lists_the_misses_worst_first(tmp_path, tiny_data_path, capsys):
     import json
 
     from upright_jax.eval import main
@@ -198,6 +198,8 @@ def test_eval_cli_lists_the_misses_worst_first(tmp_path, tiny_data_path):
     alone = str(tmp_path / "alone.json")
     common = ["--checkpoint", first, "--data", tiny_data_path, "--split", "all", "--rotations", "sphere"]
     assert main(common + ["--json", alone, "--misses"]) == 0
+    rows = [l.split() for l in capsys.readouterr().out.splitlines() if l.startswith("overall")]
+    assert [r[1] for r in rows] == ["do", "classifier", "oracle"]  # the table names the model's kind
     rep1 = json.load(open(alone))
     # --misses lists exactly the samples more than 15° off, worst first
     errs = [m["err_deg"] for m in rep1["misses"]]

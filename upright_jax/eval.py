@@ -195,7 +195,12 @@ def report(errors: dict, category: np.ndarray, category_names) -> dict:
     return out
 
 
-def format_table(rep: dict, title: str = "") -> str:
+#: the table's name for each kind of model (``model.kind``)
+KIND_LABELS = {"agent": "agent", "direction": "classifier", "basenet": "BaseNet"}
+
+
+def format_table(rep: dict, title: str = "", method: str = "agent") -> str:
+    """The table ``python -m upright_jax.eval`` prints; ``method`` names the model's rows."""
     hdr = f"{'':<16}{'method':<20}{'<=15':>7}{'<=10':>7}{'<=5':>7}{'mean':>8}{'median':>8}{'n':>7}"
     lines = [title, hdr, "-" * len(hdr)] if title else [hdr, "-" * len(hdr)]
 
@@ -204,10 +209,10 @@ def format_table(rep: dict, title: str = "") -> str:
                      f"{s['mean_err_deg']:>8.2f}{s['median_err_deg']:>8.2f}{s['n']:>7d}")
 
     for cat, d in rep["per_category"].items():
-        row(cat, "agent", d["agent"])
+        row(cat, method, d["agent"])
     lines.append("-" * len(hdr))
     row("overall", "do nothing", rep["baselines"]["identity"])
-    row("overall", "agent", {k: rep[k] for k in ("acc15", "acc10", "acc5", "mean_err_deg", "median_err_deg", "n")})
+    row("overall", method, {k: rep[k] for k in ("acc15", "acc10", "acc5", "mean_err_deg", "median_err_deg", "n")})
     row("overall", "oracle", rep["baselines"]["oracle"])
     for name, b in rep["baselines"].items():  # the classical ones, when evaluated (--baselines)
         if name not in ("identity", "oracle"):
@@ -334,7 +339,7 @@ def main(argv=None) -> int:
                tta=args.tta, coarse=model.coarse, seed=args.seed, trained_on=trained_on)
     title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
              f"model trained on {trained_on} ({config['name']})")
-    print(format_table(rep, title))
+    print(format_table(rep, title, KIND_LABELS.get(config["model"]["kind"], config["model"]["kind"])))
     if args.misses:
         e = errors["agent"]
         rep["misses"] = [{"err_deg": float(e[i]), "category": ds.category_names[ds.category[i]], "name": str(ds.name[i])}
