@@ -10,7 +10,8 @@ For each way of running the tool (``--modes``: the default full sphere, ``--roug
 seeded by ``--seed``, the set and the cloud's index, and oriented by ``Orienter`` exactly as the
 tool does (its own surface samples, its reported confidence, the plane rule included).
 
-1. **Fit** (``--fit-on``, validation splits only): ``predict.Calibration.fit``, an isotonic map from
+1. **Fit** (``--fit-on``: validation splits, or all of a collection the model never trained on):
+   ``predict.Calibration.fit``, an isotonic map from
    the confidence to right (within 15°) or wrong, pooled over the sets.  All of FlightGear is left
    out of the default fit sets, as it is out of the model's training: it stays a collection that
    neither ever saw.
@@ -151,16 +152,19 @@ def main(argv=None):
     args.fit_on, args.test_on = args.fit_on or FIT_ON, args.test_on or TEST_ON
     args.modes, args.tta = args.modes or list(ROTATIONS), args.tta or [4, 1]
     args.results = args.results or os.path.join(os.path.dirname(HERE), "results")
-    for item in args.fit_on:
-        if not item.endswith(":val"):
-            raise SystemExit(f"--fit-on {item}: the fit is made on validation splits only")
-
+    from upright_jax.data.sources import mixture_entries
     from upright_jax.eval import load_model
     from upright_jax.orient import Orienter
     from upright_jax.orient.predict import Calibration, calibration_key
 
     t0 = time.time()
     config, _, _, _, ckpt = load_model(args.checkpoint)
+    trained = {e["label"] for e in mixture_entries(config["data"])} | {str(e["source"]) for e in mixture_entries(config["data"])}
+    for item in args.fit_on:
+        source = item.rsplit(":", 1)[0]
+        if not (item.endswith(":val") or (item.endswith(":all") and source not in trained)):
+            raise SystemExit(f"--fit-on {item}: the fit is made on validation splits, or on all of a collection "
+                             f"the model never trained on (it trained on {', '.join(sorted(trained))})")
     fit_sets = {k: load_set(k, config) for k in args.fit_on}
     test_sets = {k: load_set(k, config) for k in args.test_on}
     n_all = sum(map(len, fit_sets.values())) + sum(map(len, test_sets.values()))
