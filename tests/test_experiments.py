@@ -248,8 +248,10 @@ def test_calibrate_confidence_fits_on_validation_writes_beside_the_model_and_the
     (model / CALIBRATION_FILE).unlink()
     args = ["--checkpoint", str(model), "--test-on", f"{tiny_data_path}:test", "--modes", "axis_aligned", "--tta", "1",
             "--results", str(tmp_path / "results"), "--no-progress"]
-    with pytest.raises(SystemExit, match="validation splits only"):
+    with pytest.raises(SystemExit, match="validation splits, or on all of a collection"):
         calibrate_confidence.main(args + ["--fit-on", f"{tiny_data_path}:test"])
+    with pytest.raises(SystemExit, match="never trained on .*it trained on .*sh3d"):  # all of a trained collection
+        calibrate_confidence.main(args + ["--fit-on", "sh3d:all"])
     assert Orienter(checkpoint=str(model), tta=1, axis_aligned=True).calibration is None
     calibrate_confidence.main(args + ["--fit-on", f"{tiny_data_path}:val", "--write"])
     saved = json.load(open(tmp_path / "results" / "calibration.json"))
