@@ -448,7 +448,9 @@ def test_a_run_that_fails_closes_its_checkpoints_and_resumes(tmp_path, tiny_data
     the writer managers, which finishes the save in flight, so ``--resume`` goes on from it."""
     import upright_jax.train as train_mod
 
-    cfg = tiny(tiny_data_path, "train.num_updates=4", "checkpoint.every=2", "eval.every=2")
+    # the resume test's warm start (2 updates of 8 states): the same Trainer, compiled once for both
+    cfg = tiny(tiny_data_path, "train.num_updates=4", "checkpoint.every=2", "eval.every=2",
+               "oracle.pretrain_updates=2", "oracle.pretrain_batch=8")
     closed = []
     real_close = Checkpointer.close
 
