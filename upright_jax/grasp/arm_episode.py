@@ -249,7 +249,7 @@ class ArmEpisode:
 
     def run(self) -> dict:
         from .perception import angle_deg
-        from .run import LIFT_DRIFT, POST_RELEASE_STEPS, SUCCESS_DEG, TRANSIT_DRIFT, _drift, _relative
+        from .run import LIFT_DRIFT, POST_RELEASE_STEPS, CarryWatch, _relative
 
         sc, plan = self.scene, self.plan
         if plan is None:
@@ -287,19 +287,11 @@ class ArmEpisode:
         if self.record:
             self.record("grasp", d)
         rel0 = _relative(*sc.hand_pose(d), *sc.object_pose(d))
-        drift_max = [0.0, 0.0]
-
-        def lift_check(dd):
-            r = self._table(dd)
-            if r:
-                return r
-            dr = _drift(rel0, _relative(*sc.hand_pose(dd), *sc.object_pose(dd)))
-            drift_max[0], drift_max[1] = max(drift_max[0], dr[0]), max(drift_max[1], dr[1])
-            return None
-
-        r = self._play(d, seg["lift"], None, lift_check)
+        watch = CarryWatch(sc, rel0, self._table)
+        r = self._play(d, seg["lift"], None, watch.lift)
         if not r:
-            r = self._play(d, seg["hold_lift"], None, lift_check)
+            r = self._play(d, seg["hold_lift"], None, watch.lift)
+        drift_max = watch.max_drift
         out["lift_drift_m"], out["lift_drift_deg"] = round(drift_max[0], 4), round(drift_max[1], 2)
         out["lift_height_m"] = round(float(sc.object_pose(d)[0][2] - obj0[2]), 4)
         if r:
@@ -310,18 +302,9 @@ class ArmEpisode:
         if self.record:
             self.record("lift", d)
 
-        def transit_check(dd):
-            r = self._table(dd)
-            if r:
-                return r
-            dr = _drift(rel0, _relative(*sc.hand_pose(dd), *sc.object_pose(dd)))
-            if dr[0] > TRANSIT_DRIFT[0] or dr[1] > TRANSIT_DRIFT[1]:
-                return "dropped_in_transit"
-            return None
-
-        r = self._play(d, seg["transport"], None, transit_check)
+        r = self._play(d, seg["transport"], None, watch.transit)
         if not r:
-            r = self._play(d, seg["hold_transport"], None, transit_check)
+            r = self._play(d, seg["hold_transport"], None, watch.transit)
         if r:
             return dict(out, success=False, reason=r, phase="transport")
         if self.record:

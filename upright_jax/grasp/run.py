@@ -107,6 +107,35 @@ def _drift(rel0, rel1):
     return dt, math.degrees(math.acos(float(np.clip(c, -1.0, 1.0))))
 
 
+class CarryWatch:
+    """The checks played while the gripper carries the object, from its pose in the hand at the
+    grasp (``rel0``): ``lift`` records the largest drift of the object in the hand (``max_drift``:
+    metres, degrees); ``transit`` fails once it drifts past ``TRANSIT_DRIFT``.  Both first run
+    ``table_check`` (a collision with the table)."""
+
+    def __init__(self, scene, rel0, table_check):
+        self.scene, self.rel0, self.table_check = scene, rel0, table_check
+        self.max_drift = [0.0, 0.0]
+
+    def drift(self, d):
+        return _drift(self.rel0, _relative(*self.scene.hand_pose(d), *self.scene.object_pose(d)))
+
+    def lift(self, d):
+        r = self.table_check(d)
+        if r:
+            return r
+        dr = self.drift(d)
+        self.max_drift = [max(self.max_drift[0], dr[0]), max(self.max_drift[1], dr[1])]
+        return None
+
+    def transit(self, d):
+        r = self.table_check(d)
+        if r:
+            return r
+        dr = self.drift(d)
+        return "dropped_in_transit" if dr[0] > TRANSIT_DRIFT[0] or dr[1] > TRANSIT_DRIFT[1] else None
+
+
 class Episode:
     """One grasp and placement from a settled state.  ``record(label, data)`` (optional) is called
     at the keyframes: grasp, lift, rotate, place, settle."""
@@ -194,19 +223,11 @@ class Episode:
         H = S.TABLE_TOP + reach + 0.04
         # 3. lift
         top = np.array([hand_p[0], hand_p[1], max(H, hand_p[2] + 0.1)])
-        drift_max = [0.0, 0.0]
-
-        def lift_check(dd):
-            r = self._table_check(dd)
-            if r:
-                return r
-            dr = _drift(rel0, _relative(*sc.hand_pose(dd), *sc.object_pose(dd)))
-            drift_max[0], drift_max[1] = max(drift_max[0], dr[0]), max(drift_max[1], dr[1])
-            return None
-
-        r = self._run_segment(d, Segment("lift", 1.0, g.center, R_g, top, R_g), lift_check)
+        watch = CarryWatch(sc, rel0, self._table_check)
+        r = self._run_segment(d, Segment("lift", 1.0, g.center, R_g, top, R_g), watch.lift)
         if not r:
-            r = self._run_segment(d, Segment("hold", 0.2, top, R_g), lift_check)
+            r = self._run_segment(d, Segment("hold", 0.2, top, R_g), watch.lift)
+        drift_max = watch.max_drift
         out["lift_drift_m"], out["lift_drift_deg"] = round(drift_max[0], 4), round(drift_max[1], 2)
         out["lift_height_m"] = round(float(sc.object_pose(d)[0][2] - obj0[2]), 4)
         if r:
@@ -224,18 +245,9 @@ class Episode:
         p_place, R_place = PL.place_pose(hand_p, hand_R, self.points, turn)
         above = np.array([p_place[0], p_place[1], top[2]])
 
-        def transit_check(dd):
-            r = self._table_check(dd)
-            if r:
-                return r
-            dr = _drift(rel0, _relative(*sc.hand_pose(dd), *sc.object_pose(dd)))
-            if dr[0] > TRANSIT_DRIFT[0] or dr[1] > TRANSIT_DRIFT[1]:
-                return "dropped_in_transit"
-            return None
-
-        r = self._run_segment(d, Segment("transport", 1.6, top, R_g, above, R_place), transit_check)
+        r = self._run_segment(d, Segment("transport", 1.6, top, R_g, above, R_place), watch.transit)
         if not r:
-            r = self._run_segment(d, Segment("hold", 0.2, above, R_place), transit_check)
+            r = self._run_segment(d, Segment("hold", 0.2, above, R_place), watch.transit)
         if r:
             return dict(out, success=False, reason=r, phase="transport")
         if self.record:
