@@ -2,10 +2,16 @@ import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # The suite's programs are tiny and compiled once or twice each, so XLA's compile time dominates:
-# without LLVM's optimisation passes a tiny training run takes 27 s instead of 35 s (2026-12-13).
-# Subprocesses inherit it.  Numbers are compared within one setting, never against stored ones.
+# without LLVM's optimisation passes a tiny training run takes 27 s instead of 35 s (2026-12-13), and
+# with XLA:CPU's older loop emitters instead of its fusion emitters the tiny agent's update compiles
+# in 2.4 s instead of 6.1 s, for the same run time (2026-12-20; not for the real recipes, whose
+# updates run slower with them: ``quick``'s 450 ms against 347 ms, so only the tests set them; the
+# suite went from 406 s to 250 s with them and the order below).  Subprocesses inherit them
+# (test_parallel.py passes them on by name).  Numbers are compared within one setting, never
+# against stored ones.
+TEST_XLA_FLAGS = "--xla_backend_optimization_level=0 --xla_cpu_use_fusion_emitters=false"
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0").strip()
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + TEST_XLA_FLAGS).strip()
 
 # One persistent compilation cache for the whole run, shared by the xdist workers (children of the
 # controller: its pid names the folder) and the subprocesses the CLI tests start: a program that several tests,
@@ -49,6 +55,30 @@ def tiny_data_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("data") / "synthetic.npz"
     save_dataset(synthetic_dataset(), str(path))
     return str(path)
+
+
+#: Seconds each slow module took in the suite (``--durations=0``, summed per file; 2026-12-20, 2 CPU
+#: cores, quiet, with ``TEST_XLA_FLAGS``).  Under ``--dist loadfile`` a module runs whole on one
+#: worker, and xdist hands out modules in order of their number of tests: test_train.py, the
+#: longest, started late and the other worker sat idle at the end (406 s of wall time for 709 s of
+#: tests, before the flags).  Handing out the longest first (``pytest_collection_modifyitems``;
+#: xdist's own reordering off) keeps both workers busy to the end.  A module not listed here goes
+#: after these, in the usual order.
+MODULE_SECONDS = {"test_train.py": 133, "test_direction.py": 70, "test_parallel.py": 56, "test_experiments.py": 37,
+                  "test_equivariant.py": 23, "test_orient.py": 23, "test_procedural.py": 22, "test_env.py": 19,
+                  "test_eval.py": 15, "test_shipped_model.py": 13, "test_sources.py": 13, "test_review.py": 7,
+                  "test_grasp.py": 6, "test_candidates.py": 5, "test_loaders.py": 5}
+
+
+def pytest_configure(config):
+    if hasattr(config.option, "loadscopereorder"):  # pytest-xdist: keep the order set below
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The longest modules first (``MODULE_SECONDS``); a stable sort, so each module's own order
+    (test_parallel.py's first test runs while its subprocesses work) is kept."""
+    items.sort(key=lambda item: -MODULE_SECONDS.get(item.path.name, 0))
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -27,7 +27,8 @@ def _rotations(seed: int, b: int) -> jax.Array:
 
 def test_vn_inputs_turn_with_the_cloud():
     x, r = _clouds(0), _rotations(1, 3)
-    v, vr = vn_inputs(x, (0.3,)), vn_inputs(x @ r, (0.3,))  # rows P R: each column vector turns by Rᵀ
+    inputs = jax.jit(lambda p: vn_inputs(p, (0.3,)))  # one compile, not one per primitive
+    v, vr = inputs(x), inputs(x @ r)  # rows P R: each column vector turns by Rᵀ
     np.testing.assert_allclose(vr, jnp.einsum("bji,bnjk->bnik", r, v), atol=2e-5)
     assert float(jnp.abs(v).max()) > 0.1
 
@@ -37,14 +38,15 @@ def test_vn_features_of_a_turned_cloud_are_the_turned_features(pool):
     """f(R·X) = R·f(X) for random rotations, to float tolerance, for both pools."""
     enc = VNEncoder((8, 16), local_scales=(0.3,), pool=pool)
     x = _clouds(2)
-    params = enc.init(jax.random.PRNGKey(3), x)
-    f = enc.apply(params, x)
+    params = jax.jit(enc.init)(jax.random.PRNGKey(3), x)
+    apply = jax.jit(enc.apply)  # one compile for the four clouds, not one per primitive
+    f = apply(params, x)
     assert f.shape == (3, 3, 16)
     scale = float(jnp.abs(f).max())
     assert scale > 1e-3  # not a trivially zero feature
     for seed in range(3):
         r = _rotations(10 + seed, 3)
-        got = enc.apply(params, x @ r)  # the cloud turned: rows P R, i.e. vectors Rᵀ p
+        got = apply(params, x @ r)  # the cloud turned: rows P R, i.e. vectors Rᵀ p
         np.testing.assert_allclose(got, turn_features(f, r), atol=1e-5 * max(scale, 1.0))
         # and not trivially: the features do change with the turn
         assert float(jnp.abs(got - f).max()) > 1e-3 * scale
@@ -56,7 +58,7 @@ def test_vn_max_pool_gradient_is_that_of_the_max():
 
     enc = VNEncoder((8, 16), pool="max")
     x = _clouds(4, b=2, n=32)
-    params = enc.init(jax.random.PRNGKey(5), x)
+    params = jax.jit(enc.init)(jax.random.PRNGKey(5), x)
     c = 16
 
     def dense(params):  # the same pool, written as a gather from the full last layer
@@ -88,19 +90,23 @@ def test_encoding_once_and_turning_equals_reencoding_every_step():
     b = pts.shape[0]
     obs0, state = jax.vmap(E.reset, in_axes=(0, 0, 0, None))(
         jax.random.split(jax.random.PRNGKey(8), b), pts, jnp.tile(E.Z, (b, 1)), env_params)
-    params = net.init(jax.random.PRNGKey(9), net.initial_carry(b), obs0)
-    policy = encode_once_policy(net, params, state)
-    assert policy is not None
+    params = jax.jit(net.init)(jax.random.PRNGKey(9), net.initial_carry(b), obs0)
+    assert encode_once_policy(net, params, state) is not None
+    # jitted: each function compiled once for the episode instead of once per primitive; the
+    # policy is built inside, from the step-0 state, as a rollout builds it
+    once = jax.jit(lambda p, s0, c, s: encode_once_policy(net, p, s0)(c, s))
+    again = jax.jit(lambda p, c, s: net.apply(p, c, jax.vmap(E.observe)(s)))
+    step = jax.jit(lambda s, a: jax.vmap(E.step, in_axes=(0, 0, None))(s, a, env_params))
     c_once = c_re = net.initial_carry(b)
     actions = jax.random.randint(jax.random.PRNGKey(10), (env_params.t_max, b), 0, env_params.num_actions - 1)
     s = state
     for t in range(env_params.t_max):
-        c_once, *out_once = policy(c_once, s)
-        c_re, *out_re = net.apply(params, c_re, jax.vmap(E.observe)(s))
+        c_once, *out_once = once(params, state, c_once, s)
+        c_re, *out_re = again(params, c_re, s)
         for a, r in zip(out_once, out_re):
             np.testing.assert_allclose(a, r, atol=1e-5)
         np.testing.assert_allclose(c_once[1], c_re[1], atol=1e-5)
-        _, s, _, _, _ = jax.vmap(E.step, in_axes=(0, 0, None))(s, actions[t], env_params)
+        _, s, _, _, _ = step(s, actions[t])
     assert float(jnp.abs(s.rot - state.rot).max()) > 0.01  # the episode did turn
 
 

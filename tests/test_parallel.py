@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from conftest import TEST_XLA_FLAGS
 from upright_jax.a2c import make_trainer
 from upright_jax.checkpoint import restore
 from upright_jax.config import load_config
@@ -110,11 +111,12 @@ sys.exit(rc)
 
 
 def _env(devices=None, **extra):
-    """A subprocess's environment: CPU, ``devices`` host devices, XLA's optimisation level 0 (a
-    quarter less compile time; every comparison between subprocesses is under the same flags)."""
+    """A subprocess's environment: CPU, ``devices`` host devices, the suite's XLA flags
+    (``conftest.TEST_XLA_FLAGS``: less compile time; every comparison between subprocesses is under
+    the same flags)."""
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_COORDINATOR_ADDRESS",
                                                              "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")}
-    env.update(JAX_PLATFORMS="cpu", PYTHONPATH=REPO, XLA_FLAGS="--xla_backend_optimization_level=0", **extra)
+    env.update(JAX_PLATFORMS="cpu", PYTHONPATH=REPO, XLA_FLAGS=TEST_XLA_FLAGS, **extra)
     if devices:
         env["XLA_FLAGS"] += f" --xla_force_host_platform_device_count={devices}"
     return env
