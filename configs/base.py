@@ -89,11 +89,15 @@ def get_config():
             # observed cloud at every step) | vn (networks.VNActorCritic: a Vector Neuron encoder whose
             # features turn with the cloud, so each episode encodes its cloud once and every step turns
             # the features by the accumulated rotation; model.encoder then counts vector channels and
-            # model.local_scales adds networks.vn_inputs' local vectors)
+            # model.local_scales adds networks.vn_inputs' local vectors) | frame (networks.FrameEncoder,
+            # encoded once per episode the same way; model.encoder is then its PointNet's widths)
             "encoder_type": "pointnet",
             # encoder_type = "vn": the pool over points, max (networks.VNEncoder: per channel the point furthest
             # along a learned direction, gradient at the winners only) | mean (gradient at every point)
             "vn_pool": "max",
+            # encoder_type = "frame" (networks.FrameEncoder: a PointNet on the cloud in its principal
+            # frame, each of the four sign flips, its vectors turned back and averaged): how many vectors
+            "frame_vectors": 32,
         },
         "train": {
             "num_envs": 4,  # environments (episodes) per update

@@ -7,7 +7,10 @@ gradient + Adam), and the fraction of XLA's float32 matrix-product rate it achie
 Settings: the ``paper`` configuration (2048 points, PointNet 3→64→128→1024, 20 steps) at batch 4
 and batch 16, the same with the encode-once Vector Neuron encoder (``model.encoder_type = "vn"``,
 ``networks.VNActorCritic``; vector channels 21→42→341, Deng et al.'s C/3 rule, so the encoder
-holds about as many numbers per point as the PointNet), and ``quick`` beside ``quick_vn``.  All rows
+holds about as many numbers per point as the PointNet), the same with the encode-once principal-frame
+encoder (``model.encoder_type = "frame"``, ``networks.FrameEncoder``: the paper's PointNet on the
+cloud's four sign-flipped principal frames once per episode, 32 vectors), and ``quick`` beside
+``quick_vn`` and ``quick_frame``.  All rows
 come from one run: this machine kind's speed varies by up to 2× from hour to hour, so only figures
 from one run compare.  Environment steps = batch × t_max per update (every step of every
 environment is computed; the update's cost does not depend on when episodes stop).  For configs
@@ -24,7 +27,9 @@ tensor and any Gaussian windows of ``vn_inputs``); with ``vn_pool = max`` that f
 gradient and the trunk runs again at the B·C winning points, 3× forward there (the rule
 ``pointnet_maxpool`` uses); with ``mean``, 3× forward everywhere; divided among the t_max steps; then at every
 step the turn of the features (a 3×3 product per channel) and the FC stack, LSTM and heads on the
-read-out (3 C coordinates + C lengths), 3× forward.  ``dense-equiv`` is the step counted as plain
+read-out (3 C coordinates + C lengths), 3× forward.  Frame: the PointNet as above on four clouds
+(its FC layer and vectors beside it) once per episode, divided among the t_max steps, then each
+step's turn and heads as for VN.  ``dense-equiv`` is the step counted as plain
 autodiff would compute it (3× forward everywhere), the figure the project notes use (about 1.7
 GFLOP per step of the paper network); for VN it is the same count.
 
@@ -145,9 +150,30 @@ def vn_encode_flops(cfg) -> tuple[int, int]:
     return every + 3 * n * c, 0
 
 
+def _pointnet_flops(n: int, widths: list[int]) -> tuple[int, int]:
+    """FLOPs of a PointNet (``widths`` from the input's) on one cloud of ``n`` points, forward and
+    backward: (as computed, ``pointnet_maxpool``'s rule: the forward of every layer at every point,
+    the hidden layers recomputed and differentiated, 3× forward, at min(C, N) points, the last
+    layer's gathered rows; the same with dense autodiff, 3× forward everywhere)."""
+    layers = [2 * n * a * b for a, b in zip(widths[:-1], widths[1:])]
+    rows = min(widths[-1], n)
+    hidden = sum(2 * rows * a * b for a, b in zip(widths[:-2], widths[1:-1]))
+    return sum(layers) + 3 * hidden + 4 * widths[-1] * widths[-2], 3 * sum(layers)
+
+
 def step_flops(cfg):
     """(FLOPs of one training environment step as computed, the same with dense autodiff)."""
     m = cfg["model"]
+    if m.get("encoder_type", "pointnet") == "frame":
+        # once per episode: the PointNet on the four sign flips of the principal-frame cloud, then
+        # its FC layer (networks.FrameEncoder, 256 wide) and the V vectors, forward and backward
+        # (3×); divided among the t_max steps; at every step the turn (a 3×3 product per vector)
+        # and the heads on 3 V coordinates + V lengths, 3× forward
+        v, t_max = int(m.get("frame_vectors", 32)), int(cfg["env"]["t_max"])
+        ours, dense = _pointnet_flops(int(cfg["env"]["n_points"]), [3] + list(m["encoder"]))
+        fc = 3 * (2 * int(m["encoder"][-1]) * 256 + 2 * 256 * 3 * v)
+        per_step = 3 * (2 * 9 * v + _head_flops(cfg, 4 * v))
+        return 4 * (ours + fc) / t_max + per_step, 4 * (dense + fc) / t_max + per_step
     if m.get("encoder_type", "pointnet") == "vn":
         c = int(m["encoder"][-1])
         t_max = int(cfg["env"]["t_max"])
@@ -157,35 +183,33 @@ def step_flops(cfg):
         enc = (every + 3 * winners if winners else 3 * every) / t_max
         per_step = 3 * (2 * 9 * c + _head_flops(cfg, 4 * c))
         return enc + per_step, 3 * every / t_max + per_step
-    n = cfg["env"]["n_points"]
     widths = [3] + list(m["encoder"])
-    layers = [2 * n * a * b for a, b in zip(widths[:-1], widths[1:])]  # forward, per cloud
     fc = [widths[-1]] + list(m["fc"])
     head = sum(2 * a * b for a, b in zip(fc[:-1], fc[1:])) + 2 * 4 * 2 * fc[-1] * m["lstm"]
-    c = widths[-1]
-    # the hidden layers' backward: recomputed and differentiated (3× forward) at min(C, N) points
-    rows, times = min(c, n), 3
-    hidden = sum(2 * rows * a * b for a, b in zip(widths[:-2], widths[1:-1]))
-    ours = sum(layers) + times * hidden + 3 * head + 4 * c * widths[-2]
-    dense = 3 * (sum(layers) + head)
-    return ours, dense
+    ours, dense = _pointnet_flops(int(cfg["env"]["n_points"]), widths)
+    return ours + 3 * head, dense + 3 * head
 
 
 VN_PAPER = ["model.encoder_type=vn", "model.encoder=[21, 42, 341]", "model.vn_pool=max"]
+#: the principal-frame encoder at the paper's sizes: its PointNet 3→64→128→1024, 32 vectors
+FRAME_PAPER = ["model.encoder_type=frame", "model.frame_vectors=32"]
 
 
 def settings(smoke: bool) -> list[tuple]:
     """(label, config, overrides, warm-start timing) of every row, in order."""
     if smoke:
         tiny_vn = ["model.encoder_type=vn", "model.encoder=[8, 16]", "model.local_scales=[0.3]"]
-        return [("tiny", "tiny", [], False), ("tiny vn", "tiny", tiny_vn, False)]
+        return [("tiny", "tiny", [], False), ("tiny vn", "tiny", tiny_vn, False),
+                ("tiny frame", "tiny", ["model.encoder_type=frame", "model.frame_vectors=8"], False)]
     return [("paper", "paper", ["train.num_envs=4"], False),
             ("paper vn", "paper", ["train.num_envs=4", *VN_PAPER], False),
+            ("paper frame", "paper", ["train.num_envs=4", *FRAME_PAPER], False),
             ("paper vn local", "paper", ["train.num_envs=4", *VN_PAPER, "model.local_scales=[0.08]"], False),
             ("paper", "paper", ["train.num_envs=16"], False),
             ("paper vn", "paper", ["train.num_envs=16", *VN_PAPER], False),
             ("quick", "quick", [], True),
-            ("quick_vn", "quick_vn", [], True)]
+            ("quick_vn", "quick_vn", [], True),
+            ("quick_frame", "quick_frame", [], True)]
 
 
 def markdown(report: dict) -> str:
@@ -231,9 +255,9 @@ def main(argv=None) -> int:
               flush=True)
     peak = max(peak, matmul_gflops(256 if args.smoke else 2048, reps=2 if args.smoke else 10))
     ratios = []
-    for a in rows:  # every vn row against the pointnet row of the same config and batch
+    for a in rows:  # every encode-once row against the pointnet row of the same config and batch
         for b in rows:
-            if (a["encoder_type"] == "pointnet" and b["encoder_type"] == "vn" and a["batch"] == b["batch"]
+            if (a["encoder_type"] == "pointnet" and b["encoder_type"] in ("vn", "frame") and a["batch"] == b["batch"]
                     and b["config"].split()[0].split("_")[0] == a["config"].split()[0].split("_")[0]):
                 ratios.append(({"label": a["config"], "batch": a["batch"]},
                                {"label": b["config"], "ratio": b["env_steps_per_s"] / a["env_steps_per_s"]}))

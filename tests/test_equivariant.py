@@ -12,7 +12,8 @@ import pytest
 from upright_jax import env as E
 from upright_jax.a2c import encode_once_policy, make_trainer
 from upright_jax.config import fingerprint, load_config
-from upright_jax.networks import ActorCritic, VNActorCritic, VNEncoder, make_network, turn_features, vn_inputs
+from upright_jax.networks import (ActorCritic, FrameEncoder, VNActorCritic, VNEncoder, make_network, turn_features,
+                                  vn_inputs)
 
 
 def _clouds(seed: int, b: int = 3, n: int = 64) -> jax.Array:
@@ -33,10 +34,12 @@ def test_vn_inputs_turn_with_the_cloud():
     assert float(jnp.abs(v).max()) > 0.1
 
 
-@pytest.mark.parametrize("pool", ["max", "mean"])
+@pytest.mark.parametrize("pool", ["max", "mean", "frame"])
 def test_vn_features_of_a_turned_cloud_are_the_turned_features(pool):
-    """f(R·X) = R·f(X) for random rotations, to float tolerance, for both pools."""
-    enc = VNEncoder((8, 16), local_scales=(0.3,), pool=pool)
+    """f(R·X) = R·f(X) for random rotations, to float tolerance, for both pools of the Vector
+    Neurons and for the principal-frame encoder (``frame``)."""
+    enc = (FrameEncoder((8, 16), fc=(16,), vectors=16, local_scales=(0.3,)) if pool == "frame"
+           else VNEncoder((8, 16), local_scales=(0.3,), pool=pool))
     x = _clouds(2)
     params = jax.jit(enc.init)(jax.random.PRNGKey(3), x)
     apply = jax.jit(enc.apply)  # one compile for the four clouds, not one per primitive
@@ -80,12 +83,13 @@ def test_vn_max_pool_gradient_is_that_of_the_max():
         assert float(jnp.abs(a).max()) > 0
 
 
-def test_encoding_once_and_turning_equals_reencoding_every_step():
+@pytest.mark.parametrize("encoder_type", ["vn", "frame"])
+def test_encoding_once_and_turning_equals_reencoding_every_step(encoder_type):
     """Along an episode of random moves, the policy's logits, value and aux up at every step are
     the same whether the observed cloud is encoded at that step or the step-0 features are turned."""
     env_params = E.make_params((4.0,), t_max=6)
     net = VNActorCritic(num_actions=env_params.num_actions, encoder=(8, 16), fc=(32,), lstm=16,
-                        local_scales=(0.3,))
+                        local_scales=(0.3,), encoder_type=encoder_type, frame_vectors=8)
     pts = _clouds(7)
     b = pts.shape[0]
     obs0, state = jax.vmap(E.reset, in_axes=(0, 0, 0, None))(
@@ -147,17 +151,19 @@ def _train(cfg, seed: int = 0):
     return state, losses
 
 
-def test_a_short_vn_training_run_is_deterministic_and_finite():
-    cfg = load_config("tiny", TINY_VN)
+@pytest.mark.parametrize("encoder_type", ["vn", "frame"])
+def test_a_short_vn_training_run_is_deterministic_and_finite(encoder_type):
+    cfg = load_config("tiny", TINY_VN + [f"model.encoder_type={encoder_type}", "model.frame_vectors=8"])
     s0 = make_trainer(cfg).init(jax.random.PRNGKey(0))
     s1, l1 = _train(cfg)
     s2, l2 = _train(cfg)
     assert np.all(np.isfinite(l1)) and l1 == l2
     for a, b in zip(jax.tree_util.tree_leaves(s1.params), jax.tree_util.tree_leaves(s2.params)):
         np.testing.assert_array_equal(a, b)
-    # the gradient reaches the encoder through the one encoding per episode
-    for k in ("vn_0", "vn_1"):
-        assert float(jnp.abs(s1.params["params"]["vn"][k] - s0.params["params"]["vn"][k]).max()) > 0
+    # the gradient reaches every layer of the encoder through the one encoding per episode
+    moved = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), s1.params["params"]["vn"],
+                                   s0.params["params"]["vn"])
+    assert len(jax.tree_util.tree_leaves(moved)) >= 2 and min(jax.tree_util.tree_leaves(moved)) > 0, moved
     _, l3 = _train(cfg, seed=1)
     assert l3 != l1
 

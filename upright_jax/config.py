@@ -156,6 +156,8 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
         flat.update(RETIRED_DEFAULTS)
     if flat.get("model.encoder_type") == "pointnet" and flat.get("model.vn_pool") == "max":  # the defaults: as before the keys existed
         flat.pop("model.encoder_type"), flat.pop("model.vn_pool")
+    if flat.get("model.encoder_type") != "frame" and flat.get("model.frame_vectors") == 32:  # unused: as before it existed
+        flat.pop("model.frame_vectors")
     if flat.get("oracle.pretrain_views") == 1:  # the default: as before the key existed
         flat.pop("oracle.pretrain_views")
     if not any(k.startswith("scorer.") for k in flat):  # the retired tilt scorer's section: as when it existed

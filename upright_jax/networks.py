@@ -502,6 +502,42 @@ class VNEncoder(nn.Module):
         return out
 
 
+class FrameEncoder(nn.Module):
+    """An encode-once encoder from the cloud's own principal frame (``model.encoder_type = "frame"``),
+    (B, N, 3) → (B, 3, C): C vectors that turn with the cloud, as ``VNEncoder``'s do.
+
+    The cloud is put in its principal frame F (``env.pca_frame``, a proper rotation) times each of
+    the four proper sign flips S (``env.SIGN_FLIPS``: the eigen solver's signs are arbitrary); a
+    PointNet and an FC stack read each of the four canonical clouds ``P F S`` and give C vectors in
+    that frame, which are turned back into the input frame (``F S w``) and averaged over the
+    flips.  The cloud ``P R`` has the frame ``Rᵀ F S'`` for some flip S', which only permutes the
+    four canonical clouds, so its vectors are exactly ``Rᵀ`` times those of ``P`` (wherever the
+    three spreads differ).  Any per-point network works in the canonical frame; this one is the
+    PointNet the direction classifier reads its clouds with, in that same frame."""
+
+    features: Sequence[int] = (64, 128, 256)
+    fc: Sequence[int] = (256,)
+    vectors: int = 32
+    local_scales: Sequence[float] = ()
+    norm: str = "layer"
+
+    @nn.compact
+    def __call__(self, points: jax.Array) -> jax.Array:
+        from .env import SIGN_FLIPS, pca_frame
+
+        chex.assert_rank(points, 3)
+        b, n, _ = points.shape
+        frames = jnp.einsum("bij,sjk->bsik", jax.vmap(pca_frame)(points), jnp.asarray(SIGN_FLIPS))  # (B, 4, 3, 3)
+        canon = jnp.einsum("bnj,bsjk->bsnk", points, frames).reshape(b * 4, n, 3)  # rows P F S
+        g = PointNetEncoder(tuple(self.features), local_scales=tuple(self.local_scales), name="encoder")(canon)
+        g = FCStack(tuple(self.fc), self.norm, name="fc")(g)
+        # in each canonical frame; no bias: the four flips of a constant vector sum to zero
+        w = nn.Dense(3 * self.vectors, use_bias=False, name="vectors")(g).reshape(b, 4, self.vectors, 3)
+        out = jnp.einsum("bsjk,bsck->bjc", frames, w) / 4.0  # F S w, averaged over the flips
+        chex.assert_shape(out, (b, 3, self.vectors))
+        return out
+
+
 def turn_features(feats: jax.Array, rot: jax.Array) -> jax.Array:
     """(B, 3, C) features of the input cloud → those of the observed cloud ``P R`` (``env.observe``):
     ``Rᵀ F``, one 3×3 product per channel."""
@@ -509,8 +545,9 @@ def turn_features(feats: jax.Array, rot: jax.Array) -> jax.Array:
 
 
 class VNActorCritic(nn.Module):
-    """The actor-critic with an encode-once encoder (``model.encoder_type = "vn"``): a Vector
-    Neuron encoder (``VNEncoder``) whose features turn with the cloud, so an episode encodes its
+    """The actor-critic with an encode-once encoder (``model.encoder_type = "vn"``: a Vector
+    Neuron encoder, ``VNEncoder``; ``"frame"``: ``FrameEncoder``, a PointNet in the cloud's own
+    principal frame) whose features turn with the cloud, so an episode encodes its
     cloud once (``encode``) and every step turns the features by the accumulated rotation
     (``step``; ``a2c.rollout``, ``models.greedy_rollout``).  The heads read the turned features in the
     observed frame: their coordinates (the policy's move depends on the current orientation, so
@@ -526,11 +563,17 @@ class VNActorCritic(nn.Module):
     axis_head: bool = False
     local_scales: Sequence[float] = ()
     pool: str = "mean"
+    encoder_type: str = "vn"  # vn (VNEncoder) | frame (FrameEncoder: model.frame_vectors vectors)
+    frame_vectors: int = 32
 
     encode_once = True  # a class attribute, not a field: a2c.rollout and models.greedy_rollout test it
 
     def setup(self):
-        self.vn = VNEncoder(tuple(self.encoder), tuple(self.local_scales), self.pool)
+        if self.encoder_type == "frame":
+            self.vn = FrameEncoder(tuple(self.encoder), vectors=self.frame_vectors, local_scales=tuple(self.local_scales),
+                                   norm=self.norm)
+        else:
+            self.vn = VNEncoder(tuple(self.encoder), tuple(self.local_scales), self.pool)
         self.fc_stack = FCStack(tuple(self.fc), self.norm)
         if self.axis_head:
             self.axis_dense = nn.Dense(6)
@@ -716,17 +759,19 @@ def make_network(model_cfg: dict, num_actions: int):
     common["edge"] = tuple(int(x) for x in model_cfg.get("edge") or ())
     common["edge_k"] = int(model_cfg.get("edge_k", 16))
     encoder_type = model_cfg.get("encoder_type", "pointnet")
-    if encoder_type not in ("pointnet", "vn"):
-        raise ValueError(f"unknown model.encoder_type {encoder_type!r}; expected 'pointnet' or 'vn'")
-    if encoder_type == "vn":
+    if encoder_type not in ("pointnet", "vn", "frame"):
+        raise ValueError(f"unknown model.encoder_type {encoder_type!r}; expected 'pointnet', 'vn' or 'frame'")
+    if encoder_type in ("vn", "frame"):
         if kind != "actor_critic":
-            raise ValueError(f"model.encoder_type = 'vn' is for the agent (model.kind = 'actor_critic'), not {kind!r}")
+            raise ValueError(f"model.encoder_type = {encoder_type!r} is for the agent (model.kind = 'actor_critic'), "
+                             f"not {kind!r}")
         if common["edge"]:
-            raise ValueError("model.encoder_type = 'vn' has no EdgeConv (model.edge must be [])")
+            raise ValueError(f"model.encoder_type = {encoder_type!r} has no EdgeConv (model.edge must be [])")
         return VNActorCritic(num_actions=num_actions, encoder=common["encoder"], fc=common["fc"],
                              lstm=int(model_cfg["lstm"]), norm=common["norm"],
                              axis_head=bool(model_cfg.get("axis_head", False)),
-                             local_scales=common["local_scales"], pool=model_cfg.get("vn_pool", "max"))
+                             local_scales=common["local_scales"], pool=model_cfg.get("vn_pool", "max"),
+                             encoder_type=encoder_type, frame_vectors=int(model_cfg.get("frame_vectors", 32)))
     if kind == "actor_critic":
         return ActorCritic(num_actions=num_actions, lstm=int(model_cfg["lstm"]),
                            remat=bool(model_cfg.get("remat", False)),
