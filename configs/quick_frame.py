@@ -14,7 +14,7 @@ def get_config():
     c = quick_config()
     c["name"] = "quick_frame"
     c["model"].update(encoder_type="frame", encoder=[64, 128, 256], frame_vectors=32, fc=[512, 256], lstm=256)
-    c["train"].update(num_updates=3000, time_limit_minutes=0.0)
+    c["train"]["num_updates"] = 3000
     c["oracle"].update(pretrain_updates=3000, pretrain_batch=256, pretrain_views=8)
     c["eval"].update(every=200)
     c["checkpoint"]["every"] = 200

@@ -1,5 +1,6 @@
-"""Flax networks: the PointNet encoder, the PointNet-LSTM actor-critic, the supervised BaseNet and
-the direction classifier (the full-sphere first stage)."""
+"""Flax networks: the PointNet encoder, the PointNet-LSTM actor-critic, the encode-once encoders
+(Vector Neurons; a PointNet in the cloud's principal frame) and their actor-critic, the supervised
+BaseNet and the direction classifier (the full-sphere first stage)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from .env import SIGN_FLIPS, pca_frame
 
 
 def _norm(kind: str):
@@ -523,8 +526,6 @@ class FrameEncoder(nn.Module):
 
     @nn.compact
     def __call__(self, points: jax.Array) -> jax.Array:
-        from .env import SIGN_FLIPS, pca_frame
-
         chex.assert_rank(points, 3)
         b, n, _ = points.shape
         frames = jnp.einsum("bij,sjk->bsik", jax.vmap(pca_frame)(points), jnp.asarray(SIGN_FLIPS))  # (B, 4, 3, 3)
