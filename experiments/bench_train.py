@@ -166,12 +166,15 @@ def step_flops(cfg):
     m = cfg["model"]
     if m.get("encoder_type", "pointnet") == "frame":
         # once per episode: the PointNet on the four sign flips of the principal-frame cloud, then
-        # its FC layer (networks.FrameEncoder, 256 wide) and the V vectors, forward and backward
-        # (3×); divided among the t_max steps; at every step the turn (a 3×3 product per vector)
-        # and the heads on 3 V coordinates + V lengths, 3× forward
+        # its FC stack (networks.FrameEncoder.fc) and the V vectors, forward and backward (3×);
+        # divided among the t_max steps; at every step the turn (a 3×3 product per vector) and the
+        # heads on 3 V coordinates + V lengths, 3× forward
+        from upright_jax.networks import FrameEncoder
+
         v, t_max = int(m.get("frame_vectors", 32)), int(cfg["env"]["t_max"])
         ours, dense = _pointnet_flops(int(cfg["env"]["n_points"]), [3] + list(m["encoder"]))
-        fc = 3 * (2 * int(m["encoder"][-1]) * 256 + 2 * 256 * 3 * v)
+        widths = [int(m["encoder"][-1])] + list(FrameEncoder.fc) + [3 * v]
+        fc = 3 * sum(2 * a * b for a, b in zip(widths[:-1], widths[1:]))
         per_step = 3 * (2 * 9 * v + _head_flops(cfg, 4 * v))
         return 4 * (ours + fc) / t_max + per_step, 4 * (dense + fc) / t_max + per_step
     if m.get("encoder_type", "pointnet") == "vn":
