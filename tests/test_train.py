@@ -267,6 +267,7 @@ def test_commands_end_to_end(tmp_path, tiny_data_path):
     r = _cli("upright_jax.eval", "--checkpoint", wd, "--split", "all", "--json", out, "--tta", "2")
     assert r.returncode == 0, r.stderr
     assert "do nothing" in r.stdout and "oracle" in r.stdout
+    assert any(l.split()[:2] == ["overall", "agent"] for l in r.stdout.splitlines()), r.stdout  # the kind's label
     rep = json.load(open(out))
     assert {"acc15", "acc10", "acc5", "mean_err_deg", "median_err_deg", "n", "per_category", "baselines"} <= set(rep)
     assert rep["n"] == 40 and set(rep["baselines"]) == {"identity", "oracle"}

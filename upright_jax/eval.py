@@ -196,7 +196,7 @@ def report(errors: dict, category: np.ndarray, category_names) -> dict:
 
 
 #: the table's name for each kind of model (``model.kind``)
-KIND_LABELS = {"agent": "agent", "direction": "classifier", "basenet": "BaseNet"}
+KIND_LABELS = {"actor_critic": "agent", "direction": "classifier", "basenet": "BaseNet"}
 
 
 def format_table(rep: dict, title: str = "", method: str = "agent") -> str:
@@ -339,7 +339,7 @@ def main(argv=None) -> int:
                tta=args.tta, coarse=model.coarse, seed=args.seed, trained_on=trained_on)
     title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
              f"model trained on {trained_on} ({config['name']})")
-    print(format_table(rep, title, KIND_LABELS.get(config["model"]["kind"], config["model"]["kind"])))
+    print(format_table(rep, title, KIND_LABELS[config["model"]["kind"]]))
     if args.misses:
         e = errors["agent"]
         rep["misses"] = [{"err_deg": float(e[i]), "category": ds.category_names[ds.category[i]], "name": str(ds.name[i])}
