@@ -160,8 +160,6 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
         flat.pop("model.frame_vectors")
     if flat.get("oracle.pretrain_views") == 1:  # the default: as before the key existed
         flat.pop("oracle.pretrain_views")
-    if not any(k.startswith("scorer.") for k in flat):  # the retired tilt scorer's section: as when it existed
-        flat.update(RETIRED_DEFAULTS)
     for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout", "model.dropout"):  # unset: the fingerprint of runs made before they existed
         if not flat.get(k):
             flat.pop(k, None)
