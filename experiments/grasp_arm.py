@@ -37,6 +37,7 @@ import datetime
 import json
 import os
 import sys
+import threading
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -74,6 +75,9 @@ def build_parser():
     p.add_argument("--smoke", action="store_true",
                    help="one case, ground truth and PCA only, no model and no frames (seconds)")
     p.add_argument("--cases", type=int, default=None, help="cases per set (default: all)")
+    p.add_argument("--attempts", type=int, default=3,
+                   help="attempts per case: after a failure before the release the arm backs off, the object settles "
+                        "where it was left and is scanned again (default 3; 1: a single attempt)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--n-seeds", type=int, default=150, help="seed points of the antipodal sampler per cloud")
     p.add_argument("--pkgs", default=os.environ.get("PKGS", "/tmp/pkgs"),
@@ -245,12 +249,20 @@ def main(argv=None) -> int:
             up = None if est is None else ups[(view, est)][ci]
             jobs.append((ci, row, view, up, place))
 
+    est_lock = threading.Lock()  # the up estimators of retried cases run one at a time
+
     def _episode(job):
         ci, row, view, up, place = job
-        case = all_cases[ci]
-        plan, info = AE.select_and_plan(case, view, up, place, spec)
-        res = AE.run_arm_episode(case, plan, info, spec)
-        return dict(res, selection=info, grasp=None if plan is None else plan.grasp.to_dict())
+        case0, est = all_cases[ci], dict((r[0], r[2]) for r in rows)[row]
+
+        def up_for(case):  # the batch's estimate for the first attempt, a fresh one on each new scan
+            if case is case0 or est is None:
+                return up if case is case0 else None
+            with est_lock:
+                return estimators[est]([case.views[view][0]])[0]
+
+        return AE.run_with_retries(case0, view, up_for, place, spec, args.seed, 10**6 + ci,
+                                   attempts=args.attempts, n_seeds=args.n_seeds, views=views)
 
     t = time.perf_counter()
     results = RN.threaded(_episode, jobs, args.workers, f"select, plan and run ({len(jobs)} episodes)", progress)
@@ -287,11 +299,14 @@ def main(argv=None) -> int:
                 rec["up_error_deg"][f"{name} ({view})"] = round(angle_deg(u[ci], case.views[view][0].true_up), 2)
             recs.append(rec)
         offset += len(cs)
-        rates, reasons, intervals, unreach = {}, {}, {}, {}
+        rates, reasons, intervals, unreach, first, tries = {}, {}, {}, {}, {}, {}
         for row, *_ in rows:
             v = [r["rows"][row]["success"] for r in recs if row in r["rows"]]
             rates[row] = float(np.mean(v)) if v else None
             intervals[row] = wilson(int(np.sum(v)), len(v))
+            v1 = [r["rows"][row]["first_success"] for r in recs if row in r["rows"]]
+            first[row] = {"success": float(np.mean(v1)) if v1 else None, "ci95": wilson(int(np.sum(v1)), len(v1))}
+            tries[row] = int(sum(r["rows"][row]["attempts"] for r in recs if row in r["rows"]))
             reasons[row] = {}
             for r in recs:
                 if row in r["rows"]:
@@ -330,6 +345,7 @@ def main(argv=None) -> int:
                          "mass_kg": round(o.mass, 4), "scale": round(o.scale, 4),
                          "extents_m": [round(float(x), 4) for x in o.extents]} for o in s["objs"]],
             "rates": table, "success": rates, "ci95": intervals, "groups": groups, "reasons": reasons, "unreachable_rejected": unreach,
+            "first_attempt": first, "attempts_used": tries, "max_attempts": args.attempts,
             "goals": goal_lines(set_name, rates, len(cs), None if (args.quick or args.smoke or args.cases) else len(cs)),
             "cases": recs}
     timings["total_s"] = time.perf_counter() - t_start
@@ -382,19 +398,29 @@ def format_markdown(rep: dict) -> str:
            f"{rep['rest']['hold_s']} s, within {rep['rest']['cap_s']} s) with its up within {rep['success_deg']:g}° of +Z "
            "after the 200 control steps that follow the release.  Scored cases: the starting pose settled "
            f"(at rest within {rep['settle']['cap_s']} s; a dropped object is dropped again, at most "
-           f"{rep['settle']['drop_tries']} times, until it rests within {rep['settle']['pick_radius_m']} m of the pick point)."]
+           f"{rep['settle']['drop_tries']} times, until it rests within {rep['settle']['pick_radius_m']} m of the pick point).  "
+           "Attempts: after a failure before the release (a collision on the way in, a missed grasp, a failed lift, a drop "
+           "in transit) "
+           "the gripper opens, the arm retraces its path to HOME, the object settles where it was left, and the depth "
+           "camera scans it again for a new up estimate and new grasps; the case fails when the object does not come "
+           "to rest in the pick area.  A failure after the release is final.  Rejected grasps are not retried: the "
+           "same scan gives the same choice."]
     for set_name, s in rep["sets"].items():
         out += ["", f"## {SET_TITLES[set_name]}: {s['n_cases']} scored of {s['n_drawn']} cases", "",
                 f"Unsettled (not scored): {s['unsettled']}" + (f" ({', '.join(s['unsettled_cases'])})" if s["unsettled"] else "")
                 + f"; dropped again: {s['redropped']}.", "",
-                "| grasp and place | success | 95 % interval | unreachable grasps rejected | failures |", "|---|---|---|---|---|"]
+                f"| grasp and place | success (≤ {s['max_attempts']} attempts) | 95 % interval | first attempt "
+                "[95 %] | attempts | unreachable grasps rejected | failures (last attempt) |",
+                "|---|---|---|---|---|---|---|"]
         for row, v in s["success"].items():
             lo, hi = s["ci95"][row]
+            a = s["first_attempt"][row]
             fails = ", ".join(f"{k} {n}" for k, n in sorted(s["reasons"][row].items(), key=lambda kv: -kv[1]) if k != "success")
-            out.append(f"| {row} | {f(v)} | {'-' if lo is None else f'{lo:.3f}–{hi:.3f}'} | "
+            out.append(f"| {row} | {f(v)} | {'-' if lo is None else f'{lo:.3f}–{hi:.3f}'} | {f(a['success'])} "
+                       f"[{f(a['ci95'][0])}–{f(a['ci95'][1])}] | {s['attempts_used'][row]} | "
                        f"{s['unreachable_rejected'][row]} | {fails or 'none'} |")
         out.append(f"| paper (Table 5): as-is / upright | {rep['paper']['grasp-/place-']:.3f} / "
-                   f"{rep['paper']['grasp+/place+']:.3f} | | | |")
+                   f"{rep['paper']['grasp+/place+']:.3f} | | | | | |")
         if s["goals"]:
             out += ["", "Goals: " + "; ".join(s["goals"])]
         for gname, g in s.get("groups", {}).items():

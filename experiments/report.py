@@ -320,13 +320,19 @@ def grasp() -> str:
     out = []
     paper = d.get("paper", {})
     cells = list(paper) or ["grasp+/place+"]
+    tries = next((s.get("max_attempts") for s in d["sets"].values() if s.get("first_attempt")), None)
     for key, s in d["sets"].items():
-        rows = [[est] + [f3(rates.get(c)) for c in cells] for est, rates in s["rates"].items()]
-        rows.append(["paper"] + [f3(paper.get(c)) for c in cells])
+        first = s.get("first_attempt") or {}
+        rows = [[est] + [f3(rates.get(c)) for c in cells] + ([f3(first[est]["success"])] if tries else [])
+                for est, rates in s["rates"].items()]
+        rows.append(["paper"] + [f3(paper.get(c)) for c in cells] + (["–"] if tries else []))
         out += [f"**{s.get('title', key)}** ({s['n_cases']} cases; unsettled before the scan: {s.get('unsettled', 0)})", "",
-                table(["up from"] + cells, rows), ""]
+                table(["up from"] + cells + (["grasp+/place+, first attempt"] if tries else []), rows), ""]
+    what = ("" if not tries else f" Up to {tries} attempts per case: after a failure before the release the arm backs "
+            "off, the object settles where it was left and is scanned again.")
     return "\n".join(["Grasp-and-place success in MuJoCo (up vector from each source; `grasp+`/`place+`: "
-                      "the grasp/placement uses the up vector):", "", *out, provenance(d, [f])])
+                      "the grasp/placement uses the up vector)" + (("." + what) if what else ":"), "", *out,
+                      provenance(d, [f])])
 
 
 SECTIONS = {

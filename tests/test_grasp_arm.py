@@ -124,3 +124,39 @@ def test_a_run_is_deterministic_for_a_seed(box_arm, spec):
     assert {"final_tilt_deg", "closed_opening", "lift_drift_m"} <= set(a), a
     assert a == b
     assert a["success"], a  # a box on its side, stood up by the arm with the true up
+
+
+def test_a_retry_starts_where_the_failed_attempt_left_the_object(box_arm, spec):
+    """A grasp that closes on air fails before the release; ``recover`` backs the arm off to
+    HOME, lets the object settle where it was left and scans it again, and the next attempt from
+    that state succeeds.  ``run_with_retries`` stops at its cap."""
+    import dataclasses
+
+    sc = box_arm
+    case = AE.make_arm_case("test", sc, "lying@60", spec, 3, 0, n_seeds=60, views=("partial",))
+    scan, cands = case.views["partial"]
+    g, _ = GR.select_grasp(cands, scan.points, scan.true_up, spec)
+    air = dataclasses.replace(g, center=np.asarray(g.center) + np.array([0.0, 0.0, 0.12]))
+    plan = AE.plan_episode(sc, air, scan.points, "upright", scan.true_up, spec)
+    assert plan is not None
+    keep = []
+    out = AE.run_arm_episode(case, plan, {}, spec, keep=keep)
+    assert out["reason"] == "grasp_missed" and out["phase"] in AE.RETRY_PHASES, out
+    left = sc.object_pose(keep[0].data)[0].copy()
+    retry = AE.recover(case, keep[0], 1, spec, 3, 0, n_seeds=60, views=("partial",))
+    assert isinstance(retry, AE.ArmCase) and retry.pose == "lying@60+retry1" and retry.settled, retry
+    d = AE.ArmEpisode(sc, retry.state, None, None, spec)._restore()
+    assert np.abs(sc.arm_q(d) - A.HOME).max() < 0.05  # the arm is back at HOME
+    assert np.linalg.norm(sc.object_pose(d)[0] - left) < 0.01  # the object where the attempt left it
+    assert d.time > case.state["time"]  # physics went on, nothing was reset
+    plan2, info2 = AE.select_and_plan(retry, "partial", retry.views["partial"][0].true_up, "upright", spec)
+    assert AE.run_arm_episode(retry, plan2, info2, spec)["success"]
+
+    # placed as-is, the box lies on its side again: a failure after the release is not retried
+    res = AE.run_with_retries(case, "partial", lambda c: None, "level", spec, 3, 0, attempts=3, n_seeds=60,
+                              views=("partial",))
+    assert res["reasons"] == ["not_upright"] and res["attempts"] == 1 and not res["first_success"], res
+    # the truth's up: the first attempt succeeds, so there is no second
+    res = AE.run_with_retries(case, "partial", lambda c: c.views["partial"][0].true_up, "upright", spec, 3, 0,
+                              attempts=3, n_seeds=60, views=("partial",))
+    assert res["success"] and res["first_success"] and res["attempts"] == 1, res

@@ -206,6 +206,7 @@ class ArmEpisode:
                  no_plan_reason: str = "no_grasp"):
         self.scene, self.state, self.plan, self.true_up, self.spec = scene, state, plan, true_up, spec
         self.record, self.no_plan_reason = record, no_plan_reason
+        self.data, self.played = None, []  # after run(): the scene's state and the arm targets played
 
     def _restore(self):
         import mujoco
@@ -228,6 +229,7 @@ class ArmEpisode:
         sc, m = self.scene, self.scene.model
         if ctrl is not None:
             d.ctrl[0] = ctrl
+        self.played.append(qs)
         for q in qs:
             d.ctrl[sc.arm_act] = q
             mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
@@ -255,7 +257,7 @@ class ArmEpisode:
         if plan is None:
             return dict(success=False, reason=self.no_plan_reason, phase="select")
         out = {"place": plan.place, "hand_flipped": plan.flipped}
-        d = self._restore()
+        d = self.data = self._restore()
         dt = sc.model.opt.timestep * S.SUBSTEPS
         g = plan.grasp
         open_w = g.opening or min(g.width + 2 * 0.012, self.spec.max_opening)
@@ -412,11 +414,6 @@ def make_arm_case(set_name: str, scene: ArmScene, pose: str, spec, seed: int, ca
     """``pose``: ``"lying@θ"`` (on its side, turned by θ about the vertical: the paper's cases) or
     ``"drop#k"`` (dropped from a random orientation, settled; dropped again, at most
     ``DROP_TRIES`` times, until it is at rest within ``PICK_RADIUS`` of the pick point)."""
-    from . import grasps as GR
-    from .depth import full_cloud, scan_scene
-    from .perception import angle_deg
-    from .run import _snapshot
-
     rng = np.random.default_rng([seed, case_index, 0x34])
     drops = 0
     if pose.startswith("lying@"):
@@ -427,11 +424,21 @@ def make_arm_case(set_name: str, scene: ArmScene, pose: str, spec, seed: int, ca
     else:
         for drops in range(1, DROP_TRIES + 1):
             d, ok = drop_and_settle(scene, random_rotation(rng), gap=DROP_GAP)
-            p = scene.object_pose(d)[0]
-            near = np.hypot(*(scene.world_mesh(d).vertices.mean(0)[:2] - np.asarray(S.PICK_XY))) < PICK_RADIUS
-            ok = ok and near and p[2] > S.TABLE_TOP - 0.05  # at rest, on the table, in the pick area
+            ok = ok and _in_pick_area(scene, d)  # at rest, on the table, in the pick area
             if ok:
                 break
+    return _perceive(set_name, scene, d, pose, spec, rng, bool(ok), drops, n_seeds, views)
+
+
+def _perceive(set_name: str, scene: ArmScene, d, pose: str, spec, rng, ok: bool, drops: int, n_seeds: int,
+              views) -> ArmCase:
+    """The case of the scene's state ``d``: its partial scan from the depth camera and its full
+    cloud, each with its grasp candidates."""
+    from . import grasps as GR
+    from .depth import full_cloud, scan_scene
+    from .perception import angle_deg
+    from .run import _snapshot
+
     up = scene.object_up(d)
     wanted, views = tuple(views), {}
     scan = scan_scene(scene.model, d, scene.object_vis_geom, true_up=up, rng=rng)
@@ -445,6 +452,51 @@ def make_arm_case(set_name: str, scene: ArmScene, pose: str, spec, seed: int, ca
                                                    table_z=table_z, **appr))
     return ArmCase(set_name, scene.obj.name, pose, scene, _snapshot(d), bool(ok), drops, views,
                    round(angle_deg(up, [0.0, 0.0, 1.0]), 2))
+
+
+#: a failed attempt is followed by another, from where it left the object, at most this many in all
+ATTEMPTS = 3
+#: the phases after which the object has not been released: the arm backs off and tries again
+RETRY_PHASES = ("move", "approach", "close", "lift", "transport")
+
+
+def _in_pick_area(scene: ArmScene, d) -> bool:
+    p = scene.object_pose(d)[0]
+    near = np.hypot(*(scene.world_mesh(d).vertices.mean(0)[:2] - np.asarray(S.PICK_XY))) < PICK_RADIUS
+    return bool(near and p[2] > S.TABLE_TOP - 0.05)
+
+
+def recover(case: ArmCase, episode: "ArmEpisode", attempt: int, spec, seed: int, case_index: int,
+            n_seeds: int = 200, views=("partial", "full")) -> ArmCase | str:
+    """After a failed attempt that had not released the object (``RETRY_PHASES``): the gripper
+    opens, the arm retraces every target it played back to HOME, the object settles where the
+    attempt left it, and the scene's depth camera scans it again, with fresh grasp candidates.
+    The new case starts from that state (physics goes on; nothing is reset).  A string (why) instead
+    when the object did not come to rest on the table.  It may rest away from the pick point: the
+    arm then reaches for it there, or rejects every grasp it cannot reach (``unreachable``)."""
+    import mujoco
+
+    sc, d = case.scene, episode.data
+    if d is None:
+        return "no attempt was made"
+    m = sc.model
+    d.ctrl[0] = spec.max_opening / 2
+    hold = sc.arm_q(d)
+    for _ in range(int(round(0.3 / (m.opt.timestep * S.SUBSTEPS)))):  # let the fingers open
+        d.ctrl[sc.arm_act] = hold
+        mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
+    for qs in reversed(list(episode.played)):
+        for q in reversed(list(qs)):
+            d.ctrl[sc.arm_act] = q
+            mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
+    d.ctrl[sc.arm_act] = HOME
+    if not S.settle(sc, d, max_time=SETTLE_CAP):
+        return "the object did not come to rest"
+    if sc.object_pose(d)[0][2] < S.TABLE_TOP - 0.05:
+        return "the object fell off the table"
+    rng = np.random.default_rng([seed, case_index, 0x34, attempt])
+    return _perceive(case.set_name, sc, d, f"{case.pose}+retry{attempt}", spec, rng, True, case.drops, n_seeds,
+                     views)
 
 
 def select_and_plan(case: ArmCase, view: str, up, place: str, spec):
@@ -467,14 +519,44 @@ def select_and_plan(case: ArmCase, view: str, up, place: str, spec):
     return (plans.get(id(g)) if g is not None else None), info
 
 
-def run_arm_episode(case: ArmCase, plan, info, spec, record=None) -> dict:
+def run_arm_episode(case: ArmCase, plan, info, spec, record=None, keep: list | None = None) -> dict:
+    """One attempt from the case's state.  ``keep``: a list the ``ArmEpisode`` is appended to
+    (its final state, for ``recover``)."""
     import time
 
     t = time.perf_counter()
     reason = "unreachable" if info.get("n_unreachable") and info.get("reach_exhausted") else "no_grasp"
     if plan is None and info.get("n_valid", 0) > 0 and info.get("n_unreachable", 0) >= info.get("n_valid", 0):
         reason = "unreachable"
-    out = ArmEpisode(case.scene, case.state, plan, case.views["partial"][0].true_up, spec, record,
-                     no_plan_reason=reason).run()
+    ep = ArmEpisode(case.scene, case.state, plan, case.views["partial"][0].true_up, spec, record,
+                    no_plan_reason=reason)
+    out = ep.run()
+    if keep is not None:
+        keep.append(ep)
     out["wall_s"] = round(time.perf_counter() - t, 3)
     return out
+
+
+def run_with_retries(case: ArmCase, view: str, up_for, place: str, spec, seed: int, case_index: int,
+                     attempts: int = ATTEMPTS, n_seeds: int = 200, views=("partial", "full")) -> dict:
+    """Up to ``attempts`` attempts at one case: after a failure before the release
+    (``RETRY_PHASES``), ``recover`` and plan again on the new scan; ``up_for(case)`` gives the up
+    estimate of a case (None: place as-is).  The last attempt's result, with ``attempts``, the
+    first attempt's ``first_success`` and ``first_reason``, and every attempt's reason in
+    ``reasons``."""
+    tries = []
+    for k in range(attempts):
+        up = up_for(case)
+        plan, info = select_and_plan(case, view, up, place, spec)
+        keep = []
+        out = dict(run_arm_episode(case, plan, info, spec, keep=keep), selection=info,
+                   grasp=None if plan is None else plan.grasp.to_dict())
+        tries.append(out)
+        if out["success"] or out.get("phase") not in RETRY_PHASES or k + 1 == attempts:
+            break
+        case = recover(case, keep[0], k + 1, spec, seed, case_index, n_seeds, views)
+        if isinstance(case, str):
+            out["retry"] = case
+            break
+    return dict(tries[-1], attempts=len(tries), first_success=bool(tries[0]["success"]),
+                first_reason=tries[0]["reason"], reasons=[t["reason"] for t in tries])
