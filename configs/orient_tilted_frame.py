@@ -5,8 +5,11 @@ clouds, the warm start alone for 14,000 updates) with ``quick_frame``'s encode-o
 (256 states on 32 clouds, 8 states from each encoding).  No local surface features: they slowed
 the frame encoder's learning (validation 0.61 against 0.77 within 15° after 1,000 updates of
 ``quick_frame``, 2026-12-20).  Trained on the same data as the shipped agent, so the two can be
-compared on real shapes (``results/quick_frame.md``).  FlightGear stays out of training; the best
-checkpoint is chosen on the Sweet Home 3D validation split, never on a test split."""
+compared on real shapes.  FlightGear stays out of training; the best checkpoint is chosen on the
+Sweet Home 3D validation split, never on a test split.
+
+Measured on 2026-12-21 (``results/quick_frame.md``; hemisphere, within 15°): 0.525 on the Sweet Home
+3D test split and 0.556 on FlightGear's, against the shipped agent's 0.725 and 0.833.  Not shipped."""
 
 from orient_tilted_local import get_config as tilted_local_config
 
