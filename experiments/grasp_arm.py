@@ -403,7 +403,8 @@ def format_markdown(rep: dict) -> str:
            "in transit) "
            "the gripper opens, the arm retraces its path to HOME, the object settles where it was left, and the depth "
            "camera scans it again for a new up estimate and new grasps; the case fails when the object does not come "
-           "to rest in the pick area.  A failure after the release is final.  Rejected grasps are not retried: the "
+           "to rest on the table (away from the pick point, the arm reaches for it where it lies, or rejects the "
+           "grasps it cannot reach).  A failure after the release is final.  Rejected grasps are not retried: the "
            "same scan gives the same choice."]
     for set_name, s in rep["sets"].items():
         out += ["", f"## {SET_TITLES[set_name]}: {s['n_cases']} scored of {s['n_drawn']} cases", "",

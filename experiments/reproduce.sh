@@ -336,6 +336,6 @@ python experiments/cross_collection.py --collections sh3d sh3d_default flightgea
 # the README's main job, timed from a fresh library cache (issue 30)
 python experiments/main_job.py
 # grasp-and-place with the Franka Panda arm (issue 34; about 20 minutes on 2 cores)
-python experiments/grasp_arm.py --no-progress --frames assets/grasp_arm_frames.png
+python experiments/grasp_arm.py --no-progress
 # the README's tables and docs/results.md, from the result files above
 python experiments/report.py
