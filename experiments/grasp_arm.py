@@ -75,9 +75,9 @@ def build_parser():
     p.add_argument("--smoke", action="store_true",
                    help="one case, ground truth and PCA only, no model and no frames (seconds)")
     p.add_argument("--cases", type=int, default=None, help="cases per set (default: all)")
-    p.add_argument("--attempts", type=int, default=3,
+    p.add_argument("--attempts", type=int, default=None,
                    help="attempts per case: after a failure before the release the arm backs off, the object settles "
-                        "where it was left and is scanned again (default 3; 1: a single attempt)")
+                        "where it was left and is scanned again (default arm_episode.ATTEMPTS, 3; 1: a single attempt)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--n-seeds", type=int, default=150, help="seed points of the antipodal sampler per cloud")
     p.add_argument("--pkgs", default=os.environ.get("PKGS", "/tmp/pkgs"),
@@ -182,6 +182,10 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     spec = GR.GripperSpec.from_xml()
+    args.attempts = AE.ATTEMPTS if args.attempts is None else args.attempts
+    if args.attempts < 1:
+        print(f"error: --attempts must be at least 1, got {args.attempts}", file=sys.stderr)
+        return 2
     rows = [r for r in ROWS if not (args.smoke and (r[2] == "model" or r[1] == "full"))]
     if args.smoke:
         args.n_seeds = min(args.n_seeds, 60)
@@ -256,8 +260,10 @@ def main(argv=None) -> int:
         case0, est = all_cases[ci], dict((r[0], r[2]) for r in rows)[row]
 
         def up_for(case):  # the batch's estimate for the first attempt, a fresh one on each new scan
-            if case is case0 or est is None:
-                return up if case is case0 else None
+            if case is case0:
+                return up
+            if est is None:
+                return None
             with est_lock:
                 return estimators[est]([case.views[view][0]])[0]
 
@@ -411,7 +417,7 @@ def format_markdown(rep: dict) -> str:
                 f"Unsettled (not scored): {s['unsettled']}" + (f" ({', '.join(s['unsettled_cases'])})" if s["unsettled"] else "")
                 + f"; dropped again: {s['redropped']}.", "",
                 f"| grasp and place | success (≤ {s['max_attempts']} attempts) | 95 % interval | first attempt "
-                "[95 %] | attempts | unreachable grasps rejected | failures (last attempt) |",
+                "[95 %] | attempts | unreachable grasps rejected (last attempt) | failures (last attempt) |",
                 "|---|---|---|---|---|---|---|"]
         for row, v in s["success"].items():
             lo, hi = s["ci95"][row]
