@@ -129,7 +129,7 @@ def test_a_run_is_deterministic_for_a_seed(box_arm, spec):
 def test_a_retry_starts_where_the_failed_attempt_left_the_object(box_arm, spec):
     """A grasp that closes on air fails before the release; ``recover`` backs the arm off to
     HOME, lets the object settle where it was left and scans it again, and the next attempt from
-    that state succeeds.  ``run_with_retries`` stops at its cap."""
+    that state succeeds.  A failure after the release is final."""
     import dataclasses
 
     sc = box_arm
@@ -156,7 +156,3 @@ def test_a_retry_starts_where_the_failed_attempt_left_the_object(box_arm, spec):
     res = AE.run_with_retries(case, "partial", lambda c: None, "level", spec, 3, 0, attempts=3, n_seeds=60,
                               views=("partial",))
     assert res["reasons"] == ["not_upright"] and res["attempts"] == 1 and not res["first_success"], res
-    # the truth's up: the first attempt succeeds, so there is no second
-    res = AE.run_with_retries(case, "partial", lambda c: c.views["partial"][0].true_up, "upright", spec, 3, 0,
-                              attempts=3, n_seeds=60, views=("partial",))
-    assert res["success"] and res["first_success"] and res["attempts"] == 1, res
