@@ -1,7 +1,7 @@
 """Grasp-and-place with a real arm, from a partial scan, on objects the model never saw (issue 34).
 
-    python experiments/grasp_arm.py [--checkpoint DIR] [--quick | --smoke] [--drops K] [--workers 2]
-           [--out results/grasp_place_arm] [--frames PNG | --no-frames] [--cache DIR]
+    python experiments/grasp_arm.py [--checkpoint DIR] [--quick | --smoke] [--drops K] [--attempts 3]
+           [--workers 2] [--out results/grasp_place_arm] [--frames PNG | --no-frames] [--cache DIR]
 
 The Franka Panda of ``gymnasium-robotics`` carries the parallel-jaw gripper on its flange, under
 gravity, with its joint limits, driven through its joint position actuators by inverse kinematics
@@ -24,6 +24,11 @@ that follow the release):
 - model, ground truth, PCA axis: upright-guided grasp and upright placement, the up and the grasps
   from the partial scan of the scene's depth camera (the paper's perception);
 - model (full cloud): the same from the whole surface (points and face normals sampled on the mesh).
+
+Each case gets up to ``--attempts`` tries (``arm_episode.run_with_retries``): after a failure before
+the release the arm retraces its path to HOME, the object settles where it was left, and the depth
+camera scans it again for a fresh up estimate and fresh grasps.  The report gives the first
+attempt's rate beside the final one.
 
 Writes only ``<out>.json``, ``<out>.md`` and (unless ``--no-frames``) ``--frames`` (default
 ``<out>_frames.png``).  CoACD decompositions are cached under ``--cache`` (default: the project's
