@@ -256,13 +256,13 @@ def main(argv=None) -> int:
     for ci, case in enumerate(all_cases):
         for row, view, est, place in rows:
             up = None if est is None else ups[(view, est)][ci]
-            jobs.append((ci, row, view, up, place))
+            jobs.append((ci, row, view, up, place, est))
 
     est_lock = threading.Lock()  # the up estimators of retried cases run one at a time
 
     def _episode(job):
-        ci, row, view, up, place = job
-        case0, est = all_cases[ci], dict((r[0], r[2]) for r in rows)[row]
+        ci, row, view, up, place, est = job
+        case0 = all_cases[ci]
 
         def up_for(case):  # the batch's estimate for the first attempt, a fresh one on each new scan
             if case is case0:
