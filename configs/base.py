@@ -28,6 +28,9 @@ def get_config():
             "density": 0.0,  # uneven density: points drawn with weight exp(k p·d), k ~ U[0, density]
             # a missing part: the points within r ~ U[0, cutout] of a random point are left out
             "cutout": 0.0,
+            # scenes: the probability that a drawn cloud is set beside (or on) another upright one
+            # (a2c.compose_clouds)
+            "compose": 0.0,
         },
         "env": {
             "step_degrees": [4.0],  # ω; several values give a multi-scale action set

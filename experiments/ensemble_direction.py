@@ -115,11 +115,11 @@ def main(argv=None) -> int:
                 print(line, flush=True)
                 md.append(line)
     took = time.time() - t0
-    md += ["", f"`python experiments/ensemble_direction.py {' '.join(sys.argv[1:] if argv is None else argv)}` "
-               f"({took:.0f} s)"]
+    cmd = f"python experiments/ensemble_direction.py {' '.join(sys.argv[1:] if argv is None else argv)}"
+    md += ["", f"`{cmd}` ({took:.0f} s)"]
     if args.json:
         save_json_atomic({"date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs",
-                          "members": args.members, "seconds": took,
+                          "members": args.members, "seconds": took, "command": cmd, "seed": args.seed,
                           "results": rows}, args.json)
     if args.md:
         atomic_write_text(args.md, "\n".join(md) + "\n")

@@ -333,6 +333,33 @@ python experiments/candidate_coverage.py --on sh3d sh3d_partial sh3d_default sh3
   zeroad zeroad_partial warzone warzone_partial megaglest megaglest_partial kicad kicad_partial --max-shapes 300 --out results/candidate_coverage
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
   --train-only cand_proc --agent --n-estimators 200 --out results/cross_collection
+# issue 31 (2026-12-21): the default classifier judged on the same seven collections: the shipped ensemble's
+# members, its second member fine-tuned 3,000 more updates with and without composed scenes, and pairs of them
+python -m upright_jax.train --config configs/orient_compose.py --workdir runs/orient_compose --no-progress
+python -m upright_jax.train --config configs/orient_compose.py --workdir runs/orient_compose_ctrl -o augment.compose=0 \
+  -o name=orient_compose_ctrl --no-progress   # = configs/orient_0ad_ft2.py but for the name
+python -c "from upright_jax.checkpoint import export_model as e; e('runs/orient_compose/checkpoints', 'runs/orient_compose_final'); e('runs/orient_compose_ctrl/checkpoints', 'runs/orient_compose_ctrl_final')"
+HELD="megaglest_unique:all sh3d_default:all flightgear:all warzone_unique:all kicad_unique:all megaglest_partial_unique:all sh3d_default_partial:all"
+python experiments/ensemble_direction.py --members assets/models/orient#0 assets/models/orient#1 runs/orient_compose_final \
+  --ensembles 0,1 0,2 --on $HELD sh3d:test zeroad:test procedural:test --rotations sphere \
+  --md results/heldout_members_compose.md --json results/heldout_members_compose.json
+python experiments/ensemble_direction.py --members assets/models/orient#0 assets/models/orient#1 --ensembles 0,1 \
+  --on flightgear_partial:all warzone_partial_unique:all kicad_partial_unique:all sh3d_partial:test zeroad_partial:test \
+  --rotations sphere --md results/heldout_members_partial.md --json results/heldout_members_partial.json
+python experiments/ensemble_direction.py --members assets/models/orient#1 runs/orient_compose_final runs/orient_compose_ctrl_final \
+  --ensembles 0,1 0,2 --on $HELD flightgear_partial:all warzone_partial_unique:all kicad_partial_unique:all sh3d:test \
+  sh3d_partial:test zeroad:test zeroad_partial:test --rotations sphere --md results/heldout_pairs.md --json results/heldout_pairs.json
+python experiments/yardstick.py results/heldout_members_compose.json results/heldout_members_partial.json \
+  results/heldout_pairs.json --exclude procedural:test --note "(see results/yardstick_ship.md)" \
+  --md results/yardstick_ship.md --json results/yardstick_ship.json
+# the best single classifier against the default at the tool's TTA 4, by category, and through the command line
+SETS="megaglest_unique:all sh3d_default:all flightgear:all warzone_unique:all kicad_unique:all sh3d:test zeroad:test"
+python experiments/eval_suite.py --checkpoint assets/models/orient --on $SETS --rotations sphere --tta 4 --tta-resample \
+  --per-category --md results/heldout_tta4_ensemble.md --json results/heldout_tta4_ensemble.json
+python experiments/eval_suite.py --checkpoint runs/orient_compose_ctrl_final --on $SETS --rotations sphere --tta 4 --tta-resample \
+  --per-category --md results/heldout_tta4_ft2.md --json results/heldout_tta4_ft2.json
+python experiments/orient_files.py --checkpoint runs/orient_compose_ctrl_final --rotations sphere \
+  --collections sh3d flightgear sh3d_default --skip-speed --out results/orient_files_sphere_ft2
 # the README's main job, timed from a fresh library cache (issue 30)
 python experiments/main_job.py
 # grasp-and-place with the Franka Panda arm (issue 34; about 20 minutes on 2 cores)

@@ -340,3 +340,47 @@ def test_near_duplicates_finds_a_turned_copy_and_not_a_different_shape(tmp_path)
     assert list(load_dataset(str(out)).name) == ["q/tower"]  # the copy is dropped, the other shape kept
     with pytest.raises(SystemExit, match="write over its input"):
         nd.main([str(qry), str(ref), "--points", "256", "--coarse", "64", "--keep-unique", str(qry), str(qry)])
+
+
+def test_yardstick_judges_every_model_on_the_same_sets_and_names_what_it_leaves_out(tmp_path, capsys):
+    """``experiments/yardstick.py``: the mean and the worst set per model, complete and partial
+    apart, over the sets of the models scored on the most sets; a model scored on fewer is left
+    out by name, a set not scored for every model too, and files of different seeds are refused."""
+    import yardstick
+
+    def row(model, on, acc, nothing=0.02):
+        return {"members": model if isinstance(model, list) else [model], "on": on, "rotations": "sphere",
+                "agent": {"acc15": acc}, "identity": {"acc15": nothing}, "oracle": {"acc15": 1.0}}
+
+    a = {"seed": 0, "command": "python experiments/ensemble_direction.py A", "date": "d", "results": [
+        row("m1", "x:all", 0.6), row("m1", "x_partial:all", 0.5), row("m1", "y:all", 0.2),
+        row("m2", "x:all", 0.4), row("m2", "x_partial:all", 0.3), row("m2", "y:all", 0.4),
+        row(["m1", "m2"], "x:all", 0.9)]}  # the pair is scored on one set only
+    b = {"seed": 0, "results": [row("m1", "z:all", 0.8), row("m2", "z:all", 0.5), row("m2", "only_m2:all", 0.7)]}
+    pa, pb = tmp_path / "a.json", tmp_path / "b.json"
+    pa.write_text(json.dumps(a))
+    pb.write_text(json.dumps(b))
+    out = tmp_path / "y.json"
+    assert yardstick.main([str(pa), str(pb), "--json", str(out), "--md", str(tmp_path / "y.md")]) == 0
+    d = json.load(open(out))
+    # m2 has the most sets (5); m1 has 4 of them, so the sets are m2's and m1 (missing only_m2) is left out
+    assert d["sets"] == ["only_m2:all", "x:all", "x_partial:all", "y:all", "z:all"]
+    assert "m1" in d["models_left_out"] and "m1 + m2" in d["models_left_out"]
+    m2 = d["models"]["m2"]
+    assert m2["complete"]["mean"] == pytest.approx((0.4 + 0.4 + 0.5 + 0.7) / 4)
+    assert m2["complete"]["worst"] == pytest.approx(0.4) and m2["partial"]["mean"] == pytest.approx(0.3)
+    assert d["models"]["do nothing"]["complete"]["mean"] == pytest.approx(0.02)
+    # judged without the set only m2 has, m1 comes back and the pair stays out
+    assert yardstick.main([str(pa), str(pb), "--exclude", "only_m2:all", "--json", str(out)]) == 0
+    d = json.load(open(out))
+    assert d["models_left_out"] == ["m1 + m2"] and d["sets"] == ["x:all", "x_partial:all", "y:all", "z:all"]
+    m1 = d["models"]["m1"]["complete"]
+    assert m1["mean"] == pytest.approx((0.6 + 0.2 + 0.8) / 3) and m1["worst_set"] == "y:all"
+    assert "Models left out" in capsys.readouterr().out
+    b["seed"] = 1
+    pb.write_text(json.dumps(b))
+    assert yardstick.main([str(pa), str(pb)]) == 2
+    assert "different seeds" in capsys.readouterr().err
+    (tmp_path / "bad.json").write_text("{}")
+    assert yardstick.main([str(tmp_path / "bad.json")]) == 2
+    assert "bad.json" in capsys.readouterr().err

@@ -82,6 +82,7 @@ SMOKE = {
     "grasp_arm": (["--out", "{d}/grasp_arm", "--no-frames"], ["grasp_arm.json", "grasp_arm.md"]),
     "main_job": (["--out", "{d}"], ["main_job.json"]),
     "report": (["--out", "{d}/results.md"], ["results.md", "README.md"]),
+    "yardstick": (["--md", "{d}/yardstick.md", "--json", "{d}/yardstick.json"], ["yardstick.md", "yardstick.json"]),
 }
 #: scripts whose --smoke another change adds: run when their --help names it, skipped (saying so) until then
 PENDING = {"bench_train", "gpu_check", "review_demo"}

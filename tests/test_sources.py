@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from upright_jax import env as E
-from upright_jax.a2c import augment_clouds, draw_point_indices, sample_batch
+from upright_jax.a2c import augment_clouds, compose_clouds, draw_point_indices, sample_batch
 from upright_jax.data.dataset import DatasetError, save_dataset, split_by_name
 from upright_jax.data.sources import check_disjoint, load_mixture, make_pool, mixture_entries
 
@@ -107,6 +107,42 @@ def test_augmentation_keeps_up_true_and_clouds_normalised():
     np.testing.assert_allclose(np.linalg.norm(np.asarray(d), axis=-1).max(1), 1.0, rtol=1e-5)
     # adding cutout leaves a density draw as it was (old runs draw the same points)
     np.testing.assert_array_equal(np.asarray(idx), np.asarray(draw_point_indices(key, big, 128, 8.0, 1, 0.0)))
+
+
+def test_composed_scenes_stand_on_one_floor_or_on_top_and_keep_the_up():
+    rng = np.random.default_rng(5)
+    b, n = 16, 2048
+    # points on the faces of boxes of random sizes, each tilted by its own rotation (its up is R ẑ)
+    p = rng.uniform(-1, 1, size=(b, n, 3))
+    axis = rng.integers(0, 3, size=(b, n, 1))
+    np.put_along_axis(p, axis, rng.choice([-1.0, 1.0], size=(b, n, 1)), axis=2)
+    p = p * rng.uniform(0.3, 1.0, size=(b, 1, 3))
+    Rs = np.stack([np.asarray(E.sample_sphere_rotation(k)) for k in jax.random.split(jax.random.PRNGKey(2), b)])
+    pts = jnp.asarray(np.einsum("bij,bnj->bni", Rs, p), jnp.float32)
+    up = jnp.asarray(Rs[:, :, 2], jnp.float32)
+    key = jax.random.PRNGKey(7)
+    out, u2 = compose_clouds(key, pts, up, 1.0)
+    np.testing.assert_array_equal(np.asarray(u2), np.asarray(up))  # the scene's up is the shape's
+    o = np.asarray(out)
+    np.testing.assert_allclose(np.abs(o.mean(1)), 0.0, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(o, axis=-1).max(1), 1.0, rtol=1e-5)
+    h = np.einsum("bni,bi->bn", o, np.asarray(up))  # heights along the up
+    beside = on_top = 0
+    for k in range(b):
+        # the shape keeps at least the first half of the points, the partner has at least the last quarter
+        lo_s, hi_s, lo_p = h[k, : n // 2].min(), h[k, : n // 2].max(), h[k, -n // 4:].min()
+        assert not np.allclose(o[k], np.asarray(pts[k]))
+        assert abs(h[k].min() - lo_s) < 0.02  # nothing lies below the floor the shape stands on
+        beside += abs(lo_p - lo_s) < 0.02  # the partner on the same floor
+        on_top += abs(lo_p - hi_s) < 0.02  # or on the shape's top
+        assert abs(lo_p - lo_s) < 0.02 or abs(lo_p - hi_s) < 0.02, (k, lo_s, hi_s, lo_p)
+    assert beside > 0 and on_top > 0
+    # probability 0 leaves every cloud as drawn, and sample_batch composes only when asked
+    same, _ = compose_clouds(key, pts, up, 0.0)
+    np.testing.assert_array_equal(np.asarray(same), np.asarray(pts))
+    plain = np.asarray(sample_batch(key, pts, up, 8, 256)[0])
+    np.testing.assert_array_equal(np.asarray(sample_batch(key, pts, up, 8, 256, None, {"compose": 0.0})[0]), plain)
+    assert not np.allclose(np.asarray(sample_batch(key, pts, up, 8, 256, None, {"compose": 1.0})[0]), plain)
 
 
 def test_cutout_leaves_a_hole_and_draws_distinct_points():

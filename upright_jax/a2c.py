@@ -104,12 +104,66 @@ def sample_batch(key: chex.PRNGKey, points: jax.Array, up: jax.Array, batch: int
     pidx = draw_point_indices(k2, points[idx] if uneven else points.shape[1],
                               n_points, aug.get("density", 0.0), batch, aug.get("cutout", 0.0))
     pts, u = points[idx[:, None], pidx], up[idx]
+    if aug.get("compose", 0.0) > 0:  # its own key: the other draws are as before it existed
+        pts, u = compose_clouds(jax.random.fold_in(key, 2), pts, u, aug["compose"])
     if any(aug.get(k, 0.0) > 0 for k in AUGMENTATIONS):
         pts, u = augment_clouds(k3, pts, u, aug)
     return pts, u
 
 
-AUGMENTATIONS = ("noise_std", "scale", "density")  # cutout acts in draw_point_indices only
+AUGMENTATIONS = ("noise_std", "scale", "density")  # cutout acts in draw_point_indices only, compose in compose_clouds
+
+#: compose_clouds: the partner's scale (its unit radius times U[lo, hi]), beside and on top
+COMPOSE_SCALE_BESIDE, COMPOSE_SCALE_ON_TOP = (0.35, 1.0), (0.2, 0.6)
+#: compose_clouds: the share of the points the partner gets, U[lo, hi]; the gap beside, U[0, hi] unit radii
+COMPOSE_SHARE, COMPOSE_GAP = (0.25, 0.5), 0.1
+#: compose_clouds: the probability that a composed partner stands on top of the shape (else beside it),
+#: centred over the shape's points within COMPOSE_CREST (unit radii) of its highest
+COMPOSE_ON_TOP, COMPOSE_CREST = 0.25, 0.05
+
+
+def compose_clouds(key: chex.PRNGKey, pts: jax.Array, up: jax.Array, prob: float):
+    """Scenes of two upright shapes (``augment.compose``): with probability ``prob`` a drawn cloud
+    (B, N, 3) shares its points with the next cloud of the batch (its partner).  Both are stood
+    upright (their up at +z); the partner is turned about the vertical, scaled, and set on the same
+    floor beside the shape (a gap of U[0, ``COMPOSE_GAP``] between them along a random horizontal
+    direction) or, one time in ``1 / COMPOSE_ON_TOP``, on its top, over the centroid of its highest
+    points.  The scene keeps the shape's first points and puts the partner's in the rest (a share
+    of ``COMPOSE_SHARE``; the drawn points are in random order), is turned back into the shape's
+    frame (its up is the shape's) and re-centred and scaled to unit radius.  Whatever stands on one
+    floor stands upright together, so each scene is an upright shape no collection has, made of
+    parts of shapes that do: the up must be read from what rests on what, not from which shape it
+    is.  (Not kept for the shipped model: ``configs/orient_compose.py``.)"""
+    chex.assert_rank(pts, 3)
+    b, n, _ = pts.shape
+    k_on, k_yaw, k_sb, k_st, k_dir, k_gap, k_share, k_top = jax.random.split(key, 8)
+    R = jax.vmap(lambda u: E.turn_toward(u, E.Z, 1.0))(up)  # R u = ẑ
+    upright = jnp.einsum("bnj,bij->bni", pts, R)  # rows P Rᵀ
+    partner = jnp.roll(upright, -1, axis=0)
+    yaw = jax.vmap(lambda a: E.axis_angle(E.Z, a))(jax.random.uniform(k_yaw, (b,), maxval=2 * jnp.pi))
+    partner = jnp.einsum("bnj,bij->bni", partner, yaw)
+    on_top = jax.random.uniform(k_top, (b,)) < COMPOSE_ON_TOP
+    s = jnp.where(on_top, jax.random.uniform(k_st, (b,), minval=COMPOSE_SCALE_ON_TOP[0], maxval=COMPOSE_SCALE_ON_TOP[1]),
+                  jax.random.uniform(k_sb, (b,), minval=COMPOSE_SCALE_BESIDE[0], maxval=COMPOSE_SCALE_BESIDE[1]))
+    partner = partner * s[:, None, None]
+    phi = jax.random.uniform(k_dir, (b,), maxval=2 * jnp.pi)
+    d = jnp.stack([jnp.cos(phi), jnp.sin(phi), jnp.zeros_like(phi)], -1)  # (B, 3) horizontal
+    reach = jnp.einsum("bni,bi->bn", upright, d).max(1) + jnp.einsum("bni,bi->bn", partner, -d).max(1)
+    beside = d * (reach + jax.random.uniform(k_gap, (b,), maxval=COMPOSE_GAP))[:, None]
+    beside = beside.at[:, 2].set(upright[..., 2].min(1) - partner[..., 2].min(1))  # one floor
+    zmax = upright[..., 2].max(1)
+    crest = (upright[..., 2] >= zmax[:, None] - COMPOSE_CREST)[..., None]  # the shape's top points
+    centre = (upright * crest).sum(1) / crest.sum(1)
+    top = jnp.stack([centre[:, 0] - partner[..., 0].mean(1), centre[:, 1] - partner[..., 1].mean(1),
+                     zmax - partner[..., 2].min(1)], -1)
+    partner = partner + jnp.where(on_top[:, None], top, beside)[:, None, :]
+    keep = jnp.round(n * (1.0 - jax.random.uniform(k_share, (b,), minval=COMPOSE_SHARE[0], maxval=COMPOSE_SHARE[1])))
+    scene = jnp.where((jnp.arange(n)[None, :] < keep[:, None])[..., None], upright, partner)
+    scene = scene - scene.mean(1, keepdims=True)
+    scene = scene / jnp.max(jnp.linalg.norm(scene, axis=-1), axis=1)[:, None, None]
+    scene = jnp.einsum("bni,bij->bnj", scene, R)  # back into the shape's frame: rows S R
+    on = jax.random.uniform(k_on, (b,)) < prob
+    return jnp.where(on[:, None, None], scene, pts), up
 
 
 def draw_point_indices(key: chex.PRNGKey, clouds, n_points: int, density: float = 0.0, batch: int = 1,

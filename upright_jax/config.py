@@ -160,7 +160,7 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
         flat.pop("model.frame_vectors")
     if flat.get("oracle.pretrain_views") == 1:  # the default: as before the key existed
         flat.pop("oracle.pretrain_views")
-    for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout", "model.dropout"):  # unset: the fingerprint of runs made before they existed
+    for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout", "augment.compose", "model.dropout"):  # unset: the fingerprint of runs made before they existed
         if not flat.get(k):
             flat.pop(k, None)
     return hashlib.sha1(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]
