@@ -26,17 +26,23 @@ def model_name(row: dict) -> str:
     return m[0] if len(m) == 1 else " + ".join(m)
 
 
+def set_name(row: dict) -> str:
+    """The set a row was scored on: its source and split, and its rotations unless uniform."""
+    rot = row.get("rotations", "sphere")
+    return row["on"] if rot == "sphere" else f"{row['on']}@{rot}"
+
+
 def summarise(rows: list[dict]) -> tuple[dict, list[str], list[str], list[str], dict]:
     """``({model: {scan: {"mean", "worst", "worst_set", "n_sets"}}}, sets used, sets left out,
-    models left out, {model: {set: within 15°}})``: the sets are those of the models scored on the most sets, and a model not
-    scored on all of them is left out."""
+    models left out, {model: {set: within 15°}})``: the sets are those of the models scored on the
+    most sets, and a model not scored on all of them is left out."""
     table: dict = {}
     for r in rows:
-        table.setdefault(model_name(r), {})[r["on"]] = float(r["agent"]["acc15"])
+        table.setdefault(model_name(r), {})[set_name(r)] = float(r["agent"]["acc15"])
     for r in rows:  # the same samples for every model of a set: its baselines, once
         for name, key in (("do nothing", "identity"), ("oracle", "oracle")):
             if key in r:
-                table.setdefault(name, {}).setdefault(r["on"], float(r[key]["acc15"]))
+                table.setdefault(name, {}).setdefault(set_name(r), float(r[key]["acc15"]))
     if not table:
         return {}, [], [], [], {}
     # the sets of the models scored on the most sets; a model scored on fewer is left out by name
@@ -93,7 +99,7 @@ def main(argv=None) -> int:
     # a model scored on a set in two files: the same samples, so the same figure; keep the first
     seen, unique = set(), []
     for r in rows:
-        k = (model_name(r), r["on"], r.get("rotations"))
+        k = (model_name(r), set_name(r))
         if k not in seen and r["on"] not in args.exclude:
             seen.add(k)
             unique.append(r)
@@ -105,7 +111,8 @@ def main(argv=None) -> int:
     baselines = [m for m in ("oracle", "do nothing") if m in summary]
     order = sorted((m for m in summary if m not in baselines),
                    key=lambda m: -summary[m].get("complete", {}).get("mean", 0.0)) + baselines
-    md = [f"Direction classifiers on many collections at once (within 15°; TTA 1; the rows' own rotations), "
+    md = [f"Direction classifiers on many collections at once (within 15°; TTA 1; uniform rotations unless a set "
+          "names others), "
           f"{len(used)} sets: " + ", ".join(f"`{s}`" for s in used), "",
           "| model | complete: mean | worst (set) | partial: mean | worst (set) |", "|---|---|---|---|---|"]
     for m in order:
