@@ -202,9 +202,8 @@ def cross_collection() -> str:
         "(at most 300 clouds) by the candidate ranker (`upright_jax/candidates.py`: candidate ups from the hull, "
         "the principal axes and the classifier's modes, ranked by gradient-boosted trees) trained on the other "
         "collections' train splits; uniform random rotations, within 15°. It is not the tool's default: it loses "
-        "the worst partial collection. \"Shipped before\" is the ensemble that was the default model until "
-        "2026-12-21, which trained on Sweet Home 3D's and 0 A.D.'s train splits, so its figures there are not on "
-        "unseen kinds.",
+        "the worst partial collection. \"Shipped before\" is the default model, which trained on Sweet Home 3D's "
+        "and 0 A.D.'s train splits, so its figures there are not on unseen kinds.",
         "",
         table(["left out", "clouds", "shapes", "within 15° [95 %]", "10° / 5°", "ceiling", "shipped before",
                "do nothing", "hull's resting face"], rows),
@@ -238,8 +237,8 @@ def yardstick_ship() -> str:
         f"The direction classifiers alone (no ranker) on the {len(d['sets'])} sets of the same seven collections "
         "(Sweet Home 3D's and 0 A.D.'s test splits, the other five whole), TTA 1, within 15°, mean / worst "
         "collection. A single classifier leads the default ensemble there, on the kinds the ensemble's first member "
-        "never saw; it is not the default because it fell behind on furniture files and figures through the "
-        "command line (`configs/orient_0ad_ft2.py`, `docs/history.md`):", "",
+        "never saw; it is not the default because it fell behind on furniture files through the command line "
+        "and on MegaGlest's units and statues (`configs/orient_0ad_ft2.py`, `docs/history.md`):", "",
         table(["classifier", "complete clouds", "partial scans"], rows), "",
         provenance(d, [f])])
 
