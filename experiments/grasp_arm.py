@@ -27,8 +27,12 @@ that follow the release):
 
 Each case gets up to ``--attempts`` tries (``arm_episode.run_with_retries``): after a failure before
 the release the arm retraces its path to HOME, the object settles where it was left, and the depth
-camera scans it again for a fresh up estimate and fresh grasps.  The report gives the first
-attempt's rate beside the final one.
+camera scans it again for a fresh up estimate and fresh grasps, passing over the candidates near a
+grasp that failed.  When no reachable grasp can set the object upright in one move (it rests
+upside down, say), the attempt is a *regrasp*: the arm lays the object on its side (the estimated
+up horizontal), goes back to HOME, and the object settles and is scanned again for the next
+attempt (``arm_episode.plan_regrasp``; ``--no-regrasp`` turns it off).  Regrasps count as
+attempts.  The report gives the first attempt's rate beside the final one.
 
 Writes only ``<out>.json``, ``<out>.md`` and (unless ``--no-frames``) ``--frames`` (default
 ``<out>_frames.png``).  CoACD decompositions are cached under ``--cache`` (default: the project's
@@ -83,6 +87,8 @@ def build_parser():
     p.add_argument("--attempts", type=int, default=None,
                    help="attempts per case: after a failure before the release the arm backs off, the object settles "
                         "where it was left and is scanned again (default arm_episode.ATTEMPTS, 3; 1: a single attempt)")
+    p.add_argument("--no-regrasp", action="store_true",
+                   help="no regrasps: when no grasp sets the object upright in one move, the case fails")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--n-seeds", type=int, default=150, help="seed points of the antipodal sampler per cloud")
     p.add_argument("--pkgs", default=os.environ.get("PKGS", "/tmp/pkgs"),
@@ -273,7 +279,8 @@ def main(argv=None) -> int:
                 return estimators[est]([case.views[view][0]])[0]
 
         return AE.run_with_retries(case0, view, up_for, place, spec, args.seed, 10**6 + ci,
-                                   attempts=args.attempts, n_seeds=args.n_seeds, views=views)
+                                   attempts=args.attempts, n_seeds=args.n_seeds, views=views,
+                                   regrasp=not args.no_regrasp)
 
     t = time.perf_counter()
     results = RN.threaded(_episode, jobs, args.workers, f"select, plan and run ({len(jobs)} episodes)", progress)
@@ -290,6 +297,7 @@ def main(argv=None) -> int:
               "success_deg": RN.SUCCESS_DEG, "rest": {"v": AE.REST_V, "w": AE.REST_W, "hold_s": AE.REST_HOLD,
                                                       "cap_s": AE.REST_CAP},
               "settle": {"cap_s": AE.SETTLE_CAP, "drop_tries": AE.DROP_TRIES, "pick_radius_m": AE.PICK_RADIUS},
+              "avoid_radius_m": AE.AVOID_RADIUS,
               "machine": args.machine, "paper": PAPER, "goals": GOALS, "sets": {}}
     by_case = {}
     for job, res in zip(jobs, results):
@@ -310,7 +318,7 @@ def main(argv=None) -> int:
                 rec["up_error_deg"][f"{name} ({view})"] = round(angle_deg(u[ci], case.views[view][0].true_up), 2)
             recs.append(rec)
         offset += len(cs)
-        rates, reasons, intervals, unreach, first, tries = {}, {}, {}, {}, {}, {}
+        rates, reasons, intervals, unreach, first, tries, regrasps = {}, {}, {}, {}, {}, {}, {}
         for row, *_ in rows:
             v = [r["rows"][row]["success"] for r in recs if row in r["rows"]]
             rates[row] = float(np.mean(v)) if v else None
@@ -318,6 +326,7 @@ def main(argv=None) -> int:
             v1 = [r["rows"][row]["first_success"] for r in recs if row in r["rows"]]
             first[row] = {"success": float(np.mean(v1)) if v1 else None, "ci95": wilson(int(np.sum(v1)), len(v1))}
             tries[row] = int(sum(r["rows"][row]["attempts"] for r in recs if row in r["rows"]))
+            regrasps[row] = int(sum(r["rows"][row].get("regrasps", 0) for r in recs if row in r["rows"]))
             reasons[row] = {}
             for r in recs:
                 if row in r["rows"]:
@@ -356,7 +365,8 @@ def main(argv=None) -> int:
                          "mass_kg": round(o.mass, 4), "scale": round(o.scale, 4),
                          "extents_m": [round(float(x), 4) for x in o.extents]} for o in s["objs"]],
             "rates": table, "success": rates, "ci95": intervals, "groups": groups, "reasons": reasons, "unreachable_rejected": unreach,
-            "first_attempt": first, "attempts_used": tries, "max_attempts": args.attempts,
+            "first_attempt": first, "attempts_used": tries, "regrasps": regrasps, "max_attempts": args.attempts,
+            "regrasp": not args.no_regrasp,
             "goals": goal_lines(set_name, rates, len(cs), None if (args.quick or args.smoke or args.cases) else len(cs)),
             "cases": recs}
     timings["total_s"] = time.perf_counter() - t_start
@@ -415,24 +425,28 @@ def format_markdown(rep: dict) -> str:
            "the gripper opens, the arm retraces its path to HOME, the object settles where it was left, and the depth "
            "camera scans it again for a new up estimate and new grasps; the case fails when the object does not come "
            "to rest on the table (away from the pick point, the arm reaches for it where it lies, or rejects the "
-           "grasps it cannot reach).  A failure after the release is final.  Rejected grasps are not retried: the "
-           "same scan gives the same choice."]
+           "grasps it cannot reach).  A new attempt passes over the candidates within "
+           f"{rep.get('avoid_radius_m', 0.04)} m of a grasp that failed.  Regrasps: when no reachable grasp sets the "
+           "object upright in one move, the arm lays it on its side (the estimated up horizontal), goes back to HOME, "
+           "and the object settles and is scanned again for the next attempt; a regrasp counts as an attempt.  A "
+           "failure after an upright placement is final."]
     for set_name, s in rep["sets"].items():
         out += ["", f"## {SET_TITLES[set_name]}: {s['n_cases']} scored of {s['n_drawn']} cases", "",
                 f"Unsettled (not scored): {s['unsettled']}" + (f" ({', '.join(s['unsettled_cases'])})" if s["unsettled"] else "")
                 + f"; dropped again: {s['redropped']}.", "",
                 f"| grasp and place | success (≤ {s['max_attempts']} attempts) | 95 % interval | first attempt "
-                "[95 %] | attempts | unreachable grasps rejected (last attempt) | failures (last attempt) |",
-                "|---|---|---|---|---|---|---|"]
+                "[95 %] | attempts | regrasps | unreachable grasps rejected (last attempt) | failures (last attempt) |",
+                "|---|---|---|---|---|---|---|---|"]
         for row, v in s["success"].items():
             lo, hi = s["ci95"][row]
             a = s["first_attempt"][row]
             fails = ", ".join(f"{k} {n}" for k, n in sorted(s["reasons"][row].items(), key=lambda kv: -kv[1]) if k != "success")
             out.append(f"| {row} | {f(v)} | {'-' if lo is None else f'{lo:.3f}–{hi:.3f}'} | {f(a['success'])} "
                        f"[{f(a['ci95'][0])}–{f(a['ci95'][1])}] | {s['attempts_used'][row]} | "
+                       f"{s.get('regrasps', {}).get(row, '-')} | "
                        f"{s['unreachable_rejected'][row]} | {fails or 'none'} |")
         out.append(f"| paper (Table 5): as-is / upright | {rep['paper']['grasp-/place-']:.3f} / "
-                   f"{rep['paper']['grasp+/place+']:.3f} | | | | | |")
+                   f"{rep['paper']['grasp+/place+']:.3f} | | | | | | |")
         if s["goals"]:
             out += ["", "Goals: " + "; ".join(s["goals"])]
         for gname, g in s.get("groups", {}).items():

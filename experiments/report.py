@@ -353,8 +353,11 @@ def grasp() -> str:
         rows.append(["paper"] + [f3(paper.get(c)) for c in cells] + (["–"] if tries else []))
         out += [f"**{s.get('title', key)}** ({s['n_cases']} cases; unsettled before the scan: {s.get('unsettled', 0)})", "",
                 table(["up from"] + cells + (["grasp+/place+, first attempt"] if tries else []), rows), ""]
+    regrasp = any(s.get("regrasp") for s in d["sets"].values())
     what = ("" if not tries else f" Up to {tries} attempts per case: after a failure before the release the arm backs "
-            "off, the object settles where it was left and is scanned again.")
+            "off, the object settles where it was left and is scanned again"
+            + ("; when no grasp can set the object upright in one move, an attempt lays it on its side first "
+               "(a regrasp)." if regrasp else "."))
     return "\n".join(["Grasp-and-place success in MuJoCo (up vector from each source; `grasp+`/`place+`: "
                       "the grasp/placement uses the up vector)" + (("." + what) if what else ":"), "", *out,
                       provenance(d, [f])])

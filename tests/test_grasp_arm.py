@@ -156,3 +156,36 @@ def test_a_retry_starts_where_the_failed_attempt_left_the_object(box_arm, spec):
     res = AE.run_with_retries(case, "partial", lambda c: None, "level", spec, 3, 0, attempts=3, n_seeds=60,
                               views=("partial",))
     assert res["reasons"] == ["not_upright"] and res["attempts"] == 1 and not res["first_success"], res
+
+
+def test_side_directions_lay_the_object_on_its_side():
+    for up in ([0.3, -0.2, -0.93], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]):
+        u = np.asarray(up) / np.linalg.norm(up)
+        dirs = AE.side_directions(u)
+        assert len(dirs) == len(AE.REGRASP_TURNS_DEG)
+        for h in dirs:  # unit, perpendicular to up: the predicted up ends horizontal
+            assert np.linalg.norm(h) == pytest.approx(1.0) and abs(h @ u) < 1e-9
+        # the first is the one nearest the world's vertical (the smallest turn)
+        assert dirs[0][2] == pytest.approx(max(h[2] for h in dirs)) and dirs[0][2] >= -1e-9
+    np.testing.assert_allclose(AE.side_directions([1.0, 0.0, 0.0])[0], [0.0, 0.0, 1.0], atol=1e-9)
+
+
+def test_a_regrasp_lays_an_upside_down_cup_on_its_side_then_stands_it_up(spec):
+    """A cylinder standing on its top: no grasp the arm can reach turns it over in one move, so
+    the attempt is rejected (``unreachable``).  With regrasps the arm first lays it on its side
+    (its up horizontal), it settles, is scanned again, and the next attempt stands it upright."""
+    obj = S.prepare_object(trimesh.creation.cylinder(radius=0.03, height=0.11), "cylinder", collision="hull")
+    sc = A.ArmScene(obj)
+    d, ok = AE.drop_and_settle(sc, np.diag([1.0, -1.0, -1.0]))
+    assert ok and sc.object_up(d)[2] < -0.99
+    case = AE._perceive("test", sc, d, "upside_down", spec, np.random.default_rng(3), ok, 1, 60, ("partial",))
+
+    def truth(c):
+        return c.views["partial"][0].true_up
+
+    once = AE.run_with_retries(case, "partial", truth, "upright", spec, 3, 0, n_seeds=60, views=("partial",),
+                               regrasp=False)
+    assert not once["success"] and once["reasons"] == ["unreachable"], once
+    res = AE.run_with_retries(case, "partial", truth, "upright", spec, 3, 0, n_seeds=60, views=("partial",))
+    assert res["success"] and res["regrasps"] >= 1 and res["reasons"][0] == "regrasped", res
+    assert res["attempts"] == res["regrasps"] + 1 <= AE.ATTEMPTS

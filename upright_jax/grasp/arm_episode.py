@@ -101,11 +101,11 @@ class ArmPlan:
 
 
 def episode_segments(g, R_g, points, place: str, up, spec, open_w: float, closed: float, opened: float,
-                     yaw: float = 0.0):
+                     yaw: float = 0.0, xy=S.PLACE_XY):
     """The Cartesian segments of an episode (after the first joint-space move), as in
     ``run.Episode``, planned from the commanded grasp pose.  ``yaw``: a turn about the vertical
     added to the placement rotation (the predicted up still goes to +Z; the arm picks the yaw it
-    can reach)."""
+    can reach).  ``xy``: where the object is set down (a regrasp lays it back at the pick point)."""
     from . import place as PL
     from .run import PREGRASP_BACK, Segment
 
@@ -116,7 +116,7 @@ def episode_segments(g, R_g, points, place: str, up, spec, open_w: float, closed
     top = np.array([g.center[0], g.center[1], max(H, g.center[2] + 0.1)])
     turn = PL.placement_rotation(up) if place == "upright" else PL.level_rotation(R_g)
     turn = S.rot_z(yaw) @ turn
-    p_place, R_place = PL.place_pose(g.center, R_g, points, turn)
+    p_place, R_place = PL.place_pose(g.center, R_g, points, turn, xy=xy)
     above = np.array([p_place[0], p_place[1], top[2]])
     a = -R_place[:, 2]
     back = p_place - 0.08 * a
@@ -134,7 +134,7 @@ def episode_segments(g, R_g, points, place: str, up, spec, open_w: float, closed
 PLACE_YAWS_DEG = (0.0, 60.0, -60.0)
 
 
-def preferred_yaw(R_g, place: str, up) -> float:
+def preferred_yaw(R_g, place: str, up, xy=S.PLACE_XY) -> float:
     """The turn about the vertical that points the hand's back (its +z, toward the flange), after
     the placement rotation, horizontally toward the arm's base."""
     from . import place as PL
@@ -143,11 +143,11 @@ def preferred_yaw(R_g, place: str, up) -> float:
     hz = turn @ R_g[:, 2]
     if np.linalg.norm(hz[:2]) < 0.2:
         return 0.0
-    b = np.asarray(ARM_BASE[:2]) - np.asarray(S.PLACE_XY)
+    b = np.asarray(ARM_BASE[:2]) - np.asarray(xy)
     return math.atan2(b[1], b[0]) - math.atan2(hz[1], hz[0])
 
 
-def plan_episode(scene: ArmScene, g, points, place: str, up, spec) -> ArmPlan | None:
+def plan_episode(scene: ArmScene, g, points, place: str, up, spec, xy=S.PLACE_XY) -> ArmPlan | None:
     """The episode's joint plan for grasp ``g`` (the hand as sampled, else turned 180° about the
     approach; the placement yaw toward the base first, then ``PLACE_YAWS_DEG`` beside it), or
     None when no plan is reachable within the joint limits."""
@@ -161,11 +161,11 @@ def plan_episode(scene: ArmScene, g, points, place: str, up, spec) -> ArmPlan | 
         q_pre, ok, _ = scene.ik.solve_any(pre, R_g, HOME)
         if not ok:
             continue
-        y0 = preferred_yaw(R_g, place, up)
+        y0 = preferred_yaw(R_g, place, up, xy)
         for dy in PLACE_YAWS_DEG:
             _, segs, p_place, R_place = episode_segments(g, R_g, points, place, up, spec, open_w,
                                                          scene.ctrl_range[0], scene.ctrl_range[1],
-                                                         yaw=y0 + math.radians(dy))
+                                                         yaw=y0 + math.radians(dy), xy=xy)
             motion = plan_motion(scene.ik, q_pre, segs, dt)
             if motion.reached:
                 return ArmPlan(g, R_g, place, None if up is None else np.asarray(up), q_pre, motion,
@@ -409,6 +409,11 @@ LYING_APPROACHES = dict(max_tilt_deg=45.0, turns_deg=(0.0, -20.0, 20.0, -40.0, 4
 ANY_APPROACHES = dict(max_tilt_deg=80.0, turns_deg=(0.0, -25.0, 25.0, -50.0, 50.0, -75.0, 75.0))
 
 
+#: a cloud with fewer grasp candidates than this is sampled again with RESAMPLE_SEEDS times the seeds
+MIN_CANDIDATES = 10
+RESAMPLE_SEEDS = 4
+
+
 def make_arm_case(set_name: str, scene: ArmScene, pose: str, spec, seed: int, case_index: int,
                   n_seeds: int = 200, views=("partial", "full")) -> ArmCase:
     """``pose``: ``"lying@θ"`` (on its side, turned by θ about the vertical: the paper's cases) or
@@ -444,12 +449,18 @@ def _perceive(set_name: str, scene: ArmScene, d, pose: str, spec, rng, ok: bool,
     scan = scan_scene(scene.model, d, scene.object_vis_geom, true_up=up, rng=rng)
     table_z = S.TABLE_TOP + ARM_TABLE_MARGIN
     appr = LYING_APPROACHES if pose.startswith("lying@") else ANY_APPROACHES
-    views["partial"] = (scan, GR.sample_antipodal(scan.points, scan.normals, spec, rng=rng, eye=scan.eye,
-                                                  n_seeds=n_seeds, table_z=table_z, **appr))
+
+    def sample(cloud, eye=None):  # a scan that gives too few candidates is sampled again, with more seeds
+        kw = dict(rng=rng, eye=eye, table_z=table_z, **appr)
+        cands = GR.sample_antipodal(cloud.points, cloud.normals, spec, n_seeds=n_seeds, **kw)
+        if len(cands) < MIN_CANDIDATES:
+            cands = GR.sample_antipodal(cloud.points, cloud.normals, spec, n_seeds=RESAMPLE_SEEDS * n_seeds, **kw)
+        return cands
+
+    views["partial"] = (scan, sample(scan, scan.eye))
     if "full" in wanted:
         full = full_cloud(scene.world_mesh(d), true_up=up, rng=rng)
-        views["full"] = (full, GR.sample_antipodal(full.points, full.normals, spec, rng=rng, n_seeds=n_seeds,
-                                                   table_z=table_z, **appr))
+        views["full"] = (full, sample(full))
     return ArmCase(set_name, scene.obj.name, pose, scene, _snapshot(d), bool(ok), drops, views,
                    round(angle_deg(up, [0.0, 0.0, 1.0]), 2))
 
@@ -495,28 +506,111 @@ def recover(case: ArmCase, episode: "ArmEpisode", attempt: int, spec, seed: int,
     if sc.object_pose(d)[0][2] < S.TABLE_TOP - 0.05:
         return "the object fell off the table"
     rng = np.random.default_rng([seed, case_index, 0x34, attempt])
-    return _perceive(case.set_name, sc, d, f"{case.pose}+retry{attempt}", spec, rng, True, case.drops, n_seeds,
-                     views)
+    return _rescan(case, d, f"{case.pose}+retry{attempt}", spec, rng, n_seeds, views)
 
 
-def select_and_plan(case: ArmCase, view: str, up, place: str, spec):
+#: a retry passes over the candidates within this distance (m) of a grasp that failed before
+AVOID_RADIUS = 0.04
+
+
+def select_and_plan(case: ArmCase, view: str, up, place: str, spec, max_reach_tries: int | None = None,
+                    avoid=(), xy=S.PLACE_XY):
     """The grasp the selection picks with the arm's reachability in its filter, and its plan:
-    ``(plan or None, info)``."""
+    ``(plan or None, info)``.  ``avoid``: world points of grasps that failed in earlier attempts;
+    candidates within ``AVOID_RADIUS`` of one are passed over while others remain."""
     from . import grasps as GR
 
     scan, cands = case.views[view]
+    if len(avoid) and cands:
+        A_ = np.asarray(avoid, np.float64).reshape(-1, 3)
+        far = [g for g in cands if np.linalg.norm(A_ - np.asarray(g.center), axis=1).min() > AVOID_RADIUS]
+        cands = far or cands
+    tries = GR.MAX_REACH_TRIES if max_reach_tries is None else max_reach_tries
     plans = {}
 
     def reachable(g):
-        p = plan_episode(case.scene, g, scan.points, place, up, spec)
+        p = plan_episode(case.scene, g, scan.points, place, up, spec, xy)
         plans[id(g)] = p
         return p is not None
 
     if up is None:
-        g, info = GR.select_grasp(cands, reachable=reachable)
+        g, info = GR.select_grasp(cands, reachable=reachable, max_reach_tries=tries)
     else:
-        g, info = GR.select_grasp(cands, scan.points, up, spec, reachable=reachable)
+        g, info = GR.select_grasp(cands, scan.points, up, spec, reachable=reachable, max_reach_tries=tries)
     return (plans.get(id(g)) if g is not None else None), info
+
+
+#: a regrasp lays the object on its side first: the object direction set vertical is one of these
+#: turns (degrees) about the predicted up of the horizontal direction nearest the world's +Z
+REGRASP_TURNS_DEG = (0.0, 90.0, -90.0, 180.0)
+#: reachability checks per side direction of a regrasp
+REGRASP_REACH_TRIES = 8
+
+
+def side_directions(up) -> list:
+    """The object directions a regrasp may set vertical: perpendicular to ``up`` (so the object is
+    laid on its side), the first the one nearest the world's +Z (the smallest turn), then the
+    others of ``REGRASP_TURNS_DEG`` about ``up``."""
+    from scipy.spatial.transform import Rotation
+
+    u = np.asarray(up, np.float64) / np.linalg.norm(up)
+    z = np.array([0.0, 0.0, 1.0])
+    h = z - (z @ u) * u
+    if np.linalg.norm(h) < 0.2:  # up near the vertical: any horizontal direction, the world's x first
+        h = np.cross(u, np.cross([1.0, 0.0, 0.0], u))
+        if np.linalg.norm(h) < 1e-6:
+            h = np.cross(u, np.cross([0.0, 1.0, 0.0], u))
+    h = h / np.linalg.norm(h)
+    return [Rotation.from_rotvec(math.radians(t) * u).apply(h) for t in REGRASP_TURNS_DEG]
+
+
+def plan_regrasp(case: ArmCase, view: str, up, spec, avoid=()):
+    """When no grasp sets the object upright from where it rests: a plan that lays it on its side
+    instead (a direction of ``side_directions(up)`` vertical, i.e. the predicted up horizontal),
+    set back down at the pick point (in the camera's view), from where a later attempt grasps it
+    again.  ``(plan or None, info, side direction or None)``."""
+    info = {}
+    for u in side_directions(up):
+        plan, info = select_and_plan(case, view, u, "upright", spec, max_reach_tries=REGRASP_REACH_TRIES,
+                                     avoid=avoid, xy=S.PICK_XY)
+        if plan is not None:
+            return plan, info, u
+    return None, info, None
+
+
+def rescan_after_release(case: ArmCase, episode: "ArmEpisode", attempt: int, spec, seed: int, case_index: int,
+                         n_seeds: int = 200, views=("partial", "full")) -> ArmCase | str:
+    """After a regrasp's release: the arm goes back to HOME in joint space, the object settles
+    where it was laid, and the depth camera scans it again (``_perceive``).  A string (why) when the
+    object did not come to rest on the table."""
+    import mujoco
+    from .run import _min_jerk
+
+    sc, d = case.scene, episode.data
+    m = sc.model
+    dt = m.opt.timestep * S.SUBSTEPS
+    q0 = sc.arm_q(d)
+    n = int(round(MOVE_S / dt))
+    for k in range(1, n + 1):
+        d.ctrl[sc.arm_act] = q0 + _min_jerk(k / n) * (HOME - q0)
+        mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
+    if not S.settle(sc, d, max_time=SETTLE_CAP):
+        return "the object did not come to rest"
+    if sc.object_pose(d)[0][2] < S.TABLE_TOP - 0.05:
+        return "the object fell off the table"
+    rng = np.random.default_rng([seed, case_index, 0x34, attempt])
+    return _rescan(case, d, f"{case.pose}+regrasp{attempt}", spec, rng, n_seeds, views)
+
+
+def _rescan(case: ArmCase, d, pose: str, spec, rng, n_seeds: int, views) -> ArmCase | str:
+    """The new case from the scene's state ``d`` after an attempt, or why there is none (a string):
+    the camera may no longer see enough of the object (pushed out of its view)."""
+    from .scene import GraspError
+
+    try:
+        return _perceive(case.set_name, case.scene, d, pose, spec, rng, True, case.drops, n_seeds, views)
+    except GraspError as e:
+        return f"no new scan: {e}"
 
 
 def run_arm_episode(case: ArmCase, plan, info, spec, record=None, keep: list | None = None) -> dict:
@@ -538,25 +632,46 @@ def run_arm_episode(case: ArmCase, plan, info, spec, record=None, keep: list | N
 
 
 def run_with_retries(case: ArmCase, view: str, up_for, place: str, spec, seed: int, case_index: int,
-                     attempts: int = ATTEMPTS, n_seeds: int = 200, views=("partial", "full")) -> dict:
+                     attempts: int = ATTEMPTS, n_seeds: int = 200, views=("partial", "full"),
+                     regrasp: bool = True) -> dict:
     """Up to ``attempts`` attempts at one case: after a failure before the release
-    (``RETRY_PHASES``), ``recover`` and plan again on the new scan; ``up_for(case)`` gives the up
-    estimate of a case (None: place as-is).  The last attempt's result, with ``attempts``, the
-    first attempt's ``first_success`` and ``first_reason``, and every attempt's reason in
-    ``reasons``."""
-    tries = []
+    (``RETRY_PHASES``), ``recover`` and plan again on the new scan, passing over the candidates
+    near the grasps that failed (``AVOID_RADIUS``); ``up_for(case)`` gives the up estimate of a case
+    (None: place as-is).  With ``regrasp``, an attempt for which no reachable grasp sets the object
+    upright (and which is not the last) lays it on its side instead (``plan_regrasp``); after the
+    release the object settles and is scanned again (``rescan_after_release``).  The last
+    attempt's result, with ``attempts``, ``regrasps``, the first attempt's ``first_success`` and
+    ``first_reason``, and every attempt's reason in ``reasons`` (``regrasped`` for a regrasp)."""
+    tries, avoid = [], []
     for k in range(attempts):
         up = up_for(case)
-        plan, info = select_and_plan(case, view, up, place, spec)
+        plan, info = select_and_plan(case, view, up, place, spec, avoid=avoid)
+        side = None
+        if plan is None and regrasp and up is not None and place == "upright" and k + 1 < attempts:
+            plan_r, info_r, side = plan_regrasp(case, view, up, spec, avoid=avoid)
+            if plan_r is not None:
+                plan, info = plan_r, dict(info, regrasp=info_r)
         keep = []
         out = dict(run_arm_episode(case, plan, info, spec, keep=keep), selection=info,
                    grasp=None if plan is None else plan.grasp.to_dict())
+        if side is not None and plan is not None:
+            out["regrasp_side"] = [round(float(x), 4) for x in side]
+            if out.get("phase") in ("settle", "done") and out.get("reason") != "fell_off_table":
+                out.update(success=False, reason="regrasped", phase="regrasp")
         tries.append(out)
-        if out["success"] or out.get("phase") not in RETRY_PHASES or k + 1 == attempts:
+        if out["success"] or out.get("phase") not in RETRY_PHASES + ("regrasp",) or k + 1 == attempts:
             break
-        case = recover(case, keep[0], k + 1, spec, seed, case_index, n_seeds, views)
+        if out["phase"] in ("approach", "close", "lift", "transport"):  # the grasp failed: try elsewhere next
+            avoid.append(plan.grasp.center)
+        if out["phase"] == "regrasp":
+            case = rescan_after_release(case, keep[0], k + 1, spec, seed, case_index, n_seeds, views)
+        else:
+            case = recover(case, keep[0], k + 1, spec, seed, case_index, n_seeds, views)
         if isinstance(case, str):
             out["retry"] = case
+            if out["reason"] == "regrasped":  # laid on its side, then lost: the case fails there
+                out["reason"] = "regrasp_lost"
             break
     return dict(tries[-1], attempts=len(tries), first_success=bool(tries[0]["success"]),
-                first_reason=tries[0]["reason"], reasons=[t["reason"] for t in tries])
+                first_reason=tries[0]["reason"], reasons=[t["reason"] for t in tries],
+                regrasps=sum(t["reason"] == "regrasped" for t in tries))
