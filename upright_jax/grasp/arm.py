@@ -172,7 +172,13 @@ def arm_parts(visual: bool = True):
     return default, meshes, link0, actuators, blobs
 
 
-def arm_scene_xml(obj: S.ObjectModel, gripper_path=S.GRIPPER_XML, visual: bool = True, noslip_iterations: int = 0):
+#: MuJoCo's noslip solver passes in the arm's scene: without them a lying bottle can rock on its
+#: hull's facets for good (a contact limit cycle) and never come to rest before the scan
+NOSLIP_ITERATIONS = 3
+
+
+def arm_scene_xml(obj: S.ObjectModel, gripper_path=S.GRIPPER_XML, visual: bool = True,
+                  noslip_iterations: int = NOSLIP_ITERATIONS):
     """``(xml, assets)``: the table, the object (``S.scene_xml``'s body), the Panda on its base with
     the gripper on its flange, and the scanning camera."""
     import mujoco  # noqa: F401 - for the quaternion helpers
@@ -258,7 +264,8 @@ class ArmScene(S.Scene):
     """``Scene`` with the Panda: the same ids an episode needs, plus the arm's joints, actuators
     and geoms, and an IK solver."""
 
-    def __init__(self, obj: S.ObjectModel, gripper_path=S.GRIPPER_XML, visual: bool = True, noslip_iterations: int = 0):
+    def __init__(self, obj: S.ObjectModel, gripper_path=S.GRIPPER_XML, visual: bool = True,
+                 noslip_iterations: int = NOSLIP_ITERATIONS):
         import mujoco
 
         xml, assets = arm_scene_xml(obj, gripper_path, visual, noslip_iterations)
