@@ -29,8 +29,8 @@ Each case gets up to ``--attempts`` tries (``arm_episode.run_with_retries``): af
 the release the arm retraces its path to HOME, the object settles where it was left, and the depth
 camera scans it again for a fresh up estimate and fresh grasps, passing over the candidates near a
 grasp that failed.  When no reachable grasp can set the object upright in one move (it rests
-upside down, say), the attempt is a *regrasp*: the arm lays the object on its side (the estimated
-up horizontal), goes back to HOME, and the object settles and is scanned again for the next
+upside down, say), the attempt is a *regrasp*: the arm lays the object on its side at the pick
+point, in the camera's view (the estimated up horizontal), goes back to HOME, and the object settles and is scanned again for the next
 attempt (``arm_episode.plan_regrasp``; ``--no-regrasp`` turns it off).  Regrasps count as
 attempts.  The report gives the first attempt's rate beside the final one.
 
