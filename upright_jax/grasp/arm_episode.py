@@ -501,12 +501,7 @@ def recover(case: ArmCase, episode: "ArmEpisode", attempt: int, spec, seed: int,
             d.ctrl[sc.arm_act] = q
             mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
     d.ctrl[sc.arm_act] = HOME
-    if not S.settle(sc, d, max_time=SETTLE_CAP):
-        return "the object did not come to rest"
-    if sc.object_pose(d)[0][2] < S.TABLE_TOP - 0.05:
-        return "the object fell off the table"
-    rng = np.random.default_rng([seed, case_index, 0x34, attempt])
-    return _rescan(case, d, f"{case.pose}+retry{attempt}", spec, rng, n_seeds, views)
+    return _settle_and_rescan(case, d, f"{case.pose}+retry{attempt}", attempt, spec, seed, case_index, n_seeds, views)
 
 
 #: a retry passes over the candidates within this distance (m) of a grasp that failed before
@@ -594,19 +589,23 @@ def rescan_after_release(case: ArmCase, episode: "ArmEpisode", attempt: int, spe
     for k in range(1, n + 1):
         d.ctrl[sc.arm_act] = q0 + _min_jerk(k / n) * (HOME - q0)
         mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
+    return _settle_and_rescan(case, d, f"{case.pose}+regrasp{attempt}", attempt, spec, seed, case_index, n_seeds,
+                              views)
+
+
+def _settle_and_rescan(case: ArmCase, d, pose: str, attempt: int, spec, seed: int, case_index: int, n_seeds: int,
+                       views) -> ArmCase | str:
+    """The new case from the scene's state ``d`` after an attempt, once the object is at rest, or
+    why there is none (a string): it did not come to rest, it fell off the table, or the camera no
+    longer sees enough of it (pushed out of its view)."""
+    from .scene import GraspError
+
+    sc = case.scene
     if not S.settle(sc, d, max_time=SETTLE_CAP):
         return "the object did not come to rest"
     if sc.object_pose(d)[0][2] < S.TABLE_TOP - 0.05:
         return "the object fell off the table"
     rng = np.random.default_rng([seed, case_index, 0x34, attempt])
-    return _rescan(case, d, f"{case.pose}+regrasp{attempt}", spec, rng, n_seeds, views)
-
-
-def _rescan(case: ArmCase, d, pose: str, spec, rng, n_seeds: int, views) -> ArmCase | str:
-    """The new case from the scene's state ``d`` after an attempt, or why there is none (a string):
-    the camera may no longer see enough of the object (pushed out of its view)."""
-    from .scene import GraspError
-
     try:
         return _perceive(case.set_name, case.scene, d, pose, spec, rng, True, case.drops, n_seeds, views)
     except GraspError as e:
