@@ -326,7 +326,7 @@ def main(argv=None) -> int:
             v1 = [r["rows"][row]["first_success"] for r in recs if row in r["rows"]]
             first[row] = {"success": float(np.mean(v1)) if v1 else None, "ci95": wilson(int(np.sum(v1)), len(v1))}
             tries[row] = int(sum(r["rows"][row]["attempts"] for r in recs if row in r["rows"]))
-            regrasps[row] = int(sum(r["rows"][row].get("regrasps", 0) for r in recs if row in r["rows"]))
+            regrasps[row] = int(sum(r["rows"][row]["regrasps"] for r in recs if row in r["rows"]))
             reasons[row] = {}
             for r in recs:
                 if row in r["rows"]:
@@ -426,7 +426,7 @@ def format_markdown(rep: dict) -> str:
            "camera scans it again for a new up estimate and new grasps; the case fails when the object does not come "
            "to rest on the table (away from the pick point, the arm reaches for it where it lies, or rejects the "
            "grasps it cannot reach).  A new attempt passes over the candidates within "
-           f"{rep.get('avoid_radius_m', 0.04)} m of a grasp that failed.  Regrasps: when no reachable grasp sets the "
+           f"{rep['avoid_radius_m']} m of a grasp that failed.  Regrasps: when no reachable grasp sets the "
            "object upright in one move, the arm lays it on its side (the estimated up horizontal), goes back to HOME, "
            "and the object settles and is scanned again for the next attempt; a regrasp counts as an attempt.  A "
            "failure after an upright placement is final."]
@@ -443,7 +443,7 @@ def format_markdown(rep: dict) -> str:
             fails = ", ".join(f"{k} {n}" for k, n in sorted(s["reasons"][row].items(), key=lambda kv: -kv[1]) if k != "success")
             out.append(f"| {row} | {f(v)} | {'-' if lo is None else f'{lo:.3f}–{hi:.3f}'} | {f(a['success'])} "
                        f"[{f(a['ci95'][0])}–{f(a['ci95'][1])}] | {s['attempts_used'][row]} | "
-                       f"{s.get('regrasps', {}).get(row, '-')} | "
+                       f"{s['regrasps'][row]} | "
                        f"{s['unreachable_rejected'][row]} | {fails or 'none'} |")
         out.append(f"| paper (Table 5): as-is / upright | {rep['paper']['grasp-/place-']:.3f} / "
                    f"{rep['paper']['grasp+/place+']:.3f} | | | | | | |")

@@ -83,6 +83,15 @@ TRACK_TOL = 0.004
 REST_V, REST_W, REST_HOLD, REST_CAP = 0.01, 0.05, 0.2, 3.0
 
 
+def joint_move(q0, q1, dt: float) -> list:
+    """The joint targets of a ``MOVE_S`` min-jerk move from ``q0`` to ``q1``, one per control step."""
+    from .run import _min_jerk
+
+    q0, q1 = np.asarray(q0, np.float64), np.asarray(q1, np.float64)
+    n = int(round(MOVE_S / dt))
+    return [q0 + _min_jerk(k / n) * (q1 - q0) for k in range(1, n + 1)]
+
+
 @dataclasses.dataclass
 class ArmPlan:
     """A grasp's whole episode as joint targets (``MotionPlan``) with the poses it was planned from."""
@@ -263,12 +272,7 @@ class ArmEpisode:
         open_w = g.opening or min(g.width + 2 * 0.012, self.spec.max_opening)
         d.ctrl[0] = open_w / 2
         # the first move: HOME to the pre-grasp pose in joint space
-        q0 = sc.arm_q(d)
-        n = int(round(MOVE_S / dt))
-        from .run import _min_jerk
-
-        move = [q0 + _min_jerk(k / n) * (plan.q_pre - q0) for k in range(1, n + 1)]
-        r = self._play(d, move, check=self._table, track_wait=True)
+        r = self._play(d, joint_move(sc.arm_q(d), plan.q_pre, dt), check=self._table, track_wait=True)
         if r:
             return dict(out, success=False, reason=r, phase="move")
         obj0 = sc.object_pose(d)[0]
@@ -469,6 +473,8 @@ def _perceive(set_name: str, scene: ArmScene, d, pose: str, spec, rng, ok: bool,
 ATTEMPTS = 3
 #: the phases after which the object has not been released: the arm backs off and tries again
 RETRY_PHASES = ("move", "approach", "close", "lift", "transport")
+#: of them, the phases in which the grasp itself failed: the next attempt passes over grasps near it
+GRASP_FAILED_PHASES = ("approach", "close", "lift", "transport")
 
 
 def _in_pick_area(scene: ArmScene, d) -> bool:
@@ -579,15 +585,11 @@ def rescan_after_release(case: ArmCase, episode: "ArmEpisode", attempt: int, spe
     where it was laid, and the depth camera scans it again (``_perceive``).  A string (why) when the
     object did not come to rest on the table."""
     import mujoco
-    from .run import _min_jerk
 
     sc, d = case.scene, episode.data
     m = sc.model
-    dt = m.opt.timestep * S.SUBSTEPS
-    q0 = sc.arm_q(d)
-    n = int(round(MOVE_S / dt))
-    for k in range(1, n + 1):
-        d.ctrl[sc.arm_act] = q0 + _min_jerk(k / n) * (HOME - q0)
+    for q in joint_move(sc.arm_q(d), HOME, m.opt.timestep * S.SUBSTEPS):
+        d.ctrl[sc.arm_act] = q
         mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
     return _settle_and_rescan(case, d, f"{case.pose}+regrasp{attempt}", attempt, spec, seed, case_index, n_seeds,
                               views)
@@ -660,7 +662,7 @@ def run_with_retries(case: ArmCase, view: str, up_for, place: str, spec, seed: i
         tries.append(out)
         if out["success"] or out.get("phase") not in RETRY_PHASES + ("regrasp",) or k + 1 == attempts:
             break
-        if out["phase"] in ("approach", "close", "lift", "transport"):  # the grasp failed: try elsewhere next
+        if out["phase"] in GRASP_FAILED_PHASES:
             avoid.append(plan.grasp.center)
         if out["phase"] == "regrasp":
             case = rescan_after_release(case, keep[0], k + 1, spec, seed, case_index, n_seeds, views)
