@@ -673,12 +673,18 @@ def make_server(out_dir: str, port: int = 0, report: str | None = None, prerende
     srv.review = review
     srv.url = f"http://127.0.0.1:{srv.server_address[1]}/"
     srv.stop_event = threading.Event()
+    srv.prerender_thread = None
     if prerender:
-        threading.Thread(target=review.prerender, args=(srv.stop_event,), daemon=True).start()
+        srv.prerender_thread = threading.Thread(target=review.prerender, args=(srv.stop_event,), daemon=True)
+        srv.prerender_thread.start()
     orig_close = srv.server_close
 
     def close():
+        # stop the pre-rendering and wait for the picture it is drawing: a daemon thread still inside
+        # native drawing code when the interpreter exits aborts the process ("terminate called ...")
         srv.stop_event.set()
+        if srv.prerender_thread is not None:
+            srv.prerender_thread.join()
         orig_close()
 
     srv.server_close = close
