@@ -93,8 +93,12 @@ def get_config():
             # features turn with the cloud, so each episode encodes its cloud once and every step turns
             # the features by the accumulated rotation; model.encoder then counts vector channels and
             # model.local_scales adds networks.vn_inputs' local vectors) | frame (networks.FrameEncoder,
-            # encoded once per episode the same way; model.encoder is then its PointNet's widths)
+            # encoded once per episode the same way; model.encoder is then its PointNet's widths) |
+            # direction (networks.DirectionActorCritic: the direction classifier's distribution over
+            # up directions, encoded once and turned; model.encoder, fc, pool, local_scales and
+            # directions are the classifier's, model.head_fc the heads' FC stack before the LSTM)
             "encoder_type": "pointnet",
+            "head_fc": [128],
             # encoder_type = "vn": the pool over points, max (networks.VNEncoder: per channel the point furthest
             # along a learned direction, gradient at the winners only) | mean (gradient at every point)
             "vn_pool": "max",
@@ -118,6 +122,9 @@ def get_config():
             # auxiliary regression of the up vector in the observed frame (L2, like BaseNet's loss)
             # from the LSTM state; 0 = off (the paper)
             "aux_up_coef": 0.0,
+            # model.encoder_type = "direction": weight of the direction classifier's cross-entropy
+            # on the episode's encoding (a2c.direction_encoding_loss)
+            "direction_coef": 1.0,
             # cross-entropy of the axis head (model.axis_head) on the warm start's unturned states
             "axis_coef": 0.0,
             "time_limit_minutes": 0.0,  # stop early after this wall time; 0 = no limit

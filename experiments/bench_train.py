@@ -9,8 +9,11 @@ and batch 16, the same with the encode-once Vector Neuron encoder (``model.encod
 ``networks.VNActorCritic``; vector channels 21→42→341, Deng et al.'s C/3 rule, so the encoder
 holds about as many numbers per point as the PointNet), the same with the encode-once principal-frame
 encoder (``model.encoder_type = "frame"``, ``networks.FrameEncoder``: the paper's PointNet on the
-cloud's four sign-flipped principal frames once per episode, 32 vectors), and ``quick`` beside
-``quick_vn`` and ``quick_frame``.  All rows
+cloud's four sign-flipped principal frames once per episode, 32 vectors), the same with the direction
+agent (``model.encoder_type = "direction"``, ``networks.DirectionActorCritic``: the direction
+classifier's network on one sign flip of the principal-frame cloud once per episode, its
+distribution turned at each step), and ``quick`` beside ``quick_vn``, ``quick_frame`` and
+``quick_direction_agent``.  All rows
 come from one run: this machine kind's speed varies by up to 2× from hour to hour, so only figures
 from one run compare.  Environment steps = batch × t_max per update (every step of every
 environment is computed; the update's cost does not depend on when episodes stop).  For configs
@@ -177,6 +180,8 @@ def step_flops(cfg):
         fc = 3 * sum(2 * a * b for a, b in zip(widths[:-1], widths[1:]))
         per_step = 3 * (2 * 9 * v + _head_flops(cfg, 4 * v))
         return 4 * (ours + fc) / t_max + per_step, 4 * (dense + fc) / t_max + per_step
+    if m.get("encoder_type", "pointnet") == "direction":
+        return direction_step_flops(cfg)
     if m.get("encoder_type", "pointnet") == "vn":
         c = int(m["encoder"][-1])
         t_max = int(cfg["env"]["t_max"])
@@ -193,9 +198,41 @@ def step_flops(cfg):
     return ours + 3 * head, dense + 3 * head
 
 
+def direction_step_flops(cfg) -> tuple[int, int]:
+    """The direction agent (``networks.DirectionActorCritic``), as ``step_flops``: once per episode
+    the classifier's network on one sign flip of the principal-frame cloud (its Gaussian windows as
+    ``vn_encode_flops`` counts them, the PointNet at every point, ``max_mean`` pooling, the FC stack
+    and one logit per direction), forward and backward with plain autodiff (3×), divided among the
+    t_max steps; at every step, 3× forward: the turn of the frame, the D directions in the observed
+    frame, the two refined modes and their masses (≈ 12 D each), the upper half's mask (6 D), the
+    expected angle per action (≈ 26 D A, the arccos counted as 20), then the heads' FC stack
+    (``model.head_fc``), the LSTM and the actor and critic on the 11 + 3 A read-out numbers.  The
+    same count for both columns: nothing here uses the sparse max-pool rule."""
+    from upright_jax.networks import direction_grid
+
+    m = cfg["model"]
+    n, t_max = int(cfg["env"]["n_points"]), int(cfg["env"]["t_max"])
+    scales = list(m.get("local_scales") or [])
+    d, a = len(direction_grid(int(m.get("directions", 3)))), len(cfg["env"]["step_degrees"]) * 4 + 1
+    widths = [3 + 9 * len(scales)] + list(m["encoder"])
+    pooled = widths[-1] * (2 if m.get("pool", "max_mean") == "max_mean" else 1)
+    fc = [pooled] + list(m["fc"]) + [d]
+    fwd = (sum(2 * n * x * y for x, y in zip(widths[:-1], widths[1:])) + 33 * n * n * len(scales)
+           + sum(2 * x * y for x, y in zip(fc[:-1], fc[1:])))
+    head = [11 + 3 * a] + list(m.get("head_fc", [128]))
+    lstm = int(m["lstm"])
+    heads = (sum(2 * x * y for x, y in zip(head[:-1], head[1:])) + 2 * 4 * (head[-1] + lstm) * lstm
+             + 2 * lstm * (a + 1))
+    per_step = 3 * (2 * 27 + 2 * 9 * d + 2 * 12 * d + 6 * d + 26 * d * a + heads)
+    once = 3 * fwd / t_max
+    return once + per_step, once + per_step
+
+
 VN_PAPER = ["model.encoder_type=vn", "model.encoder=[21, 42, 341]", "model.vn_pool=max"]
 #: the principal-frame encoder at the paper's sizes: its PointNet 3→64→128→1024, 32 vectors
 FRAME_PAPER = ["model.encoder_type=frame", "model.frame_vectors=32"]
+#: the direction agent with the paper's PointNet 3→64→128→1024 (pooled by max and mean), FC 512→256
+DIRECTION_PAPER = ["model.encoder_type=direction", "model.pool=max_mean", "model.fc=[512, 256]", "model.head_fc=[128]"]
 
 
 def settings(smoke: bool) -> list[tuple]:
@@ -203,16 +240,19 @@ def settings(smoke: bool) -> list[tuple]:
     if smoke:
         tiny_vn = ["model.encoder_type=vn", "model.encoder=[8, 16]", "model.local_scales=[0.3]"]
         return [("tiny", "tiny", [], False), ("tiny vn", "tiny", tiny_vn, False),
-                ("tiny frame", "tiny", ["model.encoder_type=frame", "model.frame_vectors=8"], False)]
+                ("tiny frame", "tiny", ["model.encoder_type=frame", "model.frame_vectors=8"], False),
+                ("tiny direction", "tiny", ["model.encoder_type=direction", "model.directions=2"], False)]
     return [("paper", "paper", ["train.num_envs=4"], False),
             ("paper vn", "paper", ["train.num_envs=4", *VN_PAPER], False),
             ("paper frame", "paper", ["train.num_envs=4", *FRAME_PAPER], False),
+            ("paper direction", "paper", ["train.num_envs=4", *DIRECTION_PAPER], False),
             ("paper vn local", "paper", ["train.num_envs=4", *VN_PAPER, "model.local_scales=[0.08]"], False),
             ("paper", "paper", ["train.num_envs=16"], False),
             ("paper vn", "paper", ["train.num_envs=16", *VN_PAPER], False),
             ("quick", "quick", [], True),
             ("quick_vn", "quick_vn", [], True),
-            ("quick_frame", "quick_frame", [], True)]
+            ("quick_frame", "quick_frame", [], True),
+            ("quick_direction_agent", "quick_direction_agent", [], True)]
 
 
 def markdown(report: dict) -> str:
@@ -260,7 +300,7 @@ def main(argv=None) -> int:
     ratios = []
     for a in rows:  # every encode-once row against the pointnet row of the same config and batch
         for b in rows:
-            if (a["encoder_type"] == "pointnet" and b["encoder_type"] in ("vn", "frame") and a["batch"] == b["batch"]
+            if (a["encoder_type"] == "pointnet" and b["encoder_type"] in ("vn", "frame", "direction") and a["batch"] == b["batch"]
                     and b["config"].split()[0].split("_")[0] == a["config"].split()[0].split("_")[0]):
                 ratios.append(({"label": a["config"], "batch": a["batch"]},
                                {"label": b["config"], "ratio": b["env_steps_per_s"] / a["env_steps_per_s"]}))

@@ -8,7 +8,8 @@ of ``--updates`` timed updates after one untimed, compiled with ``jax.jit``) of 
 (2048 points, PointNet 3→64→128→1024, 20 steps) at batch (``train.num_envs``) 4, 32 and 128, then
 the same with the encode-once Vector Neuron encoder (``model.encoder_type = "vn"``, vector channels
 21→42→341: ``bench_train.VN_PAPER``) and with the encode-once principal-frame encoder
-(``model.encoder_type = "frame"``: ``bench_train.FRAME_PAPER``), with XLA's float32 matrix-product rate (8192×8192) for the
+(``model.encoder_type = "frame"``: ``bench_train.FRAME_PAPER``) and with the direction agent
+(``model.encoder_type = "direction"``: ``bench_train.DIRECTION_PAPER``), with XLA's float32 matrix-product rate (8192×8192) for the
 fraction achieved.  The implied epoch time is for a
 24,000-shape training set, one 20-step episode per shape (480,000 environment steps), beside the
 paper's 23 minutes per epoch on its GPU.  Prints the device's name and writes ``OUT.md`` and
@@ -36,7 +37,7 @@ sys.path.insert(0, HERE)
 
 import jax  # noqa: E402
 
-from bench_train import FRAME_PAPER, VN_PAPER, bench, matmul_gflops  # noqa: E402
+from bench_train import DIRECTION_PAPER, FRAME_PAPER, VN_PAPER, bench, matmul_gflops  # noqa: E402
 from upright_jax.config import save_json_atomic  # noqa: E402
 
 BATCHES = (4, 32, 128)
@@ -55,9 +56,10 @@ def device_name() -> str:
 
 
 #: the encoder rows: (label, overrides) for the paper configuration and for the CPU smoke run
-ENCODERS = (("pointnet", []), ("vn", VN_PAPER), ("frame", FRAME_PAPER))
+ENCODERS = (("pointnet", []), ("vn", VN_PAPER), ("frame", FRAME_PAPER), ("direction", DIRECTION_PAPER))
 SMOKE_ENCODERS = (("pointnet", []), ("vn", ["model.encoder_type=vn", "model.encoder=[8, 16]"]),
-                  ("frame", ["model.encoder_type=frame", "model.frame_vectors=8"]))
+                  ("frame", ["model.encoder_type=frame", "model.frame_vectors=8"]),
+                  ("direction", ["model.encoder_type=direction", "model.directions=2"]))
 
 
 def run(config: str, extra: list[str], batches, updates: int, budget_s: float, t0: float | None = None,

@@ -324,10 +324,12 @@ def bench() -> str:
                      f"{r['achieved_gflops'] / d['matmul_gflops']:.2f}" if r.get("achieved_gflops") else "–"])
     return "\n".join([
         f"Training throughput in one run (matrix-product rate of this machine in the same run: "
-        f"{d['matmul_gflops']:.0f} GFLOP/s; devices {', '.join(d.get('devices', []))}). `vn` and `frame` are the "
-        "encode-once agents (`model.encoder_type`: Vector Neurons, or a PointNet on the cloud's principal frame; the "
-        "cloud encoded once per episode, its features turned by each step's rotation); neither is yet as accurate as "
-        "the PointNet agent (`results/quick_vn.md`, `results/quick_frame.md`)."
+        f"{d['matmul_gflops']:.0f} GFLOP/s; devices {', '.join(d.get('devices', []))}). `vn`, `frame` and `direction` "
+        "are the encode-once agents (`model.encoder_type`: Vector Neurons, a PointNet on the cloud's principal frame, "
+        "or the direction classifier's distribution over up directions; the cloud encoded once per episode, its "
+        "features turned by each step's rotation). Only the last is as accurate as the PointNet agent at a "
+        "comparable update count (`results/quick_vn.md`, `results/quick_frame.md`, "
+        "`results/quick_direction_agent.md`). Compare rows only within one run: this machine kind's speed varies."
         + (f" {d['note']}" if d.get("note") else ""), "",
         table(["config", "encoder", "points", "batch", "env steps/s", "GFLOP/s", "of matmul rate"], rows), "",
         provenance(d, [f], "python experiments/bench_train.py")])

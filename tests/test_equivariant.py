@@ -12,8 +12,8 @@ import pytest
 from upright_jax import env as E
 from upright_jax.a2c import encode_once_policy, make_trainer
 from upright_jax.config import fingerprint, load_config
-from upright_jax.networks import (ActorCritic, FrameEncoder, VNActorCritic, VNEncoder, make_network, turn_features,
-                                  vn_inputs)
+from upright_jax.networks import (ActorCritic, DirectionActorCritic, FrameEncoder, VNActorCritic, VNEncoder,
+                                  direction_grid, make_network, turn_features, vn_inputs)
 
 
 def _clouds(seed: int, b: int = 3, n: int = 64) -> jax.Array:
@@ -83,13 +83,70 @@ def test_vn_max_pool_gradient_is_that_of_the_max():
         assert float(jnp.abs(a).max()) > 0
 
 
-@pytest.mark.parametrize("encoder_type", ["vn", "frame"])
+def _direction_agent(env_params):
+    return make_network({**load_config("tiny")["model"], "encoder_type": "direction", "encoder": [8, 16],
+                         "fc": [32], "head_fc": [16], "lstm": 16, "local_scales": [0.3], "directions": 2},
+                        env_params.num_actions, env_params.move_rotations)
+
+
+def test_the_direction_agents_distribution_of_a_turned_cloud_is_the_turned_distribution():
+    """The direction agent's encoding (the classifier's distribution, the eight sign flips of the
+    principal frame averaged) of R·X is its encoding of X turned by R: each direction turns, and
+    keeps its probability, to float tolerance."""
+    env_params = E.make_params((4.0,), t_max=6)
+    net = _direction_agent(env_params)
+    assert isinstance(net, DirectionActorCritic)
+    x = _clouds(12)
+    params = jax.jit(net.init)(jax.random.PRNGKey(13), net.initial_carry(3), x)
+    enc = jax.jit(lambda p, c: net.apply(p, c, method="encode"))
+    grid = jnp.asarray(direction_grid(2))
+    frame, logp = enc(params, x)
+    p = np.exp(logp)
+    assert p.shape == (3, len(grid)) and np.allclose(p.sum(-1), 1.0, atol=1e-5)
+    assert float(p.max(-1).min()) > 1.5 / len(grid)  # not uniform: the directions carry something
+    for seed in range(2):
+        r = _rotations(20 + seed, 3)
+        frame_r, logp_r = enc(params, x @ r)
+        turned = jnp.einsum("bji,bjk,dk->bdi", r, frame, grid)  # Rᵀ F g_d: each direction, turned
+        seen = jnp.einsum("bij,dj->bdi", frame_r, grid)  # F' g_e: the turned cloud's directions
+        dots = jnp.einsum("bdi,bei->bde", turned, seen)
+        match = np.asarray(jnp.argmax(dots, -1))
+        np.testing.assert_allclose(np.take_along_axis(np.asarray(dots), match[..., None], -1)[..., 0], 1.0, atol=1e-5)
+        np.testing.assert_allclose(np.take_along_axis(np.exp(np.asarray(logp_r)), match, -1), p, atol=1e-5)
+
+
+def test_the_direction_agents_gradient_is_finite_when_its_mode_is_up():
+    """A distribution peaked at ẑ puts the mode exactly at one action's target: the angles' arccos
+    at 1, whose derivative is infinite unless kept away from it (a run went NaN at update ~400)."""
+    env_params = E.make_params((4.0,), t_max=6)
+    net = _direction_agent(env_params)
+    x = _clouds(14)
+    params = jax.jit(net.init)(jax.random.PRNGKey(15), net.initial_carry(3), x)
+    grid = direction_grid(2)
+    logp = jnp.log(jnp.asarray(np.where(np.all(grid == [0.0, 0.0, 1.0], axis=1), 1.0, 1e-9), jnp.float32))
+    feats = (jnp.broadcast_to(jnp.eye(3), (3, 3, 3)), jnp.broadcast_to(logp - jax.nn.logsumexp(logp), (3, len(grid))))
+
+    def loss(p, f):
+        _, logits, value, up = net.apply(p, net.initial_carry(3), f, jnp.broadcast_to(jnp.eye(3), (3, 3, 3)),
+                                         method="step")
+        return logits.sum() + value.sum() + up.sum()
+
+    np.testing.assert_allclose(net.apply(params, net.initial_carry(3), feats, jnp.broadcast_to(jnp.eye(3), (3, 3, 3)),
+                                         method="step")[3], jnp.broadcast_to(E.Z, (3, 3)), atol=1e-5)
+    g = jax.jit(jax.grad(loss, argnums=(0, 1)))(params, feats)
+    assert all(bool(jnp.all(jnp.isfinite(a))) for a in jax.tree_util.tree_leaves(g))
+
+
+@pytest.mark.parametrize("encoder_type", ["vn", "frame", "direction"])
 def test_encoding_once_and_turning_equals_reencoding_every_step(encoder_type):
     """Along an episode of random moves, the policy's logits, value and aux up at every step are
     the same whether the observed cloud is encoded at that step or the step-0 features are turned."""
     env_params = E.make_params((4.0,), t_max=6)
-    net = VNActorCritic(num_actions=env_params.num_actions, encoder=(8, 16), fc=(32,), lstm=16,
-                        local_scales=(0.3,), encoder_type=encoder_type, frame_vectors=8)
+    if encoder_type == "direction":
+        net = _direction_agent(env_params)
+    else:
+        net = VNActorCritic(num_actions=env_params.num_actions, encoder=(8, 16), fc=(32,), lstm=16,
+                            local_scales=(0.3,), encoder_type=encoder_type, frame_vectors=8)
     pts = _clouds(7)
     b = pts.shape[0]
     obs0, state = jax.vmap(E.reset, in_axes=(0, 0, 0, None))(
@@ -99,7 +156,10 @@ def test_encoding_once_and_turning_equals_reencoding_every_step(encoder_type):
     # jitted: each function compiled once for the episode instead of once per primitive; the
     # policy is built inside, from the step-0 state, as a rollout builds it
     once = jax.jit(lambda p, s0, c, s: encode_once_policy(net, p, s0)(c, s))
-    again = jax.jit(lambda p, c, s: net.apply(p, c, jax.vmap(E.observe)(s)))
+    if encoder_type == "direction":  # its heads also read the start frame's ẑ: the turn so far
+        again = jax.jit(lambda p, c, s: net.apply(p, c, jax.vmap(E.observe)(s), s.rot))
+    else:
+        again = jax.jit(lambda p, c, s: net.apply(p, c, jax.vmap(E.observe)(s)))
     step = jax.jit(lambda s, a: jax.vmap(E.step, in_axes=(0, 0, None))(s, a, env_params))
     c_once = c_re = net.initial_carry(b)
     actions = jax.random.randint(jax.random.PRNGKey(10), (env_params.t_max, b), 0, env_params.num_actions - 1)
@@ -107,8 +167,8 @@ def test_encoding_once_and_turning_equals_reencoding_every_step(encoder_type):
     for t in range(env_params.t_max):
         c_once, *out_once = once(params, state, c_once, s)
         c_re, *out_re = again(params, c_re, s)
-        for a, r in zip(out_once, out_re):
-            np.testing.assert_allclose(a, r, atol=1e-5)
+        for a, r in zip(out_once, out_re):  # relative too: the direction agent's logits are angles (degrees)
+            np.testing.assert_allclose(a, r, rtol=1e-5, atol=1e-5)
         np.testing.assert_allclose(c_once[1], c_re[1], atol=1e-5)
         _, s, _, _, _ = step(s, actions[t])
     assert float(jnp.abs(s.rot - state.rot).max()) > 0.01  # the episode did turn
@@ -151,9 +211,10 @@ def _train(cfg, seed: int = 0):
     return state, losses
 
 
-@pytest.mark.parametrize("encoder_type", ["vn", "frame"])
+@pytest.mark.parametrize("encoder_type", ["vn", "frame", "direction"])
 def test_a_short_vn_training_run_is_deterministic_and_finite(encoder_type):
-    cfg = load_config("tiny", TINY_VN + [f"model.encoder_type={encoder_type}", "model.frame_vectors=8"])
+    cfg = load_config("tiny", TINY_VN + [f"model.encoder_type={encoder_type}", "model.frame_vectors=8",
+                                         "model.directions=2", "model.fc=[32]", "model.head_fc=[16]"])
     s0 = make_trainer(cfg).init(jax.random.PRNGKey(0))
     s1, l1 = _train(cfg)
     s2, l2 = _train(cfg)
@@ -161,8 +222,9 @@ def test_a_short_vn_training_run_is_deterministic_and_finite(encoder_type):
     for a, b in zip(jax.tree_util.tree_leaves(s1.params), jax.tree_util.tree_leaves(s2.params)):
         np.testing.assert_array_equal(a, b)
     # the gradient reaches every layer of the encoder through the one encoding per episode
-    moved = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), s1.params["params"]["vn"],
-                                   s0.params["params"]["vn"])
+    enc = "classifier" if encoder_type == "direction" else "vn"
+    moved = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), s1.params["params"][enc],
+                                   s0.params["params"][enc])
     assert len(jax.tree_util.tree_leaves(moved)) >= 2 and min(jax.tree_util.tree_leaves(moved)) > 0, moved
     _, l3 = _train(cfg, seed=1)
     assert l3 != l1

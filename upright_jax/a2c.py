@@ -19,6 +19,7 @@ from typing import Any, NamedTuple
 import chex
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from . import env as E
@@ -216,16 +217,17 @@ def reset_batch(key: chex.PRNGKey, pts: jax.Array, up: jax.Array, env_params: E.
 
 
 def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, state: E.EnvState,
-            greedy: bool = False, behaviour_mix: jax.Array | float = 0.0, soft_tau: float = 0.0):
+            greedy: bool = False, behaviour_mix: jax.Array | float = 0.0, soft_tau: float = 0.0, feats=None):
     """Run the policy for ``t_max`` steps on a batch.  Returns ``(final_state, transitions, last_value)``.
-    ``soft_tau`` (degrees) sets the imitation targets recorded with each step (E.oracle_targets)."""
+    ``soft_tau`` (degrees) sets the imitation targets recorded with each step (E.oracle_targets).
+    ``feats``: an encode-once network's encoding of ``state.points``, when the caller has it."""
     batch = obs.shape[0]
     carry = network.initial_carry(batch)
     vstep = jax.vmap(E.step, in_axes=(0, 0, None))
     voracle = jax.vmap(E.oracle_action, in_axes=(0, None))
     vtargets = jax.vmap(E.oracle_targets, in_axes=(0, None, None))
 
-    policy = encode_once_policy(network, params, state)  # None: the network runs on the observed cloud
+    policy = encode_once_policy(network, params, state, feats)  # None: the network runs on the observed cloud
 
     def body(c, k):
         lstm, s, o = c
@@ -256,15 +258,17 @@ def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, st
     return final, traj, last_value
 
 
-def encode_once_policy(network, params, state: E.EnvState):
-    """For an encode-once network (``network.encode_once``, ``networks.VNActorCritic``): the
-    features of the batch's input clouds ``state.points`` (B, N, 3), computed here once, and
+def encode_once_policy(network, params, state: E.EnvState, feats=None):
+    """For an encode-once network (``network.encode_once``: ``networks.VNActorCritic``,
+    ``networks.DirectionActorCritic``): the features of the batch's input clouds ``state.points``
+    (B, N, 3), computed here once (or ``feats``, computed by the caller), and
     ``policy(lstm, s) -> (lstm, logits, value, up)`` that turns them by each state's rotation
     ``s.rot`` (the observed cloud is ``P R``) instead of encoding the observed cloud; the gradient
     reaches the encoder through this one encoding.  None for any other network."""
     if not getattr(network, "encode_once", False):
         return None
-    feats = network.apply(params, state.points, method="encode")
+    if feats is None:
+        feats = network.apply(params, state.points, method="encode")
     return lambda lstm, s: network.apply(params, lstm, feats, s.rot, method="step")
 
 
@@ -377,11 +381,12 @@ def _build_trainer(config: dict, axis_name: str | None = None):
     if config["model"]["kind"] == "direction":
         return make_direction_trainer(config, axis_name)
     env_params = env_params_from(config)
-    network = make_network(config["model"], env_params.num_actions)
+    network = make_network(config["model"], env_params.num_actions, env_params.move_rotations)
     tc, oc = config["train"], config["oracle"]
     optimizer = make_optimizer(tc)
     batch, n_points = int(tc["num_envs"]), int(config["env"]["n_points"])
     soft_tau = float(oc["soft_tau_deg"])
+    direction_ce = direction_encoding_loss(config, network, env_params)
 
     def init(key: chex.PRNGKey) -> TrainState:
         k_init, k_state = jax.random.split(key)
@@ -392,15 +397,20 @@ def _build_trainer(config: dict, axis_name: str | None = None):
     def loss_fn(params, key, pts, up, step):
         k_reset, k_roll = jax.random.split(key)
         obs, state = reset_batch(k_reset, pts, up, env_params)
+        feats, dir_ce = None, 0.0
+        if direction_ce is not None:  # the direction agent: its encoding and the classifier's loss on it
+            feats, dir_ce = direction_ce(params, jax.random.fold_in(k_roll, 7), state.points, state.up_true)
         final, traj, last_value = rollout(network, params, env_params, k_roll, obs, state,
-                                          behaviour_mix=oc["behaviour_mix"], soft_tau=soft_tau)
+                                          behaviour_mix=oc["behaviour_mix"], soft_tau=soft_tau, feats=feats)
         returns = n_step_returns(traj, last_value, tc["gamma"])
         L = a2c_losses(traj, returns, tc)
         a2c_on = (step >= oc["a2c_start"]).astype(jnp.float32)
         w_imit = imitation_weight(oc, step)
         loss = a2c_on * (tc["policy_coef"] * L["policy"] + tc["value_coef"] * L["value"]
                          - tc["entropy_coef"] * L["entropy"]) + w_imit * L["imitation"] \
-            + tc["aux_up_coef"] * L["aux_up"]
+            + tc["aux_up_coef"] * L["aux_up"] + tc.get("direction_coef", 1.0) * dir_ce
+        if direction_ce is not None:
+            L["direction_ce"] = dir_ce
         err = E.angle_deg(final.up_pred, final.up_true)
         mask = traj.valid.astype(jnp.float32)
         metrics = dict(loss=loss, **L,
@@ -436,7 +446,13 @@ def _build_trainer(config: dict, axis_name: str | None = None):
         state = state._replace(up_pred=state.rot[:, :, 2])
         obs = jax.vmap(E.observe)(state)
         carry0 = network.initial_carry(pts.shape[0])
-        if views > 1 and getattr(network, "encode_once", False):  # each drawn cloud encoded once
+        dir_ce = None
+        if direction_ce is not None:  # the direction agent: each drawn cloud encoded once, as in a rollout
+            s0 = state0 if views > 1 else state
+            feats, dir_ce = direction_ce(params, jax.random.fold_in(k_near, 7), s0.points, s0.up_true)
+            feats = jax.tree_util.tree_map(lambda a: jnp.repeat(a, views, axis=0), feats)
+            args, method = (carry0, feats, state.rot), "step"
+        elif views > 1 and getattr(network, "encode_once", False):  # each drawn cloud encoded once
             feats = jnp.repeat(network.apply(params, state0.points, method="encode"), views, axis=0)
             args, method = (carry0, feats, state.rot), "step"
         else:
@@ -455,6 +471,9 @@ def _build_trainer(config: dict, axis_name: str | None = None):
         loss = ce + tc["aux_up_coef"] * up_err
         agree = (jnp.argmax(logits, -1) == oracle).mean()
         extra = {}
+        if dir_ce is not None:
+            loss = loss + tc.get("direction_coef", 1.0) * dir_ce
+            extra["direction_ce"] = dir_ce
         if axis_coef > 0:  # on the unturned start states only, where the observed axes are principal
             start = (frac >= 1.0).astype(jnp.float32)
             cls = axis_targets(target)
@@ -472,6 +491,44 @@ def _build_trainer(config: dict, axis_name: str | None = None):
 
 
 turn_toward = E.turn_toward  # the rotation helper lives with the other rotations (env.py)
+
+
+def direction_encoding_loss(config: dict, network, env_params: E.EnvParams):
+    """For the direction agent (``networks.DirectionActorCritic``), ``f(params, key, points, up) ->
+    (feats, ce)``: the encoding of the episodes' start clouds ``points`` (B, N, 3) as training sees
+    them (one random sign flip each, the frame turned by up to ``direction.jitter_deg``) and the
+    direction classifier's cross-entropy on it against the true ``up`` (B, 3) (``direction_targets``,
+    ``direction.tau_deg`` wide), as ``make_direction_trainer`` trains the classifier.  None for
+    any other network."""
+    from .networks import direction_grid
+
+    if not getattr(network, "direction_encoder", False):
+        return None
+    if env_params.step_moves is not None:
+        raise ValueError("model.encoder_type = 'direction' reads a fixed action set; env.step_schedule must be []")
+    if env_params.start != "identity":
+        raise ValueError("model.encoder_type = 'direction' finds the principal frame itself; env.start must be 'identity'")
+    dc = config["direction"]
+    grid = jnp.asarray(direction_grid(int(config["model"].get("directions", 3))))
+    tau, jitter = float(dc["tau_deg"]), float(dc["jitter_deg"])
+    from .networks import SIGN_VECTORS
+
+    # mirror images too (8 flips), or the four proper flips only (the eigen solver's signs)
+    signs_of = jnp.arange(8) if dc["reflect"] else jnp.asarray(np.flatnonzero(np.prod(SIGN_VECTORS, axis=1) > 0))
+
+    def f(params, key, points, up):
+        b = points.shape[0]
+        chex.assert_shape(up, (b, 3))
+        k_sign, k_jit = jax.random.split(key)
+        signs = signs_of[jax.random.randint(k_sign, (b,), 0, signs_of.shape[0])]
+        turn = None
+        if jitter > 0:
+            turn = jax.vmap(random_small_rotation, in_axes=(0, None))(jax.random.split(k_jit, b), jitter)
+        frame, logp = network.apply(params, points, signs, turn, method="encode")
+        target = direction_targets(jnp.einsum("bji,bj->bi", frame, up), grid, tau)  # up in the frame F
+        return (frame, logp), -(target * logp).sum(-1).mean()
+
+    return f
 
 
 def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:

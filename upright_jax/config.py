@@ -154,6 +154,11 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
         flat.pop("model.edge_k", None)
     if not any(k.startswith("scorer.") for k in flat):  # the retired tilt scorer's section: as when it existed
         flat.update(RETIRED_DEFAULTS)
+    if flat.get("model.encoder_type") != "direction":  # the direction agent's keys, unused: as before they existed
+        if flat.get("model.head_fc") == [128]:
+            flat.pop("model.head_fc")
+        if flat.get("train.direction_coef") == 1.0:
+            flat.pop("train.direction_coef")
     if flat.get("model.encoder_type") == "pointnet" and flat.get("model.vn_pool") == "max":  # the defaults: as before the keys existed
         flat.pop("model.encoder_type"), flat.pop("model.vn_pool")
     if flat.get("model.encoder_type") != "frame" and flat.get("model.frame_vectors") == 32:  # unused: as before it existed

@@ -745,12 +745,149 @@ class DirectionEnsemble(nn.Module):
         return jax.nn.logsumexp(jnp.stack(logp), axis=0) - jnp.log(float(len(logp)))
 
 
+class DirectionActorCritic(nn.Module):
+    """The agent on a direction classifier (``model.encoder_type = "direction"``): an encode-once
+    actor-critic whose per-shape feature is the classifier's distribution over up directions.
+
+    ``encode`` puts the cloud in its principal frame F (``env.pca_frame``), runs the direction
+    classifier's network (``DirectionNet``: PointNet and FC, one logit per direction of
+    ``direction_grid``) on it and returns ``(F, logp)``: ``logp[d]`` the log-probability that up is
+    ``F g_d``.  Evaluation averages the eight sign flips of the frame (as the classifier's
+    ``direction.symmetrize``), so the distribution of the cloud ``P R`` is exactly that of ``P``
+    turned by ``Rᵀ`` (the frame of ``P R`` is ``Rᵀ F`` times a flip, which only permutes the grid);
+    training draws one flip per episode, and may turn F by a small rotation (``direction.jitter_deg``),
+    as the classifier's trainer does.  A step turns the feature by the accumulated rotation, one
+    3×3 product (``step``: ``(Rᵀ F, logp)``).
+
+    The heads read, in the observed frame: the distribution's refined mode (``decode_direction``)
+    and its mass; the same restricted to the half-sphere above the start frame's horizon (the
+    start's ẑ, ``Rᵀ ẑ``, is known to the agent: its own turns); for each action, the angle between
+    the up its move would bring to ẑ and the mode (both modes) and the expected angle under the
+    distribution.  These go through an FC stack and the LSTM to the actor and the critic; the actor's
+    logits also get the angles themselves, each times a learned weight (``-w·angle``, starting at
+    the greedy move toward the mode), so the policy starts as the oracle would act if up were at
+    the mode.  ``up`` (the auxiliary estimate) is the mode."""
+
+    num_actions: int
+    moves: tuple  # (A-1, 3, 3) the action set's rotations (env.move_rotations), as nested tuples
+    encoder: Sequence[int] = (64, 128, 512)
+    fc: Sequence[int] = (512, 256)
+    head_fc: Sequence[int] = (128,)
+    lstm: int = 128
+    norm: str = "layer"
+    pool: str = "max_mean"
+    local_scales: Sequence[float] = ()
+    directions: int = 3
+
+    encode_once = True
+    direction_encoder = True  # a2c: the trainer adds the classifier's cross-entropy on ``encode``
+
+    def setup(self):
+        self.classifier = DirectionNet(num_directions=len(direction_grid(self.directions)), encoder=tuple(self.encoder),
+                                       fc=tuple(self.fc), norm=self.norm, pool=self.pool,
+                                       local_scales=tuple(self.local_scales))
+        self.head_stack = FCStack(tuple(self.head_fc), self.norm)
+        self.lstm_cell = nn.OptimizedLSTMCell(self.lstm, bias_init=nn.initializers.zeros)
+        self.actor = nn.Dense(self.num_actions, kernel_init=nn.initializers.normal(0.01),
+                              bias_init=nn.initializers.zeros)
+        self.critic = nn.Dense(1, kernel_init=nn.initializers.normal(1.0 / np.sqrt(self.lstm)),
+                               bias_init=nn.initializers.zeros)
+        # per degree, on the angles to the mode, to the upper mode and expected (see the docstring)
+        self.angle_weights = self.param("angle_weights", lambda k: jnp.array([0.5, 0.5, 0.0], jnp.float32))
+
+    def initial_carry(self, batch: int):
+        z = jnp.zeros((batch, self.lstm), jnp.float32)
+        return (z, z)
+
+    def encode(self, points: jax.Array, signs: jax.Array | None = None, jitter: jax.Array | None = None):
+        """(B, N, 3) → ``(F (B, 3, 3), logp (B, D))`` (see the class).  ``signs`` (B,) int: the one
+        sign flip (``SIGN_VECTORS``) each cloud is seen in (training); None averages all eight.
+        ``jitter`` (B, 3, 3): rotations F is turned by before the cloud is read (training)."""
+        chex.assert_rank(points, 3)
+        chex.assert_type(points, jnp.float32)
+        b, n, _ = points.shape
+        frame = jax.vmap(pca_frame)(points)
+        if jitter is not None:
+            chex.assert_shape(jitter, (b, 3, 3))
+            frame = jnp.einsum("bij,bjk->bik", frame, jitter)
+        canon = jnp.einsum("bnj,bjk->bnk", points, frame)
+        grid = direction_grid(self.directions)
+        sv, perms = jnp.asarray(SIGN_VECTORS), jnp.asarray(direction_sign_perms(grid))
+        if signs is None:
+            logits = self.classifier((canon[None] * sv[:, None, None]).reshape(8 * b, n, 3))
+            p = jax.nn.softmax(logits.reshape(8, b, -1), axis=-1)
+            # p_s[j] scores s⊙g_j in frame F; g_i is s⊙g_perm[s, i] (s⊙s = 1)
+            logp = jnp.log(jnp.take_along_axis(p, perms[:, None, :], axis=-1).mean(0) + 1e-30)
+        else:
+            chex.assert_shape(signs, (b,))
+            logp_s = jax.nn.log_softmax(self.classifier(canon * sv[signs][:, None, :]), axis=-1)
+            logp = jnp.take_along_axis(logp_s, perms[signs], axis=-1)
+        chex.assert_shape(logp, (b, len(grid)))
+        return frame, logp
+
+    def heads(self, carry, feats, start_z: jax.Array):
+        """``feats`` ``(F, logp)`` in the observed frame, ``start_z`` (B, 3) the start frame's ẑ in
+        it → ``(carry, logits, value, up)``."""
+        frame, logp = feats
+        b = logp.shape[0]
+        grid = jnp.asarray(direction_grid(self.directions))
+        dirs = jnp.einsum("bij,dj->bdi", frame, grid)  # (B, D, 3) in the observed frame
+        p = jnp.exp(logp)
+        # where each action would put the current ẑ: the up it brings to ẑ is M_a ẑ (stop: ẑ)
+        zs = jnp.concatenate([jnp.asarray(self.moves, jnp.float32)[:, :, 2], jnp.array([[0.0, 0.0, 1.0]])], 0)
+
+        def angle(c):  # degrees; the clip keeps arccos's gradient finite at ±1
+            return jnp.degrees(jnp.arccos(jnp.clip(c, -1.0 + 1e-6, 1.0 - 1e-6)))
+
+        def mode_of(lp):
+            u = jnp.einsum("bij,bj->bi", frame, decode_direction(lp, grid))
+            mass = (jnp.exp(lp) * (jnp.einsum("bdi,bi->bd", dirs, u) >= np.cos(np.radians(20.0)))).sum(-1)
+            ang = angle(u @ zs.T)  # (B, A)
+            return u, mass, ang
+
+        u, mass, ang = mode_of(logp)
+        above = jnp.einsum("bdi,bi->bd", dirs, start_z) >= 0.0
+        lp_up = jnp.where(above, logp, -jnp.inf)
+        lp_up = lp_up - jax.scipy.special.logsumexp(lp_up, axis=-1, keepdims=True)
+        u_up, mass_up, ang_up = mode_of(lp_up)
+        ang_exp = jnp.einsum("bd,bda->ba", p, angle(dirs @ zs.T))
+        x = jnp.concatenate([u, mass[:, None], u_up, mass_up[:, None], start_z,
+                             ang / 30.0, ang_up / 30.0, ang_exp / 30.0], axis=-1)
+        carry, h = self.lstm_cell(carry, self.head_stack(x))
+        w = self.angle_weights
+        logits = self.actor(h) - w[0] * ang - w[1] * ang_up - w[2] * ang_exp
+        value = self.critic(h)[:, 0]
+        chex.assert_shape(logits, (b, self.num_actions))
+        return carry, logits, value, u
+
+    def step(self, carry, feats, rot: jax.Array):
+        """One step from the start cloud's ``encode`` and the accumulated rotations ``rot`` (B, 3, 3)."""
+        frame, logp = feats
+        chex.assert_shape(rot, (logp.shape[0], 3, 3))
+        return self.heads(carry, (jnp.einsum("bji,bjk->bik", rot, frame), logp), rot[:, 2, :])
+
+    def __call__(self, carry, points: jax.Array, rot: jax.Array | None = None):
+        """On the observed cloud itself; ``rot`` (B, 3, 3): the turn from the start (default: none,
+        the observed cloud is the start)."""
+        if rot is None:
+            rot = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (points.shape[0], 3, 3))
+        return self.heads(carry, self.encode(points), rot[:, 2, :])
+
+
 def ensemble_params(member_params) -> dict:
     """The parameters of a ``DirectionEnsemble`` from its members' (each ``{"params": ...}``)."""
     return {"params": {f"member_{k}": p["params"] for k, p in enumerate(member_params)}}
 
 
-def make_network(model_cfg: dict, num_actions: int):
+def _nested(a) -> tuple:
+    """An array as nested tuples of floats (a hashable module field)."""
+    a = np.asarray(a, np.float64)
+    return tuple(_nested(x) for x in a) if a.ndim > 1 else tuple(float(x) for x in a)
+
+
+def make_network(model_cfg: dict, num_actions: int, moves=None):
+    """The network of ``model_cfg`` (``configs/base.py``'s ``model``).  ``moves`` (A-1, 3, 3): the
+    action set's rotations, which the direction agent (``encoder_type = "direction"``) reads."""
     kind = model_cfg["kind"]
     if float(model_cfg.get("dropout", 0.0)) > 0 and kind != "direction":
         raise ValueError(f"model.dropout is for the direction classifier (model.kind = 'direction'), not {kind!r}")
@@ -760,8 +897,22 @@ def make_network(model_cfg: dict, num_actions: int):
     common["edge"] = tuple(int(x) for x in model_cfg.get("edge") or ())
     common["edge_k"] = int(model_cfg.get("edge_k", 16))
     encoder_type = model_cfg.get("encoder_type", "pointnet")
-    if encoder_type not in ("pointnet", "vn", "frame"):
-        raise ValueError(f"unknown model.encoder_type {encoder_type!r}; expected 'pointnet', 'vn' or 'frame'")
+    if encoder_type not in ("pointnet", "vn", "frame", "direction"):
+        raise ValueError(f"unknown model.encoder_type {encoder_type!r}; expected 'pointnet', 'vn', 'frame' "
+                         "or 'direction'")
+    if encoder_type == "direction":
+        if kind != "actor_critic":
+            raise ValueError(f"model.encoder_type = 'direction' is for the agent (model.kind = 'actor_critic'), "
+                             f"not {kind!r}")
+        if moves is None:
+            raise ValueError("model.encoder_type = 'direction' reads the action set: make_network needs moves")
+        if common["edge"]:
+            raise ValueError("model.encoder_type = 'direction' has no EdgeConv (model.edge must be [])")
+        return DirectionActorCritic(num_actions=num_actions, moves=_nested(moves), encoder=common["encoder"],
+                                    fc=common["fc"], head_fc=tuple(model_cfg.get("head_fc", (128,))),
+                                    lstm=int(model_cfg["lstm"]), norm=common["norm"],
+                                    pool=model_cfg.get("pool", "max_mean"), local_scales=common["local_scales"],
+                                    directions=int(model_cfg.get("directions", 3)))
     if encoder_type in ("vn", "frame"):
         if kind != "actor_critic":
             raise ValueError(f"model.encoder_type = {encoder_type!r} is for the agent (model.kind = 'actor_critic'), "
