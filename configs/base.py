@@ -89,20 +89,20 @@ def get_config():
             # (networks.FCStack, as PointNet's classifier does); 0 = none; evaluation never drops
             "dropout": 0.0,
             # the agent's encoder (model.kind = "actor_critic"): pointnet (the paper's, run on the
-            # observed cloud at every step) | vn (networks.VNActorCritic: a Vector Neuron encoder whose
+            # observed cloud at every step) | vn (encode_once.VNActorCritic: a Vector Neuron encoder whose
             # features turn with the cloud, so each episode encodes its cloud once and every step turns
             # the features by the accumulated rotation; model.encoder then counts vector channels and
-            # model.local_scales adds networks.vn_inputs' local vectors) | frame (networks.FrameEncoder,
+            # model.local_scales adds encode_once.vn_inputs' local vectors) | frame (encode_once.FrameEncoder,
             # encoded once per episode the same way; model.encoder is then its PointNet's widths) |
-            # direction (networks.DirectionActorCritic: the direction classifier's distribution over
+            # direction (encode_once.DirectionActorCritic: the direction classifier's distribution over
             # up directions, encoded once and turned; model.encoder, fc, pool, local_scales and
             # directions are the classifier's, model.head_fc the heads' FC stack before the LSTM)
             "encoder_type": "pointnet",
             "head_fc": [128],
-            # encoder_type = "vn": the pool over points, max (networks.VNEncoder: per channel the point furthest
+            # encoder_type = "vn": the pool over points, max (encode_once.VNEncoder: per channel the point furthest
             # along a learned direction, gradient at the winners only) | mean (gradient at every point)
             "vn_pool": "max",
-            # encoder_type = "frame" (networks.FrameEncoder: a PointNet on the cloud in its principal
+            # encoder_type = "frame" (encode_once.FrameEncoder: a PointNet on the cloud in its principal
             # frame, each of the four sign flips, its vectors turned back and averaged): how many vectors
             "frame_vectors": 32,
         },

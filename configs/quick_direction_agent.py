@@ -1,5 +1,5 @@
 """The paper's agent on the direction classifier's encoding (issue 33; ``model.encoder_type =
-"direction"``, ``networks.DirectionActorCritic``).
+"direction"``, ``encode_once.DirectionActorCritic``).
 
 Each episode encodes its cloud once: the direction classifier's network (``quick_direction``'s:
 256 points with local surface features, PointNet 64→128→512 pooled by max and mean, FC 512→256,

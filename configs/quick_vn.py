@@ -1,10 +1,10 @@
 """``quick`` with the encode-once Vector Neuron encoder (issue 33; ``model.encoder_type = "vn"``,
-``networks.VNActorCritic``): each episode encodes its cloud once and every step turns the
+``encode_once.VNActorCritic``): each episode encodes its cloud once and every step turns the
 features by the accumulated rotation, so a rollout costs one encoding per episode instead of one
 per step; the warm start sees each drawn cloud in ``oracle.pretrain_views`` states along its way to
 upright, all from one encoding.
 
-The encoder: vector channels 32→64→128 on ``networks.vn_inputs`` (each point, the moment tensor
+The encoder: vector channels 32→64→128 on ``encode_once.vn_inputs`` (each point, the moment tensor
 applied to it, and the local vectors of one Gaussian window of width 0.08, as ``quick_local``'s
 local features), max-pooled along learned directions (``model.vn_pool = "max"``).  With the
 encoder run once per episode the FC stack and the LSTM are a large part of the cost, so they are

@@ -6,11 +6,11 @@ gradient + Adam), and the fraction of XLA's float32 matrix-product rate it achie
 
 Settings: the ``paper`` configuration (2048 points, PointNet 3→64→128→1024, 20 steps) at batch 4
 and batch 16, the same with the encode-once Vector Neuron encoder (``model.encoder_type = "vn"``,
-``networks.VNActorCritic``; vector channels 21→42→341, Deng et al.'s C/3 rule, so the encoder
+``encode_once.VNActorCritic``; vector channels 21→42→341, Deng et al.'s C/3 rule, so the encoder
 holds about as many numbers per point as the PointNet), the same with the encode-once principal-frame
-encoder (``model.encoder_type = "frame"``, ``networks.FrameEncoder``: the paper's PointNet on the
+encoder (``model.encoder_type = "frame"``, ``encode_once.FrameEncoder``: the paper's PointNet on the
 cloud's four sign-flipped principal frames once per episode, 32 vectors), the same with the direction
-agent (``model.encoder_type = "direction"``, ``networks.DirectionActorCritic``: the direction
+agent (``model.encoder_type = "direction"``, ``encode_once.DirectionActorCritic``: the direction
 classifier's network on one sign flip of the principal-frame cloud once per episode, its
 distribution turned at each step), and ``quick`` beside ``quick_vn``, ``quick_frame`` and
 ``quick_direction_agent``.  All rows
@@ -131,7 +131,7 @@ def _head_flops(cfg, read_in: int) -> int:
 
 
 def vn_encode_flops(cfg) -> tuple[int, int]:
-    """Forward FLOPs of one ``networks.VNEncoder`` pass on one cloud: (at every point, i.e.
+    """Forward FLOPs of one ``encode_once.VNEncoder`` pass on one cloud: (at every point, i.e.
     ``vn_inputs`` and every layer; at the winning points only, for ``vn_pool = max``: the hidden
     layers again at the C winners and each channel's column of the last layer, else 0)."""
     m = cfg["model"]
@@ -169,10 +169,10 @@ def step_flops(cfg):
     m = cfg["model"]
     if m.get("encoder_type", "pointnet") == "frame":
         # once per episode: the PointNet on the four sign flips of the principal-frame cloud, then
-        # its FC stack (networks.FrameEncoder.fc) and the V vectors, forward and backward (3×);
+        # its FC stack (encode_once.FrameEncoder.fc) and the V vectors, forward and backward (3×);
         # divided among the t_max steps; at every step the turn (a 3×3 product per vector) and the
         # heads on 3 V coordinates + V lengths, 3× forward
-        from upright_jax.networks import FrameEncoder
+        from upright_jax.encode_once import FrameEncoder
 
         v, t_max = int(m.get("frame_vectors", 32)), int(cfg["env"]["t_max"])
         ours, dense = _pointnet_flops(int(cfg["env"]["n_points"]), [3] + list(m["encoder"]))
@@ -199,7 +199,7 @@ def step_flops(cfg):
 
 
 def direction_step_flops(cfg) -> tuple[int, int]:
-    """The direction agent (``networks.DirectionActorCritic``), as ``step_flops``: once per episode
+    """The direction agent (``encode_once.DirectionActorCritic``), as ``step_flops``: once per episode
     the classifier's network on one sign flip of the principal-frame cloud (its Gaussian windows as
     ``vn_encode_flops`` counts them, the PointNet at every point, ``max_mean`` pooling, the FC stack
     and one logit per direction), forward and backward with plain autodiff (3×), divided among the

@@ -474,7 +474,8 @@ def test_dropout_drops_in_training_only_and_keeps_the_parameters():
     zeroes about that fraction of the FC stack's outputs and is the same for the same key, the
     trainer learns with it, and a config without it keeps its old fingerprint."""
     from upright_jax.config import fingerprint
-    from upright_jax.networks import FCStack, make_network
+    from upright_jax.a2c import make_network
+    from upright_jax.networks import FCStack
 
     c = _tiny_direction(dropout=0.5)
     plain_cfg = _tiny_direction()

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from upright_jax import env as E
-from upright_jax.a2c import encode_once_policy, make_trainer
+from upright_jax.a2c import encode_once_policy, make_network, make_trainer
 from upright_jax.config import fingerprint, load_config
-from upright_jax.networks import (ActorCritic, DirectionActorCritic, FrameEncoder, VNActorCritic, VNEncoder,
-                                  direction_grid, make_network, turn_features, vn_inputs)
+from upright_jax.encode_once import (DirectionActorCritic, FrameEncoder, VNActorCritic, VNEncoder, turn_features,
+                                     vn_inputs)
+from upright_jax.networks import ActorCritic, direction_grid
 
 
 def _clouds(seed: int, b: int = 3, n: int = 64) -> jax.Array:
@@ -57,7 +58,7 @@ def test_vn_features_of_a_turned_cloud_are_the_turned_features(pool):
 
 def test_vn_max_pool_gradient_is_that_of_the_max():
     """The max pool's winners-only gradient equals plain autodiff of the same max."""
-    from upright_jax.networks import _vn_scores, _vn_trunk
+    from upright_jax.encode_once import _vn_scores, _vn_trunk
 
     enc = VNEncoder((8, 16), pool="max")
     x = _clouds(4, b=2, n=32)

@@ -196,6 +196,31 @@ def test_resume_reaches_the_same_parameters(tmp_path, tiny_data_path):
         train(other, str(tmp_path / "full"), resume=True, progress=False)
 
 
+def test_a_loss_that_goes_nan_stops_the_run_with_a_clear_error(tmp_path, tiny_data_path, monkeypatch):
+    """A non-finite loss ends the run at the next log with an error naming the update and the
+    checkpoint kept, before any save of those parameters (a run once trained on through NaNs)."""
+    from upright_jax import parallel
+
+    real = parallel.make_steps
+
+    def nan_from_update_3(config, devices):
+        st = real(config, devices)
+
+        def update(state, *args):
+            state, m = st.update(state, *args)
+            return state, {**m, "loss": jnp.where(state.step >= 3, jnp.nan, m["loss"])}
+
+        return st._replace(update=update)
+
+    monkeypatch.setattr(parallel, "make_steps", nan_from_update_3)
+    cfg = tiny(tiny_data_path, "train.num_updates=6", "checkpoint.every=2", "eval.every=3")
+    with pytest.raises(RunError, match=r"loss is nan at update 3 .*last checkpoint \(update 2\) is kept"):
+        train(cfg, str(tmp_path / "run"), progress=False)
+    rows = [json.loads(line) for line in open(tmp_path / "run" / "metrics.jsonl")]
+    assert [r["update"] for r in rows] == [1, 2, 3] and np.isnan(rows[-1]["loss"])
+    assert sorted(os.listdir(tmp_path / "run" / "checkpoints")) == ["2"]
+
+
 def test_init_from_starts_from_a_models_parameters(tmp_path, tiny_data_path):
     """``train.init_from``: a fine-tuning start from another run's parameters (and another number of
     points: a PointNet pools them), a fresh optimiser; the run's fingerprint changes only when it is

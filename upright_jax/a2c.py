@@ -23,7 +23,8 @@ import numpy as np
 import optax
 
 from . import env as E
-from .networks import decode_direction, make_network
+from .encode_once import DirectionActorCritic, VNActorCritic
+from .networks import (ActorCritic, BaseNet, DirectionEnsemble, DirectionNet, decode_direction, direction_grid)
 
 
 class TrainState(NamedTuple):
@@ -59,6 +60,68 @@ class Transition(NamedTuple):
     stopped: jax.Array  # (B,) this step was a stop
     up: jax.Array  # (B, 3) the auxiliary head's up estimate in the observed frame
     up_target: jax.Array  # (B, 3) the true up in the observed frame, R_tᵀ u_true
+
+
+def _nested(a) -> tuple:
+    """An array as nested tuples of floats (a hashable module field)."""
+    a = np.asarray(a, np.float64)
+    return tuple(_nested(x) for x in a) if a.ndim > 1 else tuple(float(x) for x in a)
+
+
+def make_network(model_cfg: dict, num_actions: int, moves=None):
+    """The network (``networks``, ``encode_once``) of ``model_cfg`` (``configs/base.py``'s ``model``).  ``moves`` (A-1, 3, 3): the
+    action set's rotations, which the direction agent (``encoder_type = "direction"``) reads."""
+    kind = model_cfg["kind"]
+    if float(model_cfg.get("dropout", 0.0)) > 0 and kind != "direction":
+        raise ValueError(f"model.dropout is for the direction classifier (model.kind = 'direction'), not {kind!r}")
+    common = dict(encoder=tuple(model_cfg["encoder"]), fc=tuple(model_cfg["fc"]), norm=model_cfg["norm"],
+                  sparse_grad=bool(model_cfg.get("sparse_grad", True)))
+    common["local_scales"] = tuple(float(x) for x in model_cfg.get("local_scales") or ())
+    common["edge"] = tuple(int(x) for x in model_cfg.get("edge") or ())
+    common["edge_k"] = int(model_cfg.get("edge_k", 16))
+    encoder_type = model_cfg.get("encoder_type", "pointnet")
+    if encoder_type not in ("pointnet", "vn", "frame", "direction"):
+        raise ValueError(f"unknown model.encoder_type {encoder_type!r}; expected 'pointnet', 'vn', 'frame' "
+                         "or 'direction'")
+    if encoder_type == "direction":
+        if kind != "actor_critic":
+            raise ValueError(f"model.encoder_type = 'direction' is for the agent (model.kind = 'actor_critic'), "
+                             f"not {kind!r}")
+        if moves is None:
+            raise ValueError("model.encoder_type = 'direction' reads the action set: make_network needs moves")
+        if common["edge"]:
+            raise ValueError("model.encoder_type = 'direction' has no EdgeConv (model.edge must be [])")
+        return DirectionActorCritic(num_actions=num_actions, moves=_nested(moves), encoder=common["encoder"],
+                                    fc=common["fc"], head_fc=tuple(model_cfg.get("head_fc", (128,))),
+                                    lstm=int(model_cfg["lstm"]), norm=common["norm"],
+                                    pool=model_cfg.get("pool", "max_mean"), local_scales=common["local_scales"],
+                                    directions=int(model_cfg.get("directions", 3)))
+    if encoder_type in ("vn", "frame"):
+        if kind != "actor_critic":
+            raise ValueError(f"model.encoder_type = {encoder_type!r} is for the agent (model.kind = 'actor_critic'), "
+                             f"not {kind!r}")
+        if common["edge"]:
+            raise ValueError(f"model.encoder_type = {encoder_type!r} has no EdgeConv (model.edge must be [])")
+        return VNActorCritic(num_actions=num_actions, encoder=common["encoder"], fc=common["fc"],
+                             lstm=int(model_cfg["lstm"]), norm=common["norm"],
+                             axis_head=bool(model_cfg.get("axis_head", False)),
+                             local_scales=common["local_scales"], pool=model_cfg.get("vn_pool", "max"),
+                             encoder_type=encoder_type, frame_vectors=int(model_cfg.get("frame_vectors", 32)))
+    if kind == "actor_critic":
+        return ActorCritic(num_actions=num_actions, lstm=int(model_cfg["lstm"]),
+                           remat=bool(model_cfg.get("remat", False)),
+                           axis_head=bool(model_cfg.get("axis_head", False)), **common)
+    if kind == "basenet":
+        return BaseNet(**common)
+    if kind == "direction" and model_cfg.get("members"):
+        members = model_cfg["members"]
+        nets = tuple(make_network({**model_cfg, "local_scales": [], "edge": [], **{k: v for k, v in m.items() if k != "n_points"}, "members": []},
+                                  num_actions) for m in members)
+        return DirectionEnsemble(members=nets, n_points=tuple(int(m["n_points"]) for m in members))
+    if kind == "direction":
+        return DirectionNet(num_directions=len(direction_grid(model_cfg.get("directions", 3))),
+                            pool=model_cfg.get("pool", "max"), dropout=float(model_cfg.get("dropout", 0.0)), **common)
+    raise ValueError(f"unknown model.kind {kind!r}; expected 'actor_critic', 'basenet' or 'direction'")
 
 
 def env_params_from(config: dict) -> E.EnvParams:
@@ -259,8 +322,8 @@ def rollout(network, params, env_params: E.EnvParams, key: chex.PRNGKey, obs, st
 
 
 def encode_once_policy(network, params, state: E.EnvState, feats=None):
-    """For an encode-once network (``network.encode_once``: ``networks.VNActorCritic``,
-    ``networks.DirectionActorCritic``): the features of the batch's input clouds ``state.points``
+    """For an encode-once network (``network.encode_once``: ``encode_once.VNActorCritic``,
+    ``encode_once.DirectionActorCritic``): the features of the batch's input clouds ``state.points``
     (B, N, 3), computed here once (or ``feats``, computed by the caller), and
     ``policy(lstm, s) -> (lstm, logits, value, up)`` that turns them by each state's rotation
     ``s.rot`` (the observed cloud is ``P R``) instead of encoding the observed cloud; the gradient
@@ -494,7 +557,7 @@ turn_toward = E.turn_toward  # the rotation helper lives with the other rotation
 
 
 def direction_encoding_loss(config: dict, network, env_params: E.EnvParams):
-    """For the direction agent (``networks.DirectionActorCritic``), ``f(params, key, points, up) ->
+    """For the direction agent (``encode_once.DirectionActorCritic``), ``f(params, key, points, up) ->
     (feats, ce)``: the encoding of the episodes' start clouds ``points`` (B, N, 3) as training sees
     them (one random sign flip each, the frame turned by up to ``direction.jitter_deg``) and the
     direction classifier's cross-entropy on it against the true ``up`` (B, 3) (``direction_targets``,

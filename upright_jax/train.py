@@ -288,6 +288,13 @@ def train(config: dict, workdir: str, resume: bool = False, progress: bool = Tru
                 if primary:
                     with open(metrics_path, "a") as f:
                         f.write(json.dumps(row) + "\n")
+                if not np.isfinite(mean.get("loss", 0.0)):  # before any save of these parameters
+                    kept = ckpt.latest_step()
+                    raise RunError(f"{workdir}: the loss is {mean['loss']} at update {step} (the mean over updates "
+                                   f"{step - len(ms) + 1}-{step}); training stopped, "
+                                   + (f"the last checkpoint (update {kept}) is kept" if kept is not None
+                                      else "no checkpoint was saved")
+                                   + ". Lower train.lr or look at the data; metrics.jsonl holds the row.")
                 post = {"phase": phase, "env_steps/s": f"{rate * steps_per_update(step - 1):.0f}"}
                 if "reward" in mean:
                     post["reward"] = f"{mean['reward']:.2f}"
