@@ -24,7 +24,8 @@ import optax
 
 from . import env as E
 from .encode_once import DirectionActorCritic, VNActorCritic
-from .networks import (ActorCritic, BaseNet, DirectionEnsemble, DirectionNet, decode_direction, direction_grid)
+from .networks import (SIGN_VECTORS, ActorCritic, BaseNet, DirectionEnsemble, DirectionNet, decode_direction,
+                       direction_grid)
 
 
 class TrainState(NamedTuple):
@@ -69,8 +70,9 @@ def _nested(a) -> tuple:
 
 
 def make_network(model_cfg: dict, num_actions: int, moves=None):
-    """The network (``networks``, ``encode_once``) of ``model_cfg`` (``configs/base.py``'s ``model``).  ``moves`` (A-1, 3, 3): the
-    action set's rotations, which the direction agent (``encoder_type = "direction"``) reads."""
+    """The network (``networks``, ``encode_once``) of ``model_cfg`` (``configs/base.py``'s ``model``).
+    ``moves`` (A-1, 3, 3): the action set's rotations, which the direction agent
+    (``encoder_type = "direction"``) reads."""
     kind = model_cfg["kind"]
     if float(model_cfg.get("dropout", 0.0)) > 0 and kind != "direction":
         raise ValueError(f"model.dropout is for the direction classifier (model.kind = 'direction'), not {kind!r}")
@@ -563,8 +565,6 @@ def direction_encoding_loss(config: dict, network, env_params: E.EnvParams):
     direction classifier's cross-entropy on it against the true ``up`` (B, 3) (``direction_targets``,
     ``direction.tau_deg`` wide), as ``make_direction_trainer`` trains the classifier.  None for
     any other network."""
-    from .networks import direction_grid
-
     if not getattr(network, "direction_encoder", False):
         return None
     if env_params.step_moves is not None:
@@ -574,8 +574,6 @@ def direction_encoding_loss(config: dict, network, env_params: E.EnvParams):
     dc = config["direction"]
     grid = jnp.asarray(direction_grid(int(config["model"].get("directions", 3))))
     tau, jitter = float(dc["tau_deg"]), float(dc["jitter_deg"])
-    from .networks import SIGN_VECTORS
-
     # mirror images too (8 flips), or the four proper flips only (the eigen solver's signs)
     signs_of = jnp.arange(8) if dc["reflect"] else jnp.asarray(np.flatnonzero(np.prod(SIGN_VECTORS, axis=1) > 0))
 
