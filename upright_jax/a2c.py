@@ -650,8 +650,6 @@ def make_direction_trainer(config: dict, axis_name: str | None = None):
     rotates it (``env.rotations``), seen in its principal frame (``env.start = "pca"``, one of four
     sign variants), turned by up to ``direction.jitter_deg`` and mirrored along random axes
     (``direction.reflect``); the loss is the cross-entropy against ``direction_targets``."""
-    from .networks import SIGN_VECTORS, direction_grid
-
     env_params = env_params_from(config)
     if env_params.start != "pca":
         raise ValueError("model.kind = 'direction' needs env.start = 'pca' (it scores directions in the principal frame)")

@@ -17,7 +17,7 @@ import numpy as np
 
 from .env import SIGN_FLIPS, pca_frame
 from .networks import (SIGN_VECTORS, DirectionNet, FCStack, PointNetEncoder, argmax_points, decode_direction,
-                       direction_grid, direction_sign_perms)
+                       direction_grid, direction_sign_perms, sign_averaged_logp)
 
 # ----------------------------------------------------------------------------- Vector Neurons
 
@@ -344,22 +344,19 @@ class DirectionActorCritic(nn.Module):
         ``jitter`` (B, 3, 3): rotations F is turned by before the cloud is read (training)."""
         chex.assert_rank(points, 3)
         chex.assert_type(points, jnp.float32)
-        b, n, _ = points.shape
+        b = points.shape[0]
         frame = jax.vmap(pca_frame)(points)
         if jitter is not None:
             chex.assert_shape(jitter, (b, 3, 3))
             frame = jnp.einsum("bij,bjk->bik", frame, jitter)
         canon = jnp.einsum("bnj,bjk->bnk", points, frame)
         grid = direction_grid(self.directions)
-        sv, perms = jnp.asarray(SIGN_VECTORS), jnp.asarray(direction_sign_perms(grid))
         if signs is None:
-            logits = self.classifier((canon[None] * sv[:, None, None]).reshape(8 * b, n, 3))
-            p = jax.nn.softmax(logits.reshape(8, b, -1), axis=-1)
-            # p_s[j] scores s⊙g_j in frame F; g_i is s⊙g_perm[s, i] (s⊙s = 1)
-            logp = jnp.log(jnp.take_along_axis(p, perms[:, None, :], axis=-1).mean(0) + 1e-30)
-        else:
+            logp = sign_averaged_logp(self.classifier, canon, grid)
+        else:  # the one flip s of each cloud, mapped back onto the grid as sign_averaged_logp maps each
             chex.assert_shape(signs, (b,))
-            logp_s = jax.nn.log_softmax(self.classifier(canon * sv[signs][:, None, :]), axis=-1)
+            perms = jnp.asarray(direction_sign_perms(grid))
+            logp_s = jax.nn.log_softmax(self.classifier(canon * jnp.asarray(SIGN_VECTORS)[signs][:, None, :]), axis=-1)
             logp = jnp.take_along_axis(logp_s, perms[signs], axis=-1)
         chex.assert_shape(logp, (b, len(grid)))
         return frame, logp

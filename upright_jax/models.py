@@ -449,7 +449,7 @@ def direction_distribution(network, params, settings: dict, points: jax.Array, f
     the log-probability that up is ``rot0[m] @ grid[d]`` in the input frame.  With
     ``settings["symmetrize"]`` the frame's eight sign flips are scored and their distributions
     averaged (mapped back onto the grid), so it does not depend on the principal axes' signs."""
-    from .networks import SIGN_VECTORS, direction_grid, direction_sign_perms
+    from .networks import direction_grid, sign_averaged_logp
 
     m, n, _ = points.shape
     chex.assert_shape(flips, (m, 3, 3))
@@ -458,12 +458,7 @@ def direction_distribution(network, params, settings: dict, points: jax.Array, f
     rot0 = jnp.einsum("mij,mjk->mik", jax.vmap(E.pca_frame)(points), flips)
     obs = jnp.einsum("mni,mij->mnj", points, rot0)
     if settings.get("symmetrize", True):
-        signs, perms = jnp.asarray(SIGN_VECTORS), jnp.asarray(direction_sign_perms(grid_np))
-        logits = network.apply(params, (obs[None] * signs[:, None, None]).reshape(8 * m, n, 3))
-        p = jax.nn.softmax(logits.reshape(8, m, -1), axis=-1)
-        # p_s[j] scores s⊙d_j in the unflipped frame; s⊙s = 1, so d_i gets p_s[perm[s, i]]
-        p = jnp.take_along_axis(p, perms[:, None, :], axis=-1).mean(0)
-        logp = jnp.log(p + 1e-30)
+        logp = sign_averaged_logp(lambda x: network.apply(params, x), obs, grid_np)
     else:
         logp = jax.nn.log_softmax(network.apply(params, obs), axis=-1)
     return rot0, logp, grid

@@ -413,6 +413,19 @@ def direction_sign_perms(grid: np.ndarray) -> np.ndarray:
 SIGN_VECTORS = np.array([[a, b, c] for a in (1, -1) for b in (1, -1) for c in (1, -1)], np.float32)
 
 
+def sign_averaged_logp(score, canon: jax.Array, grid: np.ndarray) -> jax.Array:
+    """(B, D) log-probabilities over ``grid`` (D, 3) in the frame of the clouds ``canon`` (B, N, 3),
+    averaged over the frame's eight sign flips: ``score`` (a ``(B', N, 3) → (B', D)`` logits
+    function, the direction classifier) reads each flipped cloud ``s⊙canon``, and each flip's
+    distribution is mapped back onto the grid before the mean, so the answer does not depend on the
+    principal axes' signs."""
+    b, n, _ = canon.shape
+    signs, perms = jnp.asarray(SIGN_VECTORS), jnp.asarray(direction_sign_perms(grid))
+    p = jax.nn.softmax(score((canon[None] * signs[:, None, None]).reshape(8 * b, n, 3)).reshape(8, b, -1), axis=-1)
+    # p_s[j] scores s⊙g_j in the unflipped frame; s⊙s = 1, so g_i gets p_s[perm[s, i]]
+    return jnp.log(jnp.take_along_axis(p, perms[:, None, :], axis=-1).mean(0) + 1e-30)
+
+
 def decode_direction(logp: jax.Array, grid: jax.Array, radius_deg: float = 20.0) -> jax.Array:
     """(B, D) log-probabilities over ``grid`` (D, 3) → (B, 3) unit up vectors: the most probable
     direction, refined by the probability-weighted mean of the directions within ``radius_deg`` of
