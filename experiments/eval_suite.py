@@ -60,6 +60,8 @@ def main(argv=None):
     ap.add_argument("--tta-resample", action="store_true",
                     help="TTA copies are other draws of the model's points from each stored cloud (as the orient tool "
                          "samples a mesh K times), not copies of the same points (eval.make_batch_eval(resample=))")
+    ap.add_argument("--points", type=int, nargs="+", default=[0],
+                    help="points per sample (and per TTA copy); several run each; default 0: what the model trained on")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--per-category", action="store_true")
     ap.add_argument("--json", default=None)
@@ -94,23 +96,25 @@ def main(argv=None):
         ds, split = dataset_for(item, config)
         rots = ["as scanned"] if ds.prerotated else args.rotations
         for rot in rots:
-            for tta, coarse in [(t, c) for t in args.tta for c in args.coarse]:
-                ck = ("none" if ds.prerotated else rot, tta, coarse)
+            for tta, coarse, npts in [(t, c, n) for t in args.tta for c in args.coarse for n in args.points]:
+                ck = ("none" if ds.prerotated else rot, tta, coarse, npts)
                 if ck not in runs:  # one compiled function per setting (and per cloud size)
                     model = from_config(config, network, env_params, coarse or "none").replace(rotations=ck[0])
-                    runs[ck] = make_batch_eval(model, tta=tta, with_points=args.baselines, resample=args.tta_resample)
+                    runs[ck] = make_batch_eval(model, n_points=npts or None, tta=tta, with_points=args.baselines,
+                                               resample=args.tta_resample)
                 run = runs[ck]
                 errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
                 rep = report(errors, ds.category, ds.category_names)
-                rep.update(on=item, rotations=rot, split=split, data=ds.source, tta=tta, coarse=coarse)
+                npts = npts or int(config["env"]["n_points"])
+                rep.update(on=item, rotations=rot, split=split, data=ds.source, tta=tta, coarse=coarse, n_points=npts)
                 if args.baselines:
                     rep["baselines"].update({k: summarize(errors[k]) for k in PCA_BASELINES})
-                    if (item, rot) not in stable:  # the same samples for every TTA setting
-                        stable[(item, rot)] = stable_pose_errors(errors["points"], errors["up_true"])
-                    rep["baselines"]["stable_pose"] = summarize(stable[(item, rot)])
+                    if (item, rot, npts) not in stable:  # the same samples for every TTA setting
+                        stable[(item, rot, npts)] = stable_pose_errors(errors["points"], errors["up_true"])
+                    rep["baselines"]["stable_pose"] = summarize(stable[(item, rot, npts)])
                 results.append(rep)
                 b = rep["baselines"]
-                rlabel = rot + ("" if coarse == "none" else f"+{coarse}")
+                rlabel = rot + ("" if coarse == "none" else f"+{coarse}") + ("" if args.points == [0] else f", {npts} points")
                 print(f"{item:<28}{rlabel:<18}{tta:>4}{rep['n']:>6}   {fmt(rep):<24}{fmt(b['identity']):<24}"
                       f"{fmt(b['oracle']):<24}{rep['mean_err_deg']:.1f}/{rep['median_err_deg']:.1f}", flush=True)
                 pca = f" {fmt(b[args.pca_variant])} | {fmt(b['stable_pose'])} |" if args.baselines else ""

@@ -360,6 +360,37 @@ python experiments/eval_suite.py --checkpoint runs/orient_compose_ctrl_final --o
   --per-category --md results/heldout_tta4_ft2.md --json results/heldout_tta4_ft2.json
 python experiments/orient_files.py --checkpoint runs/orient_compose_ctrl_final --rotations sphere \
   --collections sh3d flightgear sh3d_default --skip-speed --out results/orient_files_sphere_ft2
+# the agent with encode-once encoders (issue 33): Vector Neurons, a PointNet on the principal frame, the direction
+# classifier's distribution; each on the procedural test split, then partial scans and real test splits
+for c in quick_vn quick_frame quick_direction_agent; do
+  python -m upright_jax.train --config configs/$c.py --workdir runs/$c --no-progress
+  python -m upright_jax.eval --checkpoint runs/$c --split test --json results/${c}_test.json
+done
+for c in quick_frame quick_direction_agent; do
+  python experiments/eval_suite.py --checkpoint runs/$c --on procedural:test procedural_partial:test sh3d:test flightgear:test \
+    --rotations hemisphere sphere --json results/encode_once_suite_$c.json --md results/encode_once_suite_$c.md
+done
+# the direction agent on the shipped hemisphere agent's data (assets/models/orient_tilted), for the real test splits
+python -m upright_jax.train --config configs/orient_tilted_direction.py --workdir runs/orient_tilted_direction --no-progress
+python experiments/eval_suite.py --checkpoint runs/orient_tilted_direction --on procedural:test procedural_partial:test sh3d:test flightgear:test \
+  --rotations hemisphere sphere --json results/encode_once_suite_orient_tilted_direction.json --md results/encode_once_suite_orient_tilted_direction.md
+# where the direction agent loses its 5° points: its own classifier, or the 4° walk toward it; four variants of its
+# recipe beside it (a finer grid with sharper targets; 512 points; 512 points at half the batch or half the width)
+Q="python -m upright_jax.train --config configs/quick_direction_agent.py --no-progress"
+$Q --workdir runs/probe33/g5t6 -o model.directions=5 -o direction.tau_deg=6
+$Q --workdir runs/probe33/p512 -o env.n_points=512
+$Q --workdir runs/probe33/p512b32 -o env.n_points=512 -o train.num_envs=32 -o oracle.pretrain_batch=256 \
+  -o train.num_updates=1800 -o oracle.pretrain_updates=900 -o eval.every=300 -o checkpoint.every=300
+$Q --workdir runs/probe33/p512w256 -o env.n_points=512 -o "model.encoder=[64, 128, 256]" -o train.num_updates=1600 \
+  -o oracle.pretrain_updates=800 -o eval.every=400 -o checkpoint.every=400
+R="reference=runs/quick_direction_agent grid602_tau6=runs/probe33/g5t6 points512=runs/probe33/p512 points512_batch32=runs/probe33/p512b32 points512_width256=runs/probe33/p512w256"
+python experiments/agent_ceiling.py --checkpoint $R
+python experiments/agent_ceiling.py --checkpoint $R --points 1024 --out results/agent_ceiling_1024
+# the shipped model at the orient tool's TTA 4 with 1,024 points a copy instead of its 256 (issue 31)
+python experiments/eval_suite.py --checkpoint assets/models/orient --on megaglest_unique:all sh3d_default:all flightgear:all \
+  warzone_unique:all kicad_unique:all sh3d:test zeroad:test megaglest_partial_unique:all sh3d_default_partial:all \
+  warzone_partial_unique:all --rotations sphere --tta 4 --tta-resample --points 256 1024 \
+  --md results/points_heldout.md --json results/points_heldout.json
 # the README's main job, timed from a fresh library cache (issue 30)
 python experiments/main_job.py
 # grasp-and-place with the Franka Panda arm (issue 34; about 20 minutes on 2 cores)

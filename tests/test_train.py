@@ -309,6 +309,15 @@ def test_commands_end_to_end(tmp_path, tiny_data_path):
                                       "pca_greatest_more", "pca_greatest_fewer"}
     assert rep2["baselines"]["identity"] == rep["baselines"]["identity"]
     assert all(rep2["baselines"][k]["n"] == 40 for k in rep2["baselines"])
+    # more points per sample than it trained on (--points): recorded, the same samples' rotations
+    out3 = str(tmp_path / "eval3.json")
+    trained = json.load(open(os.path.join(wd, "config.json")))["env"]["n_points"]
+    assert rep["n_points"] == trained
+    assert eval_main(["--checkpoint", wd, "--split", "all", "--json", out3, "--points", str(2 * trained)]) == 0
+    rep3 = json.load(open(out3))
+    assert rep3["n_points"] == 2 * trained and rep3["n"] == 40
+    assert rep3["baselines"]["identity"] == rep["baselines"]["identity"]  # same rotations, whatever the points
+    assert eval_main(["--checkpoint", wd, "--split", "all", "--points", "-1"]) == 2
 
 
 def _shown(r):

@@ -291,6 +291,9 @@ def main(argv=None) -> int:
     p.add_argument("--rotations", default=None, choices=list(E.ROTATION_SAMPLERS),
                    help="rotation sampler (default: the training config's)")
     p.add_argument("--tta", type=int, default=1, help="test-time augmentation: K spins about z")
+    p.add_argument("--points", type=int, default=0,
+                   help="points drawn per sample (default 0: as many as the model trained on); more than the "
+                        "stored clouds hold repeats points")
     p.add_argument("--coarse", default=None, choices=list(COARSE_MODES),
                    help="start from the auxiliary up head's one-shot guess (head), or that guess snapped to "
                         "the nearest principal axis (snap), then let the agent refine it")
@@ -322,7 +325,9 @@ def main(argv=None) -> int:
             ds = ds.subset(np.arange(len(ds)) < args.max_samples)
         rotations = "none" if ds.prerotated else (args.rotations or config["env"]["rotations"])
         model = from_config(config, network, env_params, args.coarse).replace(rotations=rotations)
-        run = make_batch_eval(model, tta=args.tta, with_points=args.baselines)
+        if args.points < 0:
+            raise ValueError(f"--points must be positive (0: the model's own), got {args.points}")
+        run = make_batch_eval(model, n_points=args.points or None, tta=args.tta, with_points=args.baselines)
         errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
     except (CheckpointError, DatasetError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -336,8 +341,8 @@ def main(argv=None) -> int:
             rep["baselines"][name] = summarize(errors[name])
         rep["baselines"]["stable_pose"] = summarize(stable_pose_errors(errors["points"], errors["up_true"]))
     rep.update(checkpoint=ckpt_dir, data=ds.source, split=args.split, rotations=rotations,
-               tta=args.tta, coarse=model.coarse, seed=args.seed, trained_on=trained_on)
-    title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, "
+               tta=args.tta, n_points=int(args.points or model.n_points), coarse=model.coarse, seed=args.seed, trained_on=trained_on)
+    title = (f"{ds.source} [{args.split}], rotations={rotations}, tta={args.tta}, points={rep['n_points']}, "
              f"model trained on {trained_on} ({config['name']})")
     print(format_table(rep, title, KIND_LABELS[config["model"]["kind"]]))
     if args.misses:

@@ -1,0 +1,158 @@
+"""Where the direction agent loses its 5° points: its own classifier, or the walk of 4° moves.
+
+The direction agent (``model.encoder_type = "direction"``, ``encode_once.DirectionActorCritic``)
+encodes each cloud once as its classifier's distribution over up directions and then moves ±4°
+about x or y, or stops.  On the same samples as ``python -m upright_jax.eval`` (``eval.draw_sample``,
+seed 0), this script puts beside the agent:
+
+* **its classifier alone**: the distribution's refined mode above the start's horizon (the
+  ``upper mode`` its heads read), as an answer by itself, with no moves;
+* **the walk toward that mode**: the greedy oracle of the same action set (20 × 4°), aimed at the
+  classifier's mode instead of the true up; what a perfect policy on the agent's own encoding does;
+* **the walk toward the true up**: the greedy oracle itself;
+* do nothing.
+
+So the gap between the agent and the walk toward its mode is the policy's; the gap between that
+walk and the oracle is the classifier's, made larger by the moves' 4° grid: a walk ends within
+about 3° of its target, so it ends within 5° of the truth only when the mode is within about 3°.
+
+    python experiments/agent_ceiling.py --checkpoint reference=runs/quick_direction_agent [label=run ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import sys
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [REPO, os.path.dirname(os.path.abspath(__file__))]
+
+THRESHOLDS = (15.0, 10.0, 5.0, 3.0)
+COLUMNS = (("identity", "do nothing"), ("agent", "the agent"), ("mode", "its classifier alone (upper mode)"),
+           ("walk_mode", "the 4° walk toward that mode"), ("oracle", "the 4° walk toward the true up"))
+
+
+def make_run(config: dict, network, env_params, n_points: int = 0):
+    """A jitted ``(params, points, up, keys) -> errors`` of the columns, for ``eval.evaluate_errors``."""
+    import jax
+    import jax.numpy as jnp
+
+    from upright_jax import env as E
+    from upright_jax.eval import draw_sample
+    from upright_jax.models import from_config
+    from upright_jax.networks import decode_direction, direction_grid
+
+    agent = from_config(config, network, env_params).replace(rotations=config["env"]["rotations"])
+    env_params = agent.env_params
+    grid = jnp.asarray(direction_grid(int(config["model"]["directions"])))
+    draw = functools.partial(draw_sample, env_params=env_params, n_points=int(n_points or config["env"]["n_points"]))
+    walk_params = env_params.replace(start="identity")
+
+    def walk(points, target):
+        return E.rollout_oracle(E.init_state(points, target), walk_params).up_pred
+
+    @jax.jit
+    def run(params, pts, up, keys):
+        _, st = jax.vmap(draw)(keys, pts, up)
+        frame, logp = network.apply(params, st.points, method="encode")  # the 8-flip average
+        above = jnp.einsum("bij,dj->bdi", frame, grid)[..., 2] >= 0.0  # the start's upper half
+        lp = jnp.where(above, logp, -jnp.inf)
+        lp = lp - jax.scipy.special.logsumexp(lp, axis=-1, keepdims=True)
+        mode = jnp.einsum("bij,bj->bi", frame, decode_direction(lp, grid))
+        got = agent.orient(params, st.points[:, None])["up"]
+        return {"identity": E.angle_deg(jnp.broadcast_to(E.Z, st.up_true.shape), st.up_true),
+                "agent": E.angle_deg(got, st.up_true), "mode": E.angle_deg(mode, st.up_true),
+                "walk_mode": E.angle_deg(jax.vmap(walk)(st.points, mode), st.up_true),
+                "oracle": E.angle_deg(jax.vmap(walk)(st.points, st.up_true), st.up_true)}
+
+    return run
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--checkpoint", nargs="+", default=None,
+                   help="LABEL=RUN of direction agents (default reference=runs/quick_direction_agent)")
+    p.add_argument("--which", default="best", choices=["best", "latest"])
+    p.add_argument("--split", default="test")
+    p.add_argument("--points", type=int, default=0,
+                   help="points per evaluation sample (default: what each run trained on)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--out", default=None, help="results prefix (default results/agent_ceiling; --smoke: a temporary folder)")
+    import paper_common as C
+
+    p.add_argument("--smoke", action="store_true", help=C.SMOKE_HELP)
+    args = p.parse_args(argv)
+    out = args.out or os.path.join(C.smoke_out("agent_ceiling") if args.smoke else os.path.join(REPO, "results"),
+                                   "agent_ceiling")
+    if args.smoke and not args.checkpoint:  # a tiny direction agent, a few updates on the tiny library
+        run = C.run_training("tiny", ["model.encoder_type=direction", "model.encoder=[8, 16]", "model.fc=[16]",
+                                      "model.head_fc=[8]", "model.directions=2", "model.local_scales=[0.3]",
+                                      "oracle.pretrain_updates=2", "oracle.pretrain_batch=8",
+                                      "oracle.pretrain_views=4", "train.num_updates=4",
+                                      f"data.source={C.smoke_data()}"],
+                             os.path.join(os.path.dirname(out), "runs", "tiny_direction_agent"), progress=False)
+        args.checkpoint = [f"tiny={run['workdir']}"]
+    args.checkpoint = args.checkpoint or [f"reference={os.path.join(REPO, 'runs', 'quick_direction_agent')}"]
+
+    import numpy as np
+
+    from upright_jax.checkpoint import CheckpointError
+    from upright_jax.data.sources import load_mixture, make_pool
+    from upright_jax.eval import evaluate_errors, load_model
+
+    t0 = time.time()
+    rows = []
+    for item in args.checkpoint:
+        label, _, path = item.rpartition("=")
+        label = label or os.path.basename(path.rstrip("/"))
+        try:
+            config, network, env_params, params, ck = load_model(path, args.which)
+        except CheckpointError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        if config["model"].get("encoder_type") != "direction":
+            print(f"error: {path}: not a direction agent (model.encoder_type = "
+                  f"{config['model'].get('encoder_type')!r}; expected 'direction')", file=sys.stderr)
+            return 2
+        ds = make_pool(*load_mixture(config["data"]), args.split).dataset
+        run = make_run(config, network, env_params, args.points)
+        err = evaluate_errors(run, params, ds.points, ds.up, args.seed, min(args.batch, len(ds)))
+        n = len(ds)
+        res = {}
+        for key, _ in COLUMNS:
+            acc = {f"acc{int(t)}": float((err[key] <= t).mean()) for t in THRESHOLDS}
+            res[key] = {**acc, "median_deg": float(np.median(err[key])),
+                        "ci95_acc15": list(C.wilson(acc["acc15"], n)), "ci95_acc5": list(C.wilson(acc["acc5"], n))}
+        rows.append({"label": label, "checkpoint": ck, "config": config["name"], "n": n, "data": ds.source,
+                     "points": int(args.points or config["env"]["n_points"]),
+                     "split": args.split, "rotations": config["env"]["rotations"], "results": res})
+        print(label, n, " ".join(f"{k} {res[k]['acc15']:.3f}/{res[k]['acc5']:.3f}" for k, _ in COLUMNS), flush=True)
+
+    lines = [C.header(f"the direction agent beside its own classifier and the 4° walks; split {args.split}, "
+                      f"seed {args.seed}; within 15° / 10° / 5° / 3°, 95 % Wilson intervals of 15° and 5°"), ""]
+    lines += ["| run | tested on | n | " + " | ".join(name for _, name in COLUMNS) + " |",
+              "|---|---|---|" + "---|" * len(COLUMNS)]
+    for r in rows:
+        cells = []
+        for key, _ in COLUMNS:
+            s = r["results"][key]
+            lo15, hi15 = s["ci95_acc15"]
+            lo5, hi5 = s["ci95_acc5"]
+            cells.append(f"{s['acc15']:.3f} [{lo15:.2f}, {hi15:.2f}] / {s['acc10']:.3f} / {s['acc5']:.3f} "
+                         f"[{lo5:.2f}, {hi5:.2f}] / {s['acc3']:.3f}")
+        lines.append(f"| {r['label']} (`{r['config']}`, {r['points']} points) | {r['data']} [{r['split']}], "
+                     f"{r['rotations']} | {r['n']} | "
+                     + " | ".join(cells) + " |")
+    cmd = C.command_line(__file__, argv)
+    lines += ["", f"`{cmd}` ({time.time() - t0:.0f} s)"]
+    C.write_outputs(os.path.dirname(out), os.path.basename(out), lines, {"rows": rows}, command=cmd)
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
