@@ -70,6 +70,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.on is None and not args.smoke:
         ap.error("the following arguments are required: --on")
+    if any(n < 0 for n in args.points):
+        ap.error(f"--points must be positive (0: the model's own), got {args.points}")
     if args.smoke:  # the shipped model on the tiny library; the tables to a temporary folder unless given
         args.on = args.on or [f"{C.smoke_data()}:all"]
         if not (args.json or args.md):
