@@ -42,8 +42,8 @@ def make_run(config: dict, network, env_params, n_points: int = 0):
 
     from upright_jax import env as E
     from upright_jax.eval import draw_sample
-    from upright_jax.models import from_config
-    from upright_jax.networks import decode_direction, direction_grid
+    from upright_jax.models import free_answers, from_config
+    from upright_jax.networks import direction_grid
 
     agent = from_config(config, network, env_params).replace(rotations=config["env"]["rotations"])
     env_params = agent.env_params
@@ -58,10 +58,7 @@ def make_run(config: dict, network, env_params, n_points: int = 0):
     def run(params, pts, up, keys):
         _, st = jax.vmap(draw)(keys, pts, up)
         frame, logp = network.apply(params, st.points, method="encode")  # the 8-flip average
-        above = jnp.einsum("bij,dj->bdi", frame, grid)[..., 2] >= 0.0  # the start's upper half
-        lp = jnp.where(above, logp, -jnp.inf)
-        lp = lp - jax.scipy.special.logsumexp(lp, axis=-1, keepdims=True)
-        mode = jnp.einsum("bij,bj->bi", frame, decode_direction(lp, grid))
+        mode, _ = free_answers(frame, logp, grid, upper=True)  # the refined mode above the start's horizon
         got = agent.orient(params, st.points[:, None])["up"]
         return {"identity": E.angle_deg(jnp.broadcast_to(E.Z, st.up_true.shape), st.up_true),
                 "agent": E.angle_deg(got, st.up_true), "mode": E.angle_deg(mode, st.up_true),
