@@ -19,6 +19,7 @@ import datetime
 import os
 import pickle
 import platform
+import shlex
 import subprocess
 import sys
 import time
@@ -152,7 +153,7 @@ def main(argv=None) -> int:
               + ", ".join(f"{s} {v:.3f}" for s, v in row["alone"].items()) + "; without "
               + ", ".join(f"{s} {v:.3f}" for s, v in row["without"].items()), flush=True)
     took = time.time() - t0
-    cmd = "python " + " ".join([os.path.relpath(sys.argv[0])] + sys.argv[1:])
+    cmd = "python " + shlex.join([os.path.relpath(sys.argv[0])] + sys.argv[1:])
     target = {"complete": 0.97, "partial": 0.93}
     head = (f"{datetime.date.today()}, {platform.machine()} {os.cpu_count()} CPUs (shared with other jobs); each shape "
             f"under its own uniform rotation; candidates: the shipped classifier's {C.N_MODES} modes "

@@ -22,6 +22,7 @@ import glob
 import json
 import os
 import platform
+import shlex
 import sys
 import time
 
@@ -257,7 +258,7 @@ def main(argv=None) -> int:
                              for k in ("model", "shipped_before", "ranker_geometry_only", "candidate_oracle")}
     imp = {f: float(np.mean([d.get(f, 0.0) for d in importances])) for f in C.ALL_FEATURES}
     imp = dict(sorted(imp.items(), key=lambda t: -t[1]))
-    cmd = "python " + " ".join([os.path.relpath(sys.argv[0])] + sys.argv[1:])
+    cmd = "python " + shlex.join([os.path.relpath(sys.argv[0])] + sys.argv[1:])
     took = time.time() - t0
     main_scan = "complete" if "complete" in summary else next(iter(summary))
     rep = {"collections": rows, "mean_acc15": summary[main_scan]["model"]["mean_acc15"],

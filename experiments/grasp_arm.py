@@ -45,6 +45,7 @@ import argparse
 import datetime
 import json
 import os
+import shlex
 import sys
 import threading
 import time
@@ -288,7 +289,7 @@ def main(argv=None) -> int:
 
     # ---- report
     report = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-              "command": "python experiments/grasp_arm.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+              "command": "python experiments/grasp_arm.py " + shlex.join(argv if argv is not None else sys.argv[1:]),
               "model": model_info, "workers": args.workers, "seed": args.seed, "n_seeds": args.n_seeds,
               "arm": {"model": "Franka Panda, gymnasium-robotics " + _version("gymnasium-robotics")
                       + " (kitchen_franka/franka_assets; MIT, the model Apache-2.0)",

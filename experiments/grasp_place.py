@@ -8,7 +8,8 @@ Per object set (10 objects × 7 turns θ = 0, 30, ..., 180 about the vertical: 7
 table of the paper's Table 5 (grasp without / with upright × place without / with upright) for
 the model's up estimate, and the same with the ground-truth up and with the PCA-axis baseline.
 Every case's outcome and failure reason go to ``<out>.json`` and ``<out>.md``; a keyframe strip of
-a few episodes goes to ``--frames``.  See ``upright_jax/grasp/run.py`` for the episode.
+a few episodes goes to ``--frames`` (default ``<out>_frames.png``): the run writes nothing outside
+its ``--out``.  See ``upright_jax/grasp/run.py`` for the episode.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import argparse
 import datetime
 import json
 import os
+import shlex
 import sys
 import time
 
@@ -65,7 +67,7 @@ def build_parser():
     p.add_argument("--sh3d-root", default="auto", help="Sweet Home 3D furniture (for its bottles); '' for none")
     p.add_argument("--out", default=os.path.join(REPO, "results", "grasp_place"),
                    help="results prefix: writes <out>.json and <out>.md")
-    p.add_argument("--frames", default=os.path.join(REPO, "assets", "grasp_frames.png"), help="keyframe strip PNG")
+    p.add_argument("--frames", default=None, help="keyframe strip PNG (default <out>_frames.png, beside the results)")
     p.add_argument("--no-frames", action="store_true", help="skip the keyframe strip")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-progress", action="store_true")
@@ -97,10 +99,12 @@ def main(argv=None) -> int:
 
         args.sets, args.sh3d_root, args.tta, args.no_progress = ["bottles"], "", 1, True
         args.cases = args.cases or 2
-        if args.frames == parser.get_default("frames"):
-            args.no_frames = True  # never the committed assets/grasp_frames.png
+        if args.frames is None:
+            args.no_frames = True  # no keyframe strip unless asked for
         if args.out == parser.get_default("out"):
             args.out = os.path.join(C.smoke_out("grasp_place"), "grasp_place")
+    if args.frames is None:
+        args.frames = args.out + "_frames.png"
     t_start = time.perf_counter()
     progress = not args.no_progress
     ckpt = args.checkpoint or default_checkpoint()
@@ -170,7 +174,7 @@ def main(argv=None) -> int:
 
     # ---- tables and records
     report = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-              "command": "python experiments/grasp_place.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+              "command": "python experiments/grasp_place.py " + shlex.join(argv if argv is not None else sys.argv[1:]),
               "checkpoint": ckpt, "model": model_info, "workers": args.workers,
               "oracle_normals": bool(args.oracle_normals), "n_episodes": len(episodes),
               "success_deg": RN.SUCCESS_DEG, "post_release_steps": RN.POST_RELEASE_STEPS,

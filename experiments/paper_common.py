@@ -276,8 +276,11 @@ def write_outputs(results_dir: str, stem: str, md_lines: list[str], obj: dict, f
 
 
 def command_line(script: str, argv) -> str:
-    """``python experiments/NAME.py ARGS``: the command that reproduces a result."""
-    return " ".join(["python", f"experiments/{os.path.basename(script)}", *(sys.argv[1:] if argv is None else argv)])
+    """``python experiments/NAME.py ARGS``: the command that reproduces a result, each argument
+    quoted where the shell needs it (a label with a space stays one argument)."""
+    import shlex
+
+    return shlex.join(["python", f"experiments/{os.path.basename(script)}", *(sys.argv[1:] if argv is None else argv)])
 
 
 def pyplot():

@@ -384,3 +384,16 @@ def test_yardstick_judges_every_model_on_the_same_sets_and_names_what_it_leaves_
     (tmp_path / "bad.json").write_text("{}")
     assert yardstick.main([str(tmp_path / "bad.json")]) == 2
     assert "bad.json" in capsys.readouterr().err
+
+
+def test_a_recorded_command_keeps_an_argument_with_a_space_whole():
+    """``paper_common.command_line``: the command a result records runs as it ran: an argument
+    holding a space (a label) is quoted, and plain arguments are written as they are."""
+    import shlex
+
+    import paper_common as C
+
+    argv = ["--checkpoint", "my run=runs/a b", "--points", "1024"]
+    cmd = C.command_line("/somewhere/experiments/agent_ceiling.py", argv)
+    assert shlex.split(cmd) == ["python", "experiments/agent_ceiling.py", *argv]
+    assert C.command_line("x/eval_suite.py", ["--on", "sh3d:test"]) == "python experiments/eval_suite.py --on sh3d:test"

@@ -42,6 +42,24 @@ def test_gripper_spec_matches_the_mjcf(spec):
     assert spec.keypoints(0.05).shape == (24, 3)
 
 
+def test_every_category_is_scaled_to_fit_the_gripper_across_its_grasp_axis(spec):
+    """``scene.fit_scale``: whatever the category, the extent the gripper closes across once the
+    object lies on its side ends within the opening less the approach clearance on both sides, so
+    every object of the experiments has a grasp (a lamp's shade too: a 23 cm shade over a hidden
+    stem once left the real lamps with none); the longest extent is capped as well."""
+    room = spec.max_opening - 2 * GR.APPROACH_CLEARANCE
+    for cat in list(S.SIZE_LIMITS) + ["unknown"]:
+        max_extent, axes, width = S.SIZE_LIMITS.get(cat, S.DEFAULT_SIZE_LIMITS)
+        assert axes is not None and width <= room, cat
+        wide = trimesh.creation.cylinder(radius=0.115, height=0.3)  # a shade 23 cm across, 30 cm tall
+        s = S.fit_scale(wide, cat)
+        ext = wide.extents * s
+        across = {"x": ext[0], "y": ext[1], "xy": min(ext[0], ext[1])}[axes]
+        assert across <= width + 1e-9 and ext.max() <= max_extent + 1e-9, (cat, ext)
+    small = trimesh.creation.box(extents=(0.03, 0.03, 0.05))
+    assert S.fit_scale(small, "lamp") == 1.0  # never enlarged
+
+
 def test_scene_builds_from_a_trimesh_mesh_and_the_object_settles(box_scene):
     sc = box_scene
     obj = sc.obj

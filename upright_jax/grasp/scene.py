@@ -55,9 +55,10 @@ CONCAVE_CATEGORIES = frozenset({"mug", "cup", "lamp"})
 #: and the extent along ``axes`` ("xy": the narrower of x and y) at most ``width``.  That extent
 #: is what the gripper closes across once the object lies on its side (``lying_rotation`` turns
 #: the object's z to the horizontal and keeps x horizontal): a bottle's or cup's diameter, a mug's
-#: body without its handle (y), a cabinet's width (x); a lamp is held by its stem (no limit)
+#: body without its handle (y), a cabinet's width (x), a lamp's shade (xy, as a cup's rim: a shade
+#: wider than the gripper's opening, over a stem it hides, left the real lamps with no grasp at all)
 SIZE_LIMITS = {"bottle": (0.28, "xy", 0.075), "mug": (0.14, "y", 0.075), "cup": (0.16, "xy", 0.08),
-               "lamp": (0.26, None, None), "cabinet": (0.16, "x", 0.075)}
+               "lamp": (0.26, "xy", 0.08), "cabinet": (0.16, "x", 0.075)}
 DEFAULT_SIZE_LIMITS = (0.28, "xy", 0.075)
 #: CoACD settings (fast enough on 2 cores: about 5-15 s per mesh)
 COACD_PARAMS = dict(threshold=0.08, max_convex_hull=12, preprocess_resolution=30, resolution=1000,
