@@ -386,6 +386,11 @@ $Q --workdir runs/probe33/p512w256 -o env.n_points=512 -o "model.encoder=[64, 12
 R="reference=runs/quick_direction_agent grid602_tau6=runs/probe33/g5t6 points512=runs/probe33/p512 points512_batch32=runs/probe33/p512b32 points512_width256=runs/probe33/p512w256"
 python experiments/agent_ceiling.py --checkpoint $R
 python experiments/agent_ceiling.py --checkpoint $R --points 1024 --out results/agent_ceiling_1024
+# a refine head on the modes the direction agent's heads read (model.refine_fc; its queries: the encoding's own
+# mode where near the truth); refine_cap, its first draft, drew every query on the 15° cap around the truth
+$Q --workdir runs/probe33/refine_mode -o "model.refine_fc=[256, 128]"
+python experiments/agent_ceiling.py --checkpoint refine_mode=runs/probe33/refine_mode refine_cap=runs/probe33/refine_cap \
+  --out results/agent_ceiling_refine
 # the shipped model at the orient tool's TTA 4 with 1,024 points a copy instead of its 256 (issue 31)
 python experiments/eval_suite.py --checkpoint assets/models/orient --on megaglest_unique:all sh3d_default:all flightgear:all \
   warzone_unique:all kicad_unique:all sh3d:test zeroad:test megaglest_partial_unique:all sh3d_default_partial:all \
