@@ -99,9 +99,6 @@ def get_config():
             # directions are the classifier's, model.head_fc the heads' FC stack before the LSTM)
             "encoder_type": "pointnet",
             "head_fc": [128],
-            # encoder_type = "direction": a refine head on each mode the heads read (encode_once.RefineHead:
-            # an FC stack of these widths on the classifier's features and the mode); [] = none
-            "refine_fc": [],
             # encoder_type = "vn": the pool over points, max (encode_once.VNEncoder: per channel the point furthest
             # along a learned direction, gradient at the winners only) | mean (gradient at every point)
             "vn_pool": "max",
@@ -128,8 +125,6 @@ def get_config():
             # model.encoder_type = "direction": weight of the direction classifier's cross-entropy
             # on the episode's encoding (a2c.direction_encoding_loss)
             "direction_coef": 1.0,
-            # model.refine_fc: weight of the refine head's 1 - cos to the truth (a2c.direction_encoding_loss)
-            "refine_coef": 1.0,
             # cross-entropy of the axis head (model.axis_head) on the warm start's unturned states
             "axis_coef": 0.0,
             "time_limit_minutes": 0.0,  # stop early after this wall time; 0 = no limit
@@ -181,8 +176,6 @@ def get_config():
             # at test time the eight sign flips of the observed frame, their distributions averaged
             # (the answer is then the same for every sign of the principal axes)
             "symmetrize": True,
-            # model.refine_fc: the refine head is trained from directions drawn within this angle of the truth
-            "refine_deg": 15.0,
         },
         "eval": {
             "every": 500,  # updates between validation runs (best checkpoint)

@@ -57,12 +57,8 @@ def make_run(config: dict, network, env_params, n_points: int = 0):
     @jax.jit
     def run(params, pts, up, keys):
         _, st = jax.vmap(draw)(keys, pts, up)
-        feats = network.apply(params, st.points, method="encode")  # the 8-flip average
-        frame, logp = feats[:2]
+        frame, logp = network.apply(params, st.points, method="encode")  # the 8-flip average
         mode, _ = free_answers(frame, logp, grid, upper=True)  # the refined mode above the start's horizon
-        if network.refine_fc:  # and through the refine head, as the heads read it (model.refine_fc)
-            mode_f = network.apply(params, feats, jnp.einsum("bji,bj->bi", frame, mode), method="refine")
-            mode = jnp.einsum("bij,bj->bi", frame, mode_f)
         got = agent.orient(params, st.points[:, None])["up"]
         return {"identity": E.angle_deg(jnp.broadcast_to(E.Z, st.up_true.shape), st.up_true),
                 "agent": E.angle_deg(got, st.up_true), "mode": E.angle_deg(mode, st.up_true),

@@ -387,7 +387,8 @@ R="reference=runs/quick_direction_agent grid602_tau6=runs/probe33/g5t6 points512
 python experiments/agent_ceiling.py --checkpoint $R
 python experiments/agent_ceiling.py --checkpoint $R --points 1024 --out results/agent_ceiling_1024
 # a refine head on the modes the direction agent's heads read (model.refine_fc; its queries: the encoding's own
-# mode where near the truth); refine_cap, its first draft, drew every query on the 15° cap around the truth
+# mode where near the truth); refine_cap, its first draft, drew every query on the 15° cap around the truth.
+# It did not help and was reverted: these two commands need the code of commit 9838214 (git checkout 9838214)
 $Q --workdir runs/probe33/refine_mode -o "model.refine_fc=[256, 128]"
 python experiments/agent_ceiling.py --checkpoint refine_mode=runs/probe33/refine_mode refine_cap=runs/probe33/refine_cap \
   --out results/agent_ceiling_refine

@@ -84,10 +84,10 @@ def test_vn_max_pool_gradient_is_that_of_the_max():
         assert float(jnp.abs(a).max()) > 0
 
 
-def _direction_agent(env_params, refine_fc=()):
+def _direction_agent(env_params):
     return make_network({**load_config("tiny")["model"], "encoder_type": "direction", "encoder": [8, 16],
-                         "fc": [32], "head_fc": [16], "lstm": 16, "local_scales": [0.3], "directions": 2,
-                         "refine_fc": list(refine_fc)}, env_params.num_actions, env_params.move_rotations)
+                         "fc": [32], "head_fc": [16], "lstm": 16, "local_scales": [0.3], "directions": 2},
+                        env_params.num_actions, env_params.move_rotations)
 
 
 def test_the_direction_agents_distribution_of_a_turned_cloud_is_the_turned_distribution():
@@ -141,12 +141,10 @@ def test_the_direction_agents_gradient_is_finite_when_its_mode_is_up():
 @pytest.mark.parametrize("encoder_type", ["vn", "frame", "direction"])
 def test_encoding_once_and_turning_equals_reencoding_every_step(encoder_type):
     """Along an episode of random moves, the policy's logits, value and aux up at every step are
-    the same whether the observed cloud is encoded at that step or the step-0 features are turned
-    (the direction agent with its refine head, ``model.refine_fc``: the head reads each sign flip
-    of the principal frame and maps its answer back, so a flipped frame gives the same modes)."""
+    the same whether the observed cloud is encoded at that step or the step-0 features are turned."""
     env_params = E.make_params((4.0,), t_max=6)
     if encoder_type == "direction":
-        net = _direction_agent(env_params, refine_fc=(16,))
+        net = _direction_agent(env_params)
     else:
         net = VNActorCritic(num_actions=env_params.num_actions, encoder=(8, 16), fc=(32,), lstm=16,
                             local_scales=(0.3,), encoder_type=encoder_type, frame_vectors=8)
@@ -164,13 +162,6 @@ def test_encoding_once_and_turning_equals_reencoding_every_step(encoder_type):
     else:
         again = jax.jit(lambda p, c, s: net.apply(p, c, jax.vmap(E.observe)(s)))
     step = jax.jit(lambda s, a: jax.vmap(E.step, in_axes=(0, 0, None))(s, a, env_params))
-    if encoder_type == "direction":  # the refine head is live (an untrained one returns its query exactly)
-        params = jax.tree_util.tree_map(lambda a: a + 0.05 * jnp.sin(jnp.arange(a.size).reshape(a.shape) + 1.0),
-                                        params)
-        feats = net.apply(params, obs0, method="encode")
-        q = jnp.tile(jnp.array([0.6, 0.0, 0.8]), (b, 1))
-        moved = E.angle_deg(net.apply(params, feats, q, method="refine"), q)
-        assert float(moved.min()) > 0.01, moved
     c_once = c_re = net.initial_carry(b)
     actions = jax.random.randint(jax.random.PRNGKey(10), (env_params.t_max, b), 0, env_params.num_actions - 1)
     s = state
@@ -223,9 +214,8 @@ def _train(cfg, seed: int = 0):
 
 @pytest.mark.parametrize("encoder_type", ["vn", "frame", "direction"])
 def test_a_short_vn_training_run_is_deterministic_and_finite(encoder_type):
-    refine = ["model.refine_fc=[16]"] if encoder_type == "direction" else []  # and the refine head's loss
     cfg = load_config("tiny", TINY_VN + [f"model.encoder_type={encoder_type}", "model.frame_vectors=8",
-                                         "model.directions=2", "model.fc=[32]", "model.head_fc=[16]"] + refine)
+                                         "model.directions=2", "model.fc=[32]", "model.head_fc=[16]"])
     s0 = make_trainer(cfg).init(jax.random.PRNGKey(0))
     s1, l1 = _train(cfg)
     s2, l2 = _train(cfg)
@@ -237,12 +227,6 @@ def test_a_short_vn_training_run_is_deterministic_and_finite(encoder_type):
     moved = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), s1.params["params"][enc],
                                    s0.params["params"][enc])
     assert len(jax.tree_util.tree_leaves(moved)) >= 2 and min(jax.tree_util.tree_leaves(moved)) > 0, moved
-    if refine:  # the refine head learns, from its own loss and the policy's
-        moved = jax.tree_util.tree_map(lambda a, b: float(jnp.abs(a - b).max()), s1.params["params"]["refine_head"],
-                                       s0.params["params"]["refine_head"])
-        assert min(jax.tree_util.tree_leaves(moved)) > 0, moved
-        assert {"direction_ce", "refine_loss", "refine_err_deg"} <= set(jax.jit(make_trainer(cfg).pretrain)(
-            s0, _clouds(11, b=16, n=cfg["env"]["n_points"]), jnp.tile(E.Z, (16, 1)))[1])
     _, l3 = _train(cfg, seed=1)
     assert l3 != l1
 
@@ -250,20 +234,3 @@ def test_a_short_vn_training_run_is_deterministic_and_finite(encoder_type):
 def test_pretrain_views_must_divide_the_batch():
     with pytest.raises(ValueError, match="pretrain_views"):
         make_trainer(load_config("tiny", TINY_VN + ["oracle.pretrain_views=3"]), cache=False)
-
-
-def test_the_refine_heads_queries_fill_their_cap_around_the_truth():
-    """``a2c.random_near``: unit vectors, none further than the cap's angle from their own truth,
-    spread over the cap (not bunched at its centre or its edge), and seeded."""
-    from upright_jax.a2c import random_near
-
-    u = jnp.asarray(np.random.default_rng(0).normal(size=(4000, 3)), jnp.float32)
-    u = u / jnp.linalg.norm(u, axis=-1, keepdims=True)
-    q = random_near(jax.random.PRNGKey(3), u, 15.0)
-    np.testing.assert_allclose(np.linalg.norm(np.asarray(q), axis=-1), 1.0, atol=1e-5)
-    a = np.asarray(E.angle_deg(q, u))
-    assert a.max() <= 15.0 + 1e-3
-    # uniform on the cap: the share within θ is (1 - cos θ) / (1 - cos 15°); within 7.5°, about 0.25
-    share = float((a <= 7.5).mean())
-    assert abs(share - (1 - np.cos(np.radians(7.5))) / (1 - np.cos(np.radians(15.0)))) < 0.03, share
-    np.testing.assert_array_equal(np.asarray(random_near(jax.random.PRNGKey(3), u, 15.0)), np.asarray(q))

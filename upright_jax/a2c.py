@@ -97,8 +97,7 @@ def make_network(model_cfg: dict, num_actions: int, moves=None):
                                     fc=common["fc"], head_fc=tuple(model_cfg.get("head_fc", (128,))),
                                     lstm=int(model_cfg["lstm"]), norm=common["norm"],
                                     pool=model_cfg.get("pool", "max_mean"), local_scales=common["local_scales"],
-                                    directions=int(model_cfg.get("directions", 3)),
-                                    refine_fc=tuple(int(x) for x in model_cfg.get("refine_fc") or ()))
+                                    directions=int(model_cfg.get("directions", 3)))
     if encoder_type in ("vn", "frame"):
         if kind != "actor_critic":
             raise ValueError(f"model.encoder_type = {encoder_type!r} is for the agent (model.kind = 'actor_critic'), "
@@ -463,10 +462,9 @@ def _build_trainer(config: dict, axis_name: str | None = None):
     def loss_fn(params, key, pts, up, step):
         k_reset, k_roll = jax.random.split(key)
         obs, state = reset_batch(k_reset, pts, up, env_params)
-        feats, dir_ce, dir_metrics = None, 0.0, {}
+        feats, dir_ce = None, 0.0
         if direction_ce is not None:  # the direction agent: its encoding and the classifier's loss on it
-            feats, dir_ce, dir_metrics = direction_ce(params, jax.random.fold_in(k_roll, 7), state.points,
-                                                      state.up_true)
+            feats, dir_ce = direction_ce(params, jax.random.fold_in(k_roll, 7), state.points, state.up_true)
         final, traj, last_value = rollout(network, params, env_params, k_roll, obs, state,
                                           behaviour_mix=oc["behaviour_mix"], soft_tau=soft_tau, feats=feats)
         returns = n_step_returns(traj, last_value, tc["gamma"])
@@ -476,7 +474,8 @@ def _build_trainer(config: dict, axis_name: str | None = None):
         loss = a2c_on * (tc["policy_coef"] * L["policy"] + tc["value_coef"] * L["value"]
                          - tc["entropy_coef"] * L["entropy"]) + w_imit * L["imitation"] \
             + tc["aux_up_coef"] * L["aux_up"] + tc.get("direction_coef", 1.0) * dir_ce
-        L.update(dir_metrics)
+        if direction_ce is not None:
+            L["direction_ce"] = dir_ce
         err = E.angle_deg(final.up_pred, final.up_true)
         mask = traj.valid.astype(jnp.float32)
         metrics = dict(loss=loss, **L,
@@ -515,7 +514,7 @@ def _build_trainer(config: dict, axis_name: str | None = None):
         dir_ce = None
         if direction_ce is not None:  # the direction agent: each drawn cloud encoded once, as in a rollout
             s0 = state0 if views > 1 else state
-            feats, dir_ce, dir_metrics = direction_ce(params, jax.random.fold_in(k_near, 7), s0.points, s0.up_true)
+            feats, dir_ce = direction_ce(params, jax.random.fold_in(k_near, 7), s0.points, s0.up_true)
             feats = jax.tree_util.tree_map(lambda a: jnp.repeat(a, views, axis=0), feats)
             args, method = (carry0, feats, state.rot), "step"
         elif views > 1 and getattr(network, "encode_once", False):  # each drawn cloud encoded once
@@ -539,7 +538,7 @@ def _build_trainer(config: dict, axis_name: str | None = None):
         extra = {}
         if dir_ce is not None:
             loss = loss + tc.get("direction_coef", 1.0) * dir_ce
-            extra.update(dir_metrics)
+            extra["direction_ce"] = dir_ce
         if axis_coef > 0:  # on the unturned start states only, where the observed axes are principal
             start = (frac >= 1.0).astype(jnp.float32)
             cls = axis_targets(target)
@@ -561,14 +560,11 @@ turn_toward = E.turn_toward  # the rotation helper lives with the other rotation
 
 def direction_encoding_loss(config: dict, network, env_params: E.EnvParams):
     """For the direction agent (``encode_once.DirectionActorCritic``), ``f(params, key, points, up) ->
-    (feats, loss, metrics)``: the encoding of the episodes' start clouds ``points`` (B, N, 3) as
-    training sees them (one random sign flip each, the frame turned by up to ``direction.jitter_deg``)
-    and the direction classifier's cross-entropy on it against the true ``up`` (B, 3)
-    (``direction_targets``, ``direction.tau_deg`` wide), as ``make_direction_trainer`` trains the
-    classifier.  With ``model.refine_fc``, the loss adds ``train.refine_coef`` times the refine
-    head's ``1 - cos`` to the truth, asked from the encoding's own mode where that lies within
-    ``direction.refine_deg`` of the truth, else from a direction drawn there.  None for any other
-    network."""
+    (feats, ce)``: the encoding of the episodes' start clouds ``points`` (B, N, 3) as training sees
+    them (one random sign flip each, the frame turned by up to ``direction.jitter_deg``) and the
+    direction classifier's cross-entropy on it against the true ``up`` (B, 3) (``direction_targets``,
+    ``direction.tau_deg`` wide), as ``make_direction_trainer`` trains the classifier.  None for
+    any other network."""
     if not getattr(network, "direction_encoder", False):
         return None
     if env_params.step_moves is not None:
@@ -578,8 +574,6 @@ def direction_encoding_loss(config: dict, network, env_params: E.EnvParams):
     dc = config["direction"]
     grid = jnp.asarray(direction_grid(int(config["model"].get("directions", 3))))
     tau, jitter = float(dc["tau_deg"]), float(dc["jitter_deg"])
-    refine_coef = float(config["train"].get("refine_coef", 0.0)) if network.refine_fc else 0.0
-    refine_deg = float(dc.get("refine_deg", 15.0))
     # mirror images too (8 flips), or the four proper flips only (the eigen solver's signs)
     signs_of = jnp.arange(8) if dc["reflect"] else jnp.asarray(np.flatnonzero(np.prod(SIGN_VECTORS, axis=1) > 0))
 
@@ -591,36 +585,11 @@ def direction_encoding_loss(config: dict, network, env_params: E.EnvParams):
         turn = None
         if jitter > 0:
             turn = jax.vmap(random_small_rotation, in_axes=(0, None))(jax.random.split(k_jit, b), jitter)
-        feats = network.apply(params, points, signs, turn, method="encode")
-        frame, logp = feats[:2]
-        up_f = jnp.einsum("bji,bj->bi", frame, up)  # up in the frame F
-        ce = -(direction_targets(up_f, grid, tau) * logp).sum(-1).mean()
-        metrics = {"direction_ce": ce}
-        loss = ce
-        if refine_coef > 0:  # the refine head, asked from the encoding's own mode where it lies within
-            # refine_deg of the truth (what the heads will ask it), else from a direction drawn there
-            mode = jax.lax.stop_gradient(decode_direction(logp, grid))
-            near = E.angle_deg(mode, up_f) <= refine_deg
-            q = jnp.where(near[:, None], mode, random_near(jax.random.fold_in(key, 11), up_f, refine_deg))
-            r = network.apply(params, feats, q, method="refine")
-            metrics["refine_err_deg"] = E.angle_deg(r, up_f).mean()
-            metrics["refine_loss"] = (1.0 - (r * up_f).sum(-1)).mean()
-            loss = ce + refine_coef * metrics["refine_loss"]
-        return feats, loss, metrics
+        frame, logp = network.apply(params, points, signs, turn, method="encode")
+        target = direction_targets(jnp.einsum("bji,bj->bi", frame, up), grid, tau)  # up in the frame F
+        return (frame, logp), -(target * logp).sum(-1).mean()
 
     return f
-
-
-def random_near(key: chex.PRNGKey, u: jax.Array, max_deg: float) -> jax.Array:
-    """(B, 3) unit vectors → (B, 3) unit vectors, each within ``max_deg`` of its own (uniform over
-    the spherical cap)."""
-    k_dir, k_ang = jax.random.split(key)
-    v = jax.random.normal(k_dir, u.shape)
-    v = v - (v * u).sum(-1, keepdims=True) * u
-    v = v / (jnp.linalg.norm(v, axis=-1, keepdims=True) + 1e-12)
-    cos_max = jnp.cos(jnp.radians(max_deg))
-    c = 1.0 - jax.random.uniform(k_ang, u.shape[:1] + (1,)) * (1.0 - cos_max)  # uniform in cos: uniform on the cap
-    return c * u + jnp.sqrt(jnp.maximum(1.0 - c * c, 0.0)) * v
 
 
 def partial_turn(u: jax.Array, frac: jax.Array) -> jax.Array:

@@ -163,9 +163,6 @@ def fingerprint(cfg: dict, ignore=("train.num_updates", "train.time_limit_minute
         flat.pop("model.encoder_type"), flat.pop("model.vn_pool")
     if flat.get("model.encoder_type") != "frame" and flat.get("model.frame_vectors") == 32:  # unused: as before it existed
         flat.pop("model.frame_vectors")
-    if not flat.get("model.refine_fc"):  # no refine head: as before its keys existed
-        for k in ("model.refine_fc", "train.refine_coef", "direction.refine_deg"):
-            flat.pop(k, None)
     if flat.get("oracle.pretrain_views") == 1:  # the default: as before the key existed
         flat.pop("oracle.pretrain_views")
     for k in ("train.init_from", "model.members", "model.local_scales", "model.edge", "augment.cutout", "augment.compose", "model.dropout"):  # unset: the fingerprint of runs made before they existed

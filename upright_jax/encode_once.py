@@ -17,7 +17,7 @@ import numpy as np
 
 from .env import SIGN_FLIPS, pca_frame
 from .networks import (SIGN_VECTORS, DirectionNet, FCStack, PointNetEncoder, argmax_points, decode_direction,
-                       direction_grid, direction_sign_perms, sign_average, sign_flipped)
+                       direction_grid, direction_sign_perms, sign_averaged_logp)
 
 # ----------------------------------------------------------------------------- Vector Neurons
 
@@ -284,27 +284,6 @@ class VNActorCritic(nn.Module):
 
 
 
-class RefineHead(nn.Module):
-    """A direction near the true up → a more precise one (``model.refine_fc``): an FC stack on the
-    classifier's trunk features of the cloud (in one sign flip of its principal frame) and the
-    query direction in that frame, and a step within the tangent plane at the query, zero at the
-    start (so an untrained head returns its query).  Trained on queries drawn within
-    ``direction.refine_deg`` of the truth (``a2c.direction_encoding_loss``), it learns where up lies
-    near any peak of the distribution, not which peak."""
-
-    widths: Sequence[int] = (256, 128)
-    norm: str = "layer"
-
-    @nn.compact
-    def __call__(self, h: jax.Array, q: jax.Array) -> jax.Array:
-        """``h`` (..., F), ``q`` (..., 3) unit → (..., 3) unit."""
-        x = FCStack(tuple(self.widths), self.norm)(jnp.concatenate([h, 3.0 * q], axis=-1))
-        d = 0.3 * nn.Dense(3, kernel_init=nn.initializers.zeros)(x)
-        d = d - (d * q).sum(-1, keepdims=True) * q
-        u = q + d
-        return u / jnp.linalg.norm(u, axis=-1, keepdims=True)
-
-
 class DirectionActorCritic(nn.Module):
     """The agent on a direction classifier (``model.encoder_type = "direction"``): an encode-once
     actor-critic whose per-shape feature is the classifier's distribution over up directions.
@@ -338,7 +317,6 @@ class DirectionActorCritic(nn.Module):
     pool: str = "max_mean"
     local_scales: Sequence[float] = ()
     directions: int = 3
-    refine_fc: Sequence[int] = ()  # model.refine_fc: a RefineHead on each mode (none: the modes as decoded)
 
     encode_once = True
     direction_encoder = True  # a2c: the trainer adds the classifier's cross-entropy on ``encode``
@@ -355,8 +333,6 @@ class DirectionActorCritic(nn.Module):
                                bias_init=nn.initializers.zeros)
         # per degree, on the angles to the mode, to the upper mode and expected (see the docstring)
         self.angle_weights = self.param("angle_weights", lambda k: jnp.array([0.5, 0.5, 0.0], jnp.float32))
-        if self.refine_fc:
-            self.refine_head = RefineHead(tuple(self.refine_fc), self.norm)
 
     def initial_carry(self, batch: int):
         z = jnp.zeros((batch, self.lstm), jnp.float32)
@@ -365,9 +341,7 @@ class DirectionActorCritic(nn.Module):
     def encode(self, points: jax.Array, signs: jax.Array | None = None, jitter: jax.Array | None = None):
         """(B, N, 3) → ``(F (B, 3, 3), logp (B, D))`` (see the class).  ``signs`` (B,) int: the one
         sign flip (``SIGN_VECTORS``) each cloud is seen in (training); None averages all eight.
-        ``jitter`` (B, 3, 3): rotations F is turned by before the cloud is read (training).  With
-        ``refine_fc``, also the trunk's features of each flip the cloud was read in and those flips:
-        ``(F, logp, h (B, K, F'), s (B, K, 3))``, K = 1 (``signs``) or 8."""
+        ``jitter`` (B, 3, 3): rotations F is turned by before the cloud is read (training)."""
         chex.assert_rank(points, 3)
         chex.assert_type(points, jnp.float32)
         b = points.shape[0]
@@ -378,44 +352,19 @@ class DirectionActorCritic(nn.Module):
         canon = jnp.einsum("bnj,bjk->bnk", points, frame)
         grid = direction_grid(self.directions)
         if signs is None:
-            logits, h = self.classifier(sign_flipped(canon), features=True)
-            logp = sign_average(logits.reshape(8, b, -1), grid)
-            h = jnp.swapaxes(h.reshape(8, b, -1), 0, 1)  # (B, 8, F')
-            s = jnp.broadcast_to(jnp.asarray(SIGN_VECTORS), (b, 8, 3))
-        else:  # the one flip s of each cloud, mapped back onto the grid as sign_average maps each
+            logp = sign_averaged_logp(self.classifier, canon, grid)
+        else:  # the one flip s of each cloud, mapped back onto the grid as sign_averaged_logp maps each
             chex.assert_shape(signs, (b,))
             perms = jnp.asarray(direction_sign_perms(grid))
-            s = jnp.asarray(SIGN_VECTORS)[signs][:, None, :]  # (B, 1, 3)
-            logits, h = self.classifier(canon * s, features=True)
-            logp = jnp.take_along_axis(jax.nn.log_softmax(logits, axis=-1), perms[signs], axis=-1)
-            h = h[:, None]
+            logp_s = jax.nn.log_softmax(self.classifier(canon * jnp.asarray(SIGN_VECTORS)[signs][:, None, :]), axis=-1)
+            logp = jnp.take_along_axis(logp_s, perms[signs], axis=-1)
         chex.assert_shape(logp, (b, len(grid)))
-        return (frame, logp, h, s) if self.refine_fc else (frame, logp)
-
-    def refine(self, feats, q: jax.Array) -> jax.Array:
-        """(B, 3) unit directions in the principal frame F of ``encode`` → the refine head's answer
-        for each, in F: the head reads the cloud in each flip s it was encoded in (``s⊙q`` in that
-        frame), and the flips' answers, mapped back (``s⊙``), are averaged.  Without ``refine_fc``,
-        ``q`` itself."""
-        if not self.refine_fc:
-            return q
-        _, _, h, s = feats
-        r = (self.refine_head(h, s * q[:, None, :]) * s).mean(1)
-        return r / jnp.linalg.norm(r, axis=-1, keepdims=True)
-
-    def refined(self, feats, q: jax.Array) -> jax.Array:
-        """``refine`` as the heads read it: its answer, with the gradient of ``q`` itself (the
-        decoded mode's, as without the head).  The head learns from its own loss only: the
-        policy's gradients through it, far larger and noisier, left it where it started (10° from
-        the truth after 1,100 updates, against 5° after 250 updates on its loss alone)."""
-        if not self.refine_fc:
-            return q
-        return q + jax.lax.stop_gradient(self.refine(feats, q) - q)
+        return frame, logp
 
     def heads(self, carry, feats, start_z: jax.Array):
         """``feats`` ``(F, logp)`` in the observed frame, ``start_z`` (B, 3) the start frame's ẑ in
         it → ``(carry, logits, value, up)``."""
-        frame, logp = feats[:2]
+        frame, logp = feats
         b = logp.shape[0]
         grid = jnp.asarray(direction_grid(self.directions))
         dirs = jnp.einsum("bij,dj->bdi", frame, grid)  # (B, D, 3) in the observed frame
@@ -427,7 +376,7 @@ class DirectionActorCritic(nn.Module):
             return jnp.degrees(jnp.arccos(jnp.clip(c, -1.0 + 1e-6, 1.0 - 1e-6)))
 
         def mode_of(lp):
-            u = jnp.einsum("bij,bj->bi", frame, self.refined(feats, decode_direction(lp, grid)))
+            u = jnp.einsum("bij,bj->bi", frame, decode_direction(lp, grid))
             mass = (jnp.exp(lp) * (jnp.einsum("bdi,bi->bd", dirs, u) >= np.cos(np.radians(20.0)))).sum(-1)
             ang = angle(u @ zs.T)  # (B, A)
             return u, mass, ang
@@ -449,9 +398,9 @@ class DirectionActorCritic(nn.Module):
 
     def step(self, carry, feats, rot: jax.Array):
         """One step from the start cloud's ``encode`` and the accumulated rotations ``rot`` (B, 3, 3)."""
-        frame, logp = feats[:2]
+        frame, logp = feats
         chex.assert_shape(rot, (logp.shape[0], 3, 3))
-        return self.heads(carry, (jnp.einsum("bji,bjk->bik", rot, frame), *feats[1:]), rot[:, 2, :])
+        return self.heads(carry, (jnp.einsum("bji,bjk->bik", rot, frame), logp), rot[:, 2, :])
 
     def __call__(self, carry, points: jax.Array, rot: jax.Array | None = None):
         """On the observed cloud itself; ``rot`` (B, 3, 3): the turn from the start (default: none,

@@ -420,21 +420,8 @@ def sign_averaged_logp(score, canon: jax.Array, grid: np.ndarray) -> jax.Array:
     distribution is mapped back onto the grid before the mean, so the answer does not depend on the
     principal axes' signs."""
     b, n, _ = canon.shape
-    return sign_average(score(sign_flipped(canon)).reshape(8, b, -1), grid)
-
-
-def sign_flipped(canon: jax.Array) -> jax.Array:
-    """(B, N, 3) → (8 B, N, 3): each cloud under each of the eight sign flips (``SIGN_VECTORS``),
-    flip-major."""
-    b, n, _ = canon.shape
-    return (canon[None] * jnp.asarray(SIGN_VECTORS)[:, None, None]).reshape(8 * b, n, 3)
-
-
-def sign_average(logits: jax.Array, grid: np.ndarray) -> jax.Array:
-    """(8, B, D) logits of the eight flipped clouds (``sign_flipped``) → (B, D) the log of their
-    distributions' mean, each mapped back onto the grid of the unflipped frame."""
-    perms = jnp.asarray(direction_sign_perms(grid))
-    p = jax.nn.softmax(logits, axis=-1)
+    signs, perms = jnp.asarray(SIGN_VECTORS), jnp.asarray(direction_sign_perms(grid))
+    p = jax.nn.softmax(score((canon[None] * signs[:, None, None]).reshape(8 * b, n, 3)).reshape(8, b, -1), axis=-1)
     # p_s[j] scores s⊙g_j in the unflipped frame; s⊙s = 1, so g_i gets p_s[perm[s, i]]
     return jnp.log(jnp.take_along_axis(p, perms[:, None, :], axis=-1).mean(0) + 1e-30)
 
@@ -479,12 +466,10 @@ class DirectionNet(OnePassNet):
     num_directions: int = 218  # len(direction_grid(3)); make_network passes the config's
 
     @nn.compact
-    def __call__(self, points: jax.Array, dropout_key: jax.Array | None = None, features: bool = False):
-        """(B, N, 3) → (B, D) logits; with ``features``, ``(logits, (B, fc[-1]) the trunk's output)``."""
-        h = self.trunk(points, dropout_key)
-        logits = nn.Dense(self.num_directions, name="head")(h)
+    def __call__(self, points: jax.Array, dropout_key: jax.Array | None = None) -> jax.Array:
+        logits = nn.Dense(self.num_directions, name="head")(self.trunk(points, dropout_key))
         chex.assert_shape(logits, (points.shape[0], self.num_directions))
-        return (logits, h) if features else logits
+        return logits
 
 
 class DirectionEnsemble(nn.Module):
