@@ -557,7 +557,6 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
     s_n = len(points)
     turned, true = turn_collection(points, up, seed, max_points, rotations)
     out = {"true": true, "ups": [], "x": [], "grade": [], "tags": []}
-    dist = None
     if classifier is not None:
         rng = np.random.default_rng([seed, 10**6])
         dirs, prob, mu, mm = classifier(np.stack([model_inputs(p, classifier.n_points, rng) for p in turned]))
