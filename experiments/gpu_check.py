@@ -16,9 +16,9 @@ paper's 23 minutes per epoch on its GPU.  Prints the device's name and writes ``
 ``OUT.json``.  A setting still to run when ``--budget-minutes`` (default 8) have passed is skipped
 and reported as such; one that fails (out of memory, say) is reported with its error.
 
-``--cpu-smoke`` runs the same code on whatever JAX has (a CPU here) with the ``tiny`` network at
-the same three batches and 2 timed updates (and the tiny network with a tiny VN encoder), so the
-script can be tested without a GPU; its numbers
+``--cpu-smoke`` runs the same code on whatever JAX has (a CPU here) with the ``tiny`` network,
+each encoder's row in a tiny form, at the smallest batch only and 2 timed updates, so the script
+can be tested without a GPU (in about a third of the time all three batches took); its numbers
 say nothing about the paper configuration.  Without it, a machine whose JAX has no GPU is an error.
 """
 
@@ -132,7 +132,8 @@ def main(argv=None) -> int:
     n = 512 if args.cpu_smoke else 8192  # large enough to keep a GPU busy
     peak = matmul_gflops(n, reps=3 if args.cpu_smoke else 10)
     rows, t_rows = [], time.time()
-    for b in BATCHES:  # each batch with both encoders before the next, so the budget cuts them alike
+    for b in BATCHES[:1] if args.cpu_smoke else BATCHES:  # each batch with every encoder before the next,
+        # so the budget cuts them alike
         for encoder, ov in (SMOKE_ENCODERS if args.cpu_smoke else ENCODERS):
             rows += run(config, [*extra, *ov], [b], updates, args.budget_minutes * 60.0, t_rows, encoder)
     report = {"date": str(datetime.date.today()), "device": device_name(), "jax": jax.__version__,
