@@ -19,7 +19,6 @@ import datetime
 import os
 import pickle
 import platform
-import shlex
 import subprocess
 import sys
 import time
@@ -28,6 +27,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import paper_common  # noqa: E402
 from upright_jax import candidates as C  # noqa: E402
 
 CACHE = os.path.join("runs", "candidates")
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
               + ", ".join(f"{s} {v:.3f}" for s, v in row["alone"].items()) + "; without "
               + ", ".join(f"{s} {v:.3f}" for s, v in row["without"].items()), flush=True)
     took = time.time() - t0
-    cmd = "python " + shlex.join([os.path.relpath(sys.argv[0])] + sys.argv[1:])
+    cmd = paper_common.command_line(__file__, argv)
     target = {"complete": 0.97, "partial": 0.93}
     head = (f"{datetime.date.today()}, {platform.machine()} {os.cpu_count()} CPUs (shared with other jobs); each shape "
             f"under its own uniform rotation; candidates: the shipped classifier's {C.N_MODES} modes "

@@ -22,7 +22,6 @@ import glob
 import json
 import os
 import platform
-import shlex
 import sys
 import time
 
@@ -30,6 +29,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import paper_common  # noqa: E402
 from candidate_coverage import commit, load_prepared  # noqa: E402
 from upright_jax import candidates as C  # noqa: E402
 
@@ -174,7 +174,6 @@ def main(argv=None) -> int:
         import tempfile
 
         import candidate_coverage
-        import paper_common
 
         tmp = tempfile.mkdtemp(prefix="upright_smoke_cross_collection_")
         for scan, sfx in (("complete", ""), ("partial", "_partial")):
@@ -258,7 +257,7 @@ def main(argv=None) -> int:
                              for k in ("model", "shipped_before", "ranker_geometry_only", "candidate_oracle")}
     imp = {f: float(np.mean([d.get(f, 0.0) for d in importances])) for f in C.ALL_FEATURES}
     imp = dict(sorted(imp.items(), key=lambda t: -t[1]))
-    cmd = "python " + shlex.join([os.path.relpath(sys.argv[0])] + sys.argv[1:])
+    cmd = paper_common.command_line(__file__, argv)
     took = time.time() - t0
     main_scan = "complete" if "complete" in summary else next(iter(summary))
     rep = {"collections": rows, "mean_acc15": summary[main_scan]["model"]["mean_acc15"],

@@ -45,20 +45,21 @@ import argparse
 import datetime
 import json
 import os
-import shlex
 import sys
 import threading
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
-sys.path.insert(0, REPO)
+sys.path[:0] = [REPO, HERE]
 
 from upright_jax.grasp.render import use_offscreen_gl  # noqa: E402
 
 use_offscreen_gl()  # before mujoco is imported anywhere
 
 import numpy as np  # noqa: E402
+
+import paper_common  # noqa: E402
 
 #: the paper's Table 5: grasp and place without the up vector (as-is), and both with it
 PAPER = {"grasp-/place-": 0.143, "grasp+/place+": 0.486}
@@ -164,9 +165,7 @@ ROWS = (("place as-is", "partial", None, "level"), ("model", "partial", "model",
 
 def wilson(k: int, n: int):
     """The 95 % Wilson interval of ``k`` of ``n``, rounded to 3 places ((None, None) when ``n`` is 0)."""
-    import paper_common as C
-
-    return (None, None) if n == 0 else tuple(round(x, 3) for x in C.wilson(k / n, n))
+    return (None, None) if n == 0 else tuple(round(x, 3) for x in paper_common.wilson(k / n, n))
 
 
 def main(argv=None) -> int:
@@ -175,10 +174,7 @@ def main(argv=None) -> int:
     if args.smoke:
         args.no_progress = True
         if args.out == parser.get_default("out"):
-            sys.path.insert(0, HERE)
-            import paper_common as C
-
-            args.out = os.path.join(C.smoke_out("grasp_arm"), "grasp_place_arm")
+            args.out = os.path.join(paper_common.smoke_out("grasp_arm"), "grasp_place_arm")
     t_start = time.perf_counter()
     cache = args.cache or os.environ.get("UPRIGHT_JAX_CACHE") or os.path.join(REPO, "data", "cache")
     os.environ["UPRIGHT_JAX_CACHE"] = cache
@@ -289,7 +285,7 @@ def main(argv=None) -> int:
 
     # ---- report
     report = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-              "command": "python experiments/grasp_arm.py " + shlex.join(argv if argv is not None else sys.argv[1:]),
+              "command": paper_common.command_line(__file__, argv),
               "model": model_info, "workers": args.workers, "seed": args.seed, "n_seeds": args.n_seeds,
               "arm": {"model": "Franka Panda, gymnasium-robotics " + _version("gymnasium-robotics")
                       + " (kitchen_franka/franka_assets; MIT, the model Apache-2.0)",

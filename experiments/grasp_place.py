@@ -18,19 +18,20 @@ import argparse
 import datetime
 import json
 import os
-import shlex
 import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
-sys.path.insert(0, REPO)
+sys.path[:0] = [REPO, HERE]
 
 from upright_jax.grasp.render import use_offscreen_gl  # noqa: E402
 
 use_offscreen_gl()  # before mujoco is imported anywhere
 
 import numpy as np  # noqa: E402
+
+import paper_common  # noqa: E402
 
 from upright_jax.grasp import grasps as GR  # noqa: E402
 from upright_jax.grasp import run as RN  # noqa: E402
@@ -94,15 +95,12 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.smoke:
-        sys.path.insert(0, HERE)
-        import paper_common as C
-
         args.sets, args.sh3d_root, args.tta, args.no_progress = ["bottles"], "", 1, True
         args.cases = args.cases or 2
         if args.frames is None:
             args.no_frames = True  # no keyframe strip unless asked for
         if args.out == parser.get_default("out"):
-            args.out = os.path.join(C.smoke_out("grasp_place"), "grasp_place")
+            args.out = os.path.join(paper_common.smoke_out("grasp_place"), "grasp_place")
     if args.frames is None:
         args.frames = args.out + "_frames.png"
     t_start = time.perf_counter()
@@ -174,7 +172,7 @@ def main(argv=None) -> int:
 
     # ---- tables and records
     report = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-              "command": "python experiments/grasp_place.py " + shlex.join(argv if argv is not None else sys.argv[1:]),
+              "command": paper_common.command_line(__file__, argv),
               "checkpoint": ckpt, "model": model_info, "workers": args.workers,
               "oracle_normals": bool(args.oracle_normals), "n_episodes": len(episodes),
               "success_deg": RN.SUCCESS_DEG, "post_release_steps": RN.POST_RELEASE_STEPS,
