@@ -180,6 +180,7 @@ def main(argv=None) -> int:
     os.environ["UPRIGHT_JAX_CACHE"] = cache
     from upright_jax.grasp import arm as A, arm_episode as AE
     from upright_jax.grasp import grasps as GR
+    from upright_jax.grasp import place as PL
     from upright_jax.grasp import run as RN
     from upright_jax.grasp.perception import ModelUp, PCAUp, TruthUp, angle_deg
 
@@ -295,6 +296,7 @@ def main(argv=None) -> int:
                                                       "cap_s": AE.REST_CAP},
               "settle": {"cap_s": AE.SETTLE_CAP, "drop_tries": AE.DROP_TRIES, "pick_radius_m": AE.PICK_RADIUS},
               "avoid_radius_m": AE.AVOID_RADIUS,
+              "set_down": {"press_depth_m": AE.PRESS_DEPTH, "clearance_m": PL.CLEARANCE},
               "machine": args.machine, "paper": PAPER, "goals": GOALS, "sets": {}}
     by_case = {}
     for job, res in zip(jobs, results):
@@ -412,9 +414,14 @@ def format_markdown(rep: dict) -> str:
            f"`{rep['command']}`; arm: {rep['arm']['model']}; up model: "
            + (f"`{os.path.relpath(rep['model']['dir'], REPO)}` (tta {rep['model']['tta']})" if rep["model"] else "none")
            + f"; {rep['workers']} threads; times (s): {rep['timings_s']}.", "",
-           f"Success: the object at rest (< {rep['rest']['v']} m/s, < {rep['rest']['w']} rad/s for "
+           f"Success: the object at rest (mean speeds < {rep['rest']['v']} m/s and < {rep['rest']['w']} rad/s over "
            f"{rep['rest']['hold_s']} s, within {rep['rest']['cap_s']} s) with its up within {rep['success_deg']:g}° of +Z "
-           "after the 200 control steps that follow the release.  Scored cases: the starting pose settled "
+           "after the 200 control steps that follow the release."
+           + (f"  Set-down: a guarded move; the hand lowers the object until its first contact with the table "
+              f"(at most {rep['set_down']['press_depth_m']} m past the planned height, {1000 * rep['set_down']['clearance_m']:g} mm "
+              "over the lowest scanned point), holds there and opens, then backs out from where it stopped."
+              if "set_down" in rep else "")
+           + "  Scored cases: the starting pose settled "
            f"(at rest within {rep['settle']['cap_s']} s; a dropped object is dropped again, at most "
            f"{rep['settle']['drop_tries']} times, until it rests within {rep['settle']['pick_radius_m']} m of the pick point).  "
            "Attempts: after a failure before the release (a collision on the way in, a missed grasp, a failed lift, a drop "

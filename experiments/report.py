@@ -344,17 +344,31 @@ def grasp() -> str:
             continue
     else:
         raise Missing("grasp_place.json")
+    other_file = f.replace(".json", "_seed1.json")
+    try:
+        other = load(other_file)
+    except Missing:
+        other = None
     out = []
     paper = d.get("paper", {})
     cells = list(paper) or ["grasp+/place+"]
     tries = next((s.get("max_attempts") for s in d["sets"].values() if s.get("first_attempt")), None)
+    def cell(s, est, c, v):  # the upright rate with its 95 % interval where the file has one
+        ci = (s.get("ci95") or {}).get(est) if c == "grasp+/place+" else None
+        return f3(v) + (f" [{ci[0]:.3f}, {ci[1]:.3f}]" if v is not None and ci and ci[0] is not None else "")
+
     for key, s in d["sets"].items():
         first = s.get("first_attempt") or {}
-        rows = [[est] + [f3(rates.get(c)) for c in cells] + ([f3(first[est]["success"])] if tries else [])
+        rows = [[est] + [cell(s, est, c, rates.get(c)) for c in cells] + ([f3(first[est]["success"])] if tries else [])
                 for est, rates in s["rates"].items()]
         rows.append(["paper"] + [f3(paper.get(c)) for c in cells] + (["–"] if tries else []))
         out += [f"**{s.get('title', key)}** ({s['n_cases']} cases; unsettled before the scan: {s.get('unsettled', 0)})", "",
                 table(["up from"] + cells + (["grasp+/place+, first attempt"] if tries else []), rows), ""]
+        o = other["sets"].get(key) if other else None
+        if o:  # the same experiment on a second draw of the poses (another seed)
+            out += [f"A second draw of these poses (seed {other.get('seed')}, {o['n_cases']} cases, "
+                    f"`results/{other_file}`): "
+                    + ", ".join(f"{est} {cell(o, est, 'grasp+/place+', v)}" for est, v in o["success"].items()) + ".", ""]
     regrasp = any(s.get("regrasp") for s in d["sets"].values())
     what = ("" if not tries else f" Up to {tries} attempts per case: after a failure before the release the arm backs "
             "off, the object settles where it was left and is scanned again"

@@ -399,7 +399,9 @@ python experiments/eval_suite.py --checkpoint assets/models/orient --on megagles
   --md results/points_heldout.md --json results/points_heldout.json
 # the README's main job, timed from a fresh library cache (issue 30)
 python experiments/main_job.py
-# grasp-and-place with the Franka Panda arm (issue 34; about 20 minutes on 2 cores)
+# grasp-and-place with the Franka Panda arm (issue 34; about 8 minutes on 2 cores), and a second draw of
+# the arbitrary poses (seed 1; about 5 minutes)
 python experiments/grasp_arm.py --no-progress
+python experiments/grasp_arm.py --no-progress --sets arbitrary --seed 1 --no-frames --out results/grasp_place_arm_seed1
 # the README's tables and docs/results.md, from the result files above
 python experiments/report.py

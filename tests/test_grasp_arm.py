@@ -126,6 +126,15 @@ def test_a_run_is_deterministic_for_a_seed(box_arm, spec):
     assert a["success"], a  # a box on its side, stood up by the arm with the true up
 
 
+def test_the_set_down_stops_at_the_first_contact_and_backs_out_from_there(box_arm, spec):
+    """The guarded set-down: the hand lowers the object until it touches the table (not to the
+    planned height, 12 mm above it), releases it there, and backs out from where it stopped."""
+    _, a = _one_run(box_arm, spec, seed=3)
+    assert a["set_down"] in ("object", "gripper") and a["success"], a
+    assert a["release_gap_m"] < 0.003, a  # released on the table, not dropped
+    assert a["set_down_gap_m"] < -0.005, a  # below the planned pose (12 mm of air under the lowest scanned point)
+
+
 def test_a_retry_starts_where_the_failed_attempt_left_the_object(box_arm, spec):
     """A grasp that closes on air fails before the release; ``recover`` backs the arm off to
     HOME, lets the object settle where it was left and scans it again, and the next attempt from

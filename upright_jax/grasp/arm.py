@@ -42,6 +42,10 @@ transport and turn, lower, release, back off): a grasp whose plan is not reachab
 same filter as one that would collide with the table (``grasps.select_grasp(reachable=)``), and the
 rejections are counted.  The symmetric gripper lets each grasp be tried with the hand turned by
 180° about the approach as well.
+
+The set-down is a guarded move (``arm_episode.PRESS_DEPTH``): the hand lowers the object past the
+planned height until the object (or the gripper) first touches the table, as a wrist force sensor
+would tell it, holds there and opens; the retreat is planned again from where the hand stopped.
 """
 
 from __future__ import annotations

@@ -32,8 +32,9 @@ class MotionPlan:
 #: fingertips at the grasp (the sampler's own clearance)
 PLAN_TABLE_CLEARANCE = 0.005
 #: segments where the pads are at the object, near the table: the clearance is checked on the arm's
-#: links only (the sampler placed the fingertips)
-NEAR_TABLE = ("approach", "pause", "close")
+#: links only (the sampler placed the fingertips; ``press`` is a guarded move that stops at the first
+#: contact with the table; ``retreat`` and ``retreat_rise`` back the open hand out from where it stopped)
+NEAR_TABLE = ("approach", "pause", "close", "press", "retreat", "retreat_rise")
 
 
 def plan_motion(ik: IK, q_start, segments, dt: float, stride: int = 2) -> MotionPlan:
@@ -78,8 +79,9 @@ MOVE_S = 1.0
 #: after a segment, wait at most this long (s) for the joints to come within TRACK_TOL rad of the target
 SETTLE_TRACK_S = 0.4
 TRACK_TOL = 0.004
-#: after the 200 control steps that follow the release, the object must come to rest: linear speed
-#: < REST_V m/s and angular < REST_W rad/s for REST_HOLD s, within REST_CAP s (else "not_at_rest")
+#: after the 200 control steps that follow the release, the object must come to rest: mean linear
+#: speed < REST_V m/s and angular < REST_W rad/s over REST_HOLD s (``at_rest``), within REST_CAP s
+#: (else "not_at_rest")
 REST_V, REST_W, REST_HOLD, REST_CAP = 0.01, 0.05, 0.2, 3.0
 
 
@@ -127,16 +129,30 @@ def episode_segments(g, R_g, points, place: str, up, spec, open_w: float, closed
     turn = S.rot_z(yaw) @ turn
     p_place, R_place = PL.place_pose(g.center, R_g, points, turn, xy=xy)
     above = np.array([p_place[0], p_place[1], top[2]])
-    a = -R_place[:, 2]
-    back = p_place - 0.08 * a
-    rise = back + np.array([0.0, 0.0, 0.12])
+    back, rise = back_off(p_place, R_place)
+    press = p_place - np.array([0.0, 0.0, PRESS_DEPTH])
     segs = [Segment("approach", 0.6, pre, R_g, g.center, R_g), Segment("pause", 0.1, g.center, R_g),
             Segment("close", 0.5, g.center, R_g, ctrl=closed), Segment("lift", 1.0, g.center, R_g, top, R_g),
             Segment("hold_lift", 0.2, top, R_g), Segment("transport", 1.6, top, R_g, above, R_place),
             Segment("hold_transport", 0.2, above, R_place), Segment("lower", 1.0, above, R_place, p_place, R_place),
-            Segment("hold_place", 0.2, p_place, R_place), Segment("open", 0.4, p_place, R_place, ctrl=opened),
+            Segment("press", PRESS_S, p_place, R_place, press, R_place), Segment("hold_place", 0.2, p_place, R_place),
+            Segment("open", 0.4, p_place, R_place, ctrl=opened),
             Segment("back", 0.8, p_place, R_place, back, R_place), Segment("rise", 0.8, back, R_place, rise, R_place)]
     return pre, segs, p_place, R_place
+
+
+#: the guarded set-down: after ``lower`` (the lowest scanned point ``place.CLEARANCE`` above the
+#: table), the hand goes on down by at most PRESS_DEPTH m in PRESS_S s; the arm stops lowering at
+#: the first contact of the object (or the gripper) with the table, as a wrist force sensor would
+#: tell it, holds there and opens.  The scan may miss the object's lowest part, and the object may
+#: have slipped in the hand: the planned height alone would push it into the table or drop it.
+PRESS_DEPTH, PRESS_S = 0.03, 0.6
+
+
+def back_off(p, R):
+    """After the release: the hand backs 8 cm out along its approach, then rises 12 cm."""
+    back = np.asarray(p, np.float64) + 0.08 * np.asarray(R)[:, 2]
+    return back, back + np.array([0.0, 0.0, 0.12])
 
 
 #: placement yaws tried, relative to the one that turns the hand toward the arm's base (degrees)
@@ -187,19 +203,27 @@ def plan_episode(scene: ArmScene, g, points, place: str, up, spec, xy=S.PLACE_XY
 def at_rest(scene, d, cap: float = REST_CAP, v_tol: float = REST_V, w_tol: float = REST_W,
             hold: float = REST_HOLD) -> tuple:
     """Step (the robot holding its targets) until the object is at rest or ``cap`` s have passed:
-    ``(at rest, seconds waited)``.  Checks the current state first: an object already at rest
-    for ``hold`` s of steps returns after them."""
+    ``(at rest, seconds waited)``.  At rest: over the last ``hold`` s the object stayed within
+    ``v_tol * hold`` m and ``w_tol * hold`` rad of where it was at the window's start (its mean
+    speeds under ``v_tol`` and ``w_tol``).  Judged on the pose, not the instantaneous velocity: a
+    resting box whose contacts chatter (speed spikes with no net motion) is at rest, a slow roll
+    is not.  Checks the current state first: an object already at rest returns after ``hold`` s."""
+    import collections
+
     import mujoco
 
     m = scene.model
     dt = m.opt.timestep * S.SUBSTEPS
-    still, t = 0.0, 0.0
+    n = max(1, int(round(hold / dt)))
+    window, t = collections.deque(maxlen=n + 1), 0.0
     while True:
-        v = d.qvel[scene.object_qvel:scene.object_qvel + 6]
-        ok = np.linalg.norm(v[:3]) < v_tol and np.linalg.norm(v[3:]) < w_tol
-        still = still + dt if ok else 0.0
-        if still >= hold:
-            return True, round(t, 3)
+        window.append(scene.object_pose(d))
+        if len(window) == n + 1:
+            p0, R0 = window[0]
+            moved = max(float(np.linalg.norm(p - p0)) for p, _ in window)
+            turned = max(float(np.arccos(np.clip((np.trace(R0.T @ R) - 1) / 2, -1.0, 1.0))) for _, R in window)
+            if moved < v_tol * hold and turned < w_tol * hold:
+                return True, round(t, 3)
         if t >= cap:
             return False, round(t, 3)
         mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
@@ -238,14 +262,15 @@ class ArmEpisode:
         sc, m = self.scene, self.scene.model
         if ctrl is not None:
             d.ctrl[0] = ctrl
-        self.played.append(qs)
-        for q in qs:
+        for i, q in enumerate(qs):
             d.ctrl[sc.arm_act] = q
             mujoco.mj_step(m, d, nstep=S.SUBSTEPS)
             if check is not None:
                 r = check(d)
                 if r:
+                    self.played.append(qs[:i + 1])  # what was played (a retry retraces it)
                     return r
+        self.played.append(qs)
         if track_wait:  # let the joints catch up with the last target (bounded)
             dt = m.opt.timestep * S.SUBSTEPS
             for _ in range(int(round(SETTLE_TRACK_S / dt))):
@@ -257,6 +282,17 @@ class ArmEpisode:
                     if r:
                         return r
         return None
+
+    def _back_off(self, q, dt: float, t_back: float, t_rise: float):
+        """The joint targets that back the hand out from where the set-down stopped (``back_off``),
+        or None when the IK cannot follow them (the planned ones are used instead)."""
+        from .run import Segment
+
+        p, R = self.scene.ik.fk(q)
+        back, rise = back_off(p, R)
+        motion = plan_motion(self.scene.ik, q, [Segment("retreat", t_back, p, R, back, R),
+                                                Segment("retreat_rise", t_rise, back, R, rise, R)], dt)
+        return motion.q if motion.reached else None
 
     def run(self) -> dict:
         from .perception import angle_deg
@@ -315,19 +351,29 @@ class ArmEpisode:
             return dict(out, success=False, reason=r, phase="transport")
         if self.record:
             self.record("rotate", d)
-        r = self._play(d, seg["lower"], None, self._table)
-        if not r:
-            r = self._play(d, seg["hold_place"], None, self._table, track_wait=True)
-        if r:
-            return dict(out, success=False, reason=r, phase="place")
+
+        def down(d):  # the guarded set-down (see PRESS_DEPTH): stop at the first contact with the table
+            if self._table(d):  # the gripper first (its fingertips below the object): release there
+                return "gripper"
+            return "object" if sc.touching(d, sc.object_geoms, sc.table_geom) else None
+
+        r = self._play(d, list(seg["lower"]) + list(seg["press"]), None, down)
+        out["set_down"] = r or "no_contact"
+        q_stop = sc.arm_q(d).copy()  # hold where the hand is (the target ran on ahead of it)
+        out["set_down_gap_m"] = round(float(sc.tcp_pose(d)[0][2] - plan.p_place[2]), 4)
+        r = self._play(d, [q_stop] * len(seg["hold_place"]), None, None, track_wait=True)
         out["release_tilt_deg"] = round(angle_deg(sc.object_up(d), [0.0, 0.0, 1.0]), 2)
+        p, R = sc.object_pose(d)  # the object's lowest point over the table as the hand opens
+        out["release_gap_m"] = round(float((sc.obj.mesh.vertices @ R.T + p)[:, 2].min() - S.TABLE_TOP), 4)
         if self.record:
             self.record("place", d)
-        used = 0
-        for name in ("open", "back", "rise"):
-            self._play(d, seg[name], ctrl[name])
-            used += len(seg[name])
-        self._play(d, [seg["rise"][-1]] * max(0, POST_RELEASE_STEPS - used))
+        self._play(d, [q_stop] * len(seg["open"]), ctrl["open"])
+        used = len(seg["open"])
+        back = self._back_off(q_stop, dt, len(seg["back"]) * dt, len(seg["rise"]) * dt)
+        for qs in (back or [seg["back"], seg["rise"]]):
+            self._play(d, qs)
+            used += len(qs)
+        self._play(d, [self.played[-1][-1]] * max(0, POST_RELEASE_STEPS - used))
         rest, waited = at_rest(sc, d)
         out["rest_wait_s"] = waited
         if self.record:
