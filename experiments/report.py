@@ -353,6 +353,7 @@ def grasp() -> str:
     paper = d.get("paper", {})
     cells = list(paper) or ["grasp+/place+"]
     tries = next((s.get("max_attempts") for s in d["sets"].values() if s.get("first_attempt")), None)
+
     def cell(s, est, c, v):  # the upright rate with its 95 % interval where the file has one
         ci = (s.get("ci95") or {}).get(est) if c == "grasp+/place+" else None
         return f3(v) + (f" [{ci[0]:.3f}, {ci[1]:.3f}]" if v is not None and ci and ci[0] is not None else "")

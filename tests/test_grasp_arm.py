@@ -133,6 +133,7 @@ def test_the_set_down_stops_at_the_first_contact_and_backs_out_from_there(box_ar
     assert a["set_down"] in ("object", "gripper") and a["success"], a
     assert a["release_gap_m"] < 0.003, a  # released on the table, not dropped
     assert a["set_down_gap_m"] < -0.005, a  # below the planned pose (12 mm of air under the lowest scanned point)
+    assert a["retreat"] == "from_stop", a  # the retreat was planned again from where the hand stopped
 
 
 def test_a_retry_starts_where_the_failed_attempt_left_the_object(box_arm, spec):

@@ -370,6 +370,7 @@ class ArmEpisode:
         self._play(d, [q_stop] * len(seg["open"]), ctrl["open"])
         used = len(seg["open"])
         back = self._back_off(q_stop, dt, len(seg["back"]) * dt, len(seg["rise"]) * dt)
+        out["retreat"] = "from_stop" if back else "planned"
         for qs in (back or [seg["back"], seg["rise"]]):
             self._play(d, qs)
             used += len(qs)
