@@ -361,7 +361,7 @@ class ArmEpisode:
         out["set_down"] = r or "no_contact"
         q_stop = sc.arm_q(d).copy()  # hold where the hand is (the target ran on ahead of it)
         out["set_down_gap_m"] = round(float(sc.tcp_pose(d)[0][2] - plan.p_place[2]), 4)
-        r = self._play(d, [q_stop] * len(seg["hold_place"]), None, None, track_wait=True)
+        self._play(d, [q_stop] * len(seg["hold_place"]), None, None, track_wait=True)
         out["release_tilt_deg"] = round(angle_deg(sc.object_up(d), [0.0, 0.0, 1.0]), 2)
         p, R = sc.object_pose(d)  # the object's lowest point over the table as the hand opens
         out["release_gap_m"] = round(float((sc.obj.mesh.vertices @ R.T + p)[:, 2].min() - S.TABLE_TOP), 4)
