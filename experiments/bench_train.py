@@ -13,7 +13,7 @@ cloud's four sign-flipped principal frames once per episode, 32 vectors), the sa
 agent (``model.encoder_type = "direction"``, ``encode_once.DirectionActorCritic``: the direction
 classifier's network on one sign flip of the principal-frame cloud once per episode, its
 distribution turned at each step), and ``quick`` beside ``quick_vn``, ``quick_frame`` and
-``quick_direction_agent``.  All rows
+``quick_direction_agent`` and ``quick_direction_agent512``.  All rows
 come from one run: this machine kind's speed varies by up to 2× from hour to hour, so only figures
 from one run compare.  Environment steps = batch × t_max per update (every step of every
 environment is computed; the update's cost does not depend on when episodes stop).  For configs
@@ -206,8 +206,10 @@ def direction_step_flops(cfg) -> tuple[int, int]:
     t_max steps; at every step, 3× forward: the turn of the frame, the D directions in the observed
     frame, the two refined modes and their masses (≈ 12 D each), the upper half's mask (6 D), the
     expected angle per action (≈ 26 D A, the arccos counted as 20), then the heads' FC stack
-    (``model.head_fc``), the LSTM and the actor and critic on the 11 + 3 A read-out numbers.  The
-    same count for both columns: nothing here uses the sparse max-pool rule."""
+    (``model.head_fc``), the LSTM and the actor and critic on the 11 + 3 A read-out numbers.  With
+    ``pool = "max"`` the PointNet's layers are counted by ``pointnet_maxpool``'s rule
+    (``_pointnet_flops``: its sparse gradient; dense autodiff in the second column); with
+    ``max_mean`` both columns count plain autodiff."""
     from upright_jax.networks import direction_grid
 
     m = cfg["model"]
@@ -217,14 +219,17 @@ def direction_step_flops(cfg) -> tuple[int, int]:
     widths = [3 + 9 * len(scales)] + list(m["encoder"])
     pooled = widths[-1] * (2 if m.get("pool", "max_mean") == "max_mean" else 1)
     fc = [pooled] + list(m["fc"]) + [d]
-    fwd = (sum(2 * n * x * y for x, y in zip(widths[:-1], widths[1:])) + 33 * n * n * len(scales)
-           + sum(2 * x * y for x, y in zip(fc[:-1], fc[1:])))
+    pointnet = sum(2 * n * x * y for x, y in zip(widths[:-1], widths[1:]))
+    rest = 33 * n * n * len(scales) + sum(2 * x * y for x, y in zip(fc[:-1], fc[1:]))
     head = [11 + 3 * a] + list(m.get("head_fc", [128]))
     lstm = int(m["lstm"])
     heads = (sum(2 * x * y for x, y in zip(head[:-1], head[1:])) + 2 * 4 * (head[-1] + lstm) * lstm
              + 2 * lstm * (a + 1))
     per_step = 3 * (2 * 27 + 2 * 9 * d + 2 * 12 * d + 6 * d + 26 * d * a + heads)
-    once = 3 * fwd / t_max
+    if m.get("pool", "max_mean") == "max":
+        ours, dense = _pointnet_flops(n, widths)
+        return (ours + 3 * rest) / t_max + per_step, (dense + 3 * rest) / t_max + per_step
+    once = 3 * (pointnet + rest) / t_max
     return once + per_step, once + per_step
 
 
@@ -252,7 +257,8 @@ def settings(smoke: bool) -> list[tuple]:
             ("quick", "quick", [], True),
             ("quick_vn", "quick_vn", [], True),
             ("quick_frame", "quick_frame", [], True),
-            ("quick_direction_agent", "quick_direction_agent", [], True)]
+            ("quick_direction_agent", "quick_direction_agent", [], True),
+            ("quick_direction_agent512", "quick_direction_agent512", [], True)]
 
 
 def markdown(report: dict) -> str:

@@ -362,11 +362,13 @@ python experiments/orient_files.py --checkpoint runs/orient_compose_ctrl_final -
   --collections sh3d flightgear sh3d_default --skip-speed --out results/orient_files_sphere_ft2
 # the agent with encode-once encoders (issue 33): Vector Neurons, a PointNet on the principal frame, the direction
 # classifier's distribution; each on the procedural test split, then partial scans and real test splits
-for c in quick_vn quick_frame quick_direction_agent; do
+for c in quick_vn quick_frame quick_direction_agent quick_direction_agent512; do
   python -m upright_jax.train --config configs/$c.py --workdir runs/$c --no-progress
   python -m upright_jax.eval --checkpoint runs/$c --split test --json results/${c}_test.json
 done
-for c in quick_frame quick_direction_agent; do
+python -m upright_jax.eval --checkpoint runs/quick_direction_agent512 --split test --points 1024 \
+  --json results/quick_direction_agent512_test_1024.json
+for c in quick_frame quick_direction_agent quick_direction_agent512; do
   python experiments/eval_suite.py --checkpoint runs/$c --on procedural:test procedural_partial:test sh3d:test flightgear:test \
     --rotations hemisphere sphere --json results/encode_once_suite_$c.json --md results/encode_once_suite_$c.md
 done

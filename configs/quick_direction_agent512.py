@@ -1,0 +1,24 @@
+"""``quick_direction_agent`` at 512 points, its PointNet pooled by max alone (issue 33).
+
+The same agent and training as ``configs/quick_direction_agent.py`` (2,000 updates: 1,000 of warm
+start, then 1,000 rollout updates of 64 episodes), with two changes:
+
+- 512 points per cloud instead of 256: the classifier's mode is more precise, which is what the
+  agent's 5° accuracy waits on (``results/agent_ceiling.md``);
+- ``model.pool = "max"`` instead of ``"max_mean"``: the max-pool alone has the exact sparse
+  gradient of ``networks.pointnet_maxpool`` (the winning point of each channel), where the mean sends
+  gradient to every point through the widest layer.  Measured in one run on 2 cores, that halved
+  the warm start's update (0.10-0.12 s against 0.22-0.24 s at 256 points).
+
+Together they train in less time than the 256-point recipe
+(``results/quick_direction_agent.md``)."""
+
+from quick_direction_agent import get_config as direction_agent_config
+
+
+def get_config():
+    c = direction_agent_config()
+    c["name"] = "quick_direction_agent512"
+    c["env"]["n_points"] = 512
+    c["model"]["pool"] = "max"
+    return c
