@@ -7,10 +7,10 @@ start, then 1,000 rollout updates of 64 episodes), with two changes:
   agent's 5° accuracy waits on (``results/agent_ceiling.md``);
 - ``model.pool = "max"`` instead of ``"max_mean"``: the max-pool alone has the exact sparse
   gradient of ``networks.pointnet_maxpool`` (the winning point of each channel), where the mean sends
-  gradient to every point through the widest layer.  Measured in one run on 2 cores, that halved
-  the warm start's update (0.10-0.12 s against 0.22-0.24 s at 256 points).
+  gradient to every point through the widest layer.
 
-Together they train in less time than the 256-point recipe
+Together, twice the points cost about as much per update as the 256-point recipe
+(``results/bench_train.md``, one run), and the agent is more precise
 (``results/quick_direction_agent.md``)."""
 
 from quick_direction_agent import get_config as direction_agent_config
