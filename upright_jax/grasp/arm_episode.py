@@ -212,6 +212,8 @@ def at_rest(scene, d, cap: float = REST_CAP, v_tol: float = REST_V, w_tol: float
 
     import mujoco
 
+    from .run import _drift
+
     m = scene.model
     dt = m.opt.timestep * S.SUBSTEPS
     n = max(1, int(round(hold / dt)))
@@ -219,10 +221,8 @@ def at_rest(scene, d, cap: float = REST_CAP, v_tol: float = REST_V, w_tol: float
     while True:
         window.append(scene.object_pose(d))
         if len(window) == n + 1:
-            p0, R0 = window[0]
-            moved = max(float(np.linalg.norm(p - p0)) for p, _ in window)
-            turned = max(float(np.arccos(np.clip((np.trace(R0.T @ R) - 1) / 2, -1.0, 1.0))) for _, R in window)
-            if moved < v_tol * hold and turned < w_tol * hold:
+            drift = [_drift(window[0], pose) for pose in window]  # (m, degrees) from the window's start
+            if max(x for x, _ in drift) < v_tol * hold and max(math.radians(a) for _, a in drift) < w_tol * hold:
                 return True, round(t, 3)
         if t >= cap:
             return False, round(t, 3)
@@ -363,8 +363,8 @@ class ArmEpisode:
         out["set_down_gap_m"] = round(float(sc.tcp_pose(d)[0][2] - plan.p_place[2]), 4)
         self._play(d, [q_stop] * len(seg["hold_place"]), None, None, track_wait=True)
         out["release_tilt_deg"] = round(angle_deg(sc.object_up(d), [0.0, 0.0, 1.0]), 2)
-        p, R = sc.object_pose(d)  # the object's lowest point over the table as the hand opens
-        out["release_gap_m"] = round(float((sc.obj.mesh.vertices @ R.T + p)[:, 2].min() - S.TABLE_TOP), 4)
+        # the object's lowest point over the table as the hand opens
+        out["release_gap_m"] = round(float(sc.world_mesh(d).vertices[:, 2].min() - S.TABLE_TOP), 4)
         if self.record:
             self.record("place", d)
         self._play(d, [q_stop] * len(seg["open"]), ctrl["open"])
