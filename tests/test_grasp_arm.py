@@ -117,8 +117,15 @@ def _one_run(sc, spec, seed):
     return case, out
 
 
-def test_a_run_is_deterministic_for_a_seed(box_arm, spec):
-    c1, a = _one_run(box_arm, spec, seed=3)
+@pytest.fixture(scope="module")
+def box_run(box_arm, spec):
+    """One seeded run of the box lying on its side, stood up with the true up (shared by the tests
+    that read it)."""
+    return _one_run(box_arm, spec, seed=3)
+
+
+def test_a_run_is_deterministic_for_a_seed(box_arm, spec, box_run):
+    c1, a = box_run
     c2, b = _one_run(box_arm, spec, seed=3)
     np.testing.assert_array_equal(c1.views["partial"][0].points, c2.views["partial"][0].points)
     assert {"final_tilt_deg", "closed_opening", "lift_drift_m"} <= set(a), a
@@ -126,10 +133,10 @@ def test_a_run_is_deterministic_for_a_seed(box_arm, spec):
     assert a["success"], a  # a box on its side, stood up by the arm with the true up
 
 
-def test_the_set_down_stops_at_the_first_contact_and_backs_out_from_there(box_arm, spec):
+def test_the_set_down_stops_at_the_first_contact_and_backs_out_from_there(box_run):
     """The guarded set-down: the hand lowers the object until it touches the table (not to the
     planned height, 12 mm above it), releases it there, and backs out from where it stopped."""
-    _, a = _one_run(box_arm, spec, seed=3)
+    _, a = box_run
     assert a["set_down"] in ("object", "gripper") and a["success"], a
     assert a["release_gap_m"] < 0.003, a  # released on the table, not dropped
     assert a["set_down_gap_m"] < -0.005, a  # below the planned pose (12 mm of air under the lowest scanned point)
