@@ -36,6 +36,8 @@ from upright_jax import candidates as C  # noqa: E402
 #: the collections the shipped classifier trained on (train splits)
 SHIPPED_TRAINED_ON = ("sh3d", "zeroad", "procedural", "cand_proc")
 MODEL_FEATURES = ("model_mass", "model_logmass", "model_rank", "model_max", "is_model", "mass_rel")
+#: categories with fewer shapes than this in a held-out file are left out of its per-category line
+MIN_CATEGORY = 8
 GEOMETRY_FEATURES = tuple(f for f in C.ALL_FEATURES
                           if f not in MODEL_FEATURES + C.AGENT_FEATURES and f != "model_mass_order")
 
@@ -132,6 +134,12 @@ def row_for(name, scan, p, pred, conf, seen):
            "ranker_geometry_only": {"acc15": acc(err["geometry"], 15), "ci95": C.bootstrap_ci(err["geometry"] <= 15.0)},
            "mean_confidence": float(np.mean(conf)),
            "ece": _ece(conf, hit)}
+    cats, names = np.asarray(p["category"]), p["category_names"]
+    ship_hit = err["shipped"] <= 15.0
+    row["per_category"] = [{"category": str(names[k]), "n_shapes": int((cats == k).sum()),
+                            "model": {"acc15": float(hit[cats == k].mean())},
+                            "shipped_before": {"acc15": float(ship_hit[cats == k].mean())}}
+                           for k in np.unique(cats) if (cats == k).sum() >= MIN_CATEGORY]
     if seen:  # the shapes the shipped classifier never trained on
         m = p["split"] != 0
         row["never_trained_splits"] = {"n_shapes": int(m.sum()), "model": {"acc15": acc(err["model"][m], 15)},
@@ -271,7 +279,9 @@ def main(argv=None) -> int:
         os.makedirs(os.path.dirname(args.save_ranker) or ".", exist_ok=True)
         C.Ranker(seed=args.seed, n_estimators=args.n_estimators).fit(x, g, groups).save(args.save_ranker)
         rep["saved_ranker"] = args.save_ranker
-    md = [f"{rep['date']}, {rep['machine']}; leave one collection out: the ranker trained on the train splits of "
+    trained = ("the train splits of" if args.train_on == "train" else
+               "the shapes the shipped classifier never trained on (val and test splits where it trained on the train split) of")
+    md = [f"{rep['date']}, {rep['machine']}; leave one collection out: the ranker trained on {trained} "
           f"the other collections{' and ' + ', '.join(args.train_only) if args.train_only else ''} (complete and "
           f"partial), tested on all of the held-out one (at most {args.max_shapes} shapes a file), each shape under its "
           "own uniform rotation; within 15° unless named", "",
@@ -301,6 +311,10 @@ def main(argv=None) -> int:
                f"{r['never_trained_splits']['model']['acc15']:.3f} | "
                f"{r['never_trained_splits']['shipped_before']['acc15']:.3f} | "
                f"{r['never_trained_splits']['ranker_geometry_only']['acc15']:.3f} |" for r in seen_rows]
+    md += ["", f"By category (at least {MIN_CATEGORY} shapes), ranker / shipped within 15°:", ""]
+    md += [f"- {r['name']}, {r['scan']}: " + "; ".join(
+        f"{c['category']} ({c['n_shapes']}) {c['model']['acc15']:.2f} / {c['shipped_before']['acc15']:.2f}"
+        for c in r["per_category"]) for r in rows if r["per_category"]]
     md += ["", "Feature importance (share of split gain, mean over the folds): "
            + ", ".join(f"{k} {v:.3f}" for k, v in list(imp.items())[:12]),
            "", "Shapes named alike in a held-out collection and its training data: "
