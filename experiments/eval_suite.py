@@ -120,8 +120,9 @@ def main(argv=None):
                 print(f"{item:<28}{rlabel:<18}{tta:>4}{rep['n']:>6}   {fmt(rep):<24}{fmt(b['identity']):<24}"
                       f"{fmt(b['oracle']):<24}{rep['mean_err_deg']:.1f}/{rep['median_err_deg']:.1f}", flush=True)
                 pca = f" {fmt(b[args.pca_variant])} | {fmt(b['stable_pose'])} |" if args.baselines else ""
+                paper = f" (20 × 4°: {fmt(b['oracle_4deg'])})" if "oracle_4deg" in b else ""  # other moves than the paper's
                 md.append(f"| {item} | {rlabel} | {tta} | {rep['n']} | **{fmt(rep)}** | {fmt(b['identity'])} | "
-                          f"{fmt(b['oracle'])} |{pca} {rep['mean_err_deg']:.1f}° / {rep['median_err_deg']:.1f}° |")
+                          f"{fmt(b['oracle'])}{paper} |{pca} {rep['mean_err_deg']:.1f}° / {rep['median_err_deg']:.1f}° |")
                 if args.baselines:
                     print(f"{'':<28}{'':<18}{'':>4}{'':>6}   PCA " + "  ".join(
                         f"{k[4:]} {fmt(b[k])}" for k in PCA_BASELINES) + f"  stable pose {fmt(b['stable_pose'])}")

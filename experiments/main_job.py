@@ -23,7 +23,7 @@ import tempfile
 import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-MAIN_CONFIG = "configs/quick_direction.py"
+MAIN_CONFIG = "configs/quick_direction_agent_fine.py"
 
 
 def machine() -> str:
@@ -82,7 +82,8 @@ def main(argv=None) -> int:
         "readme_commands": [f"python -m upright_jax.train --config {args.config} --workdir {args.workdir}",
                             f"python -m upright_jax.eval --checkpoint {args.workdir} --split test"],
         "date": datetime.date.today().isoformat(), "machine": machine(),
-        "config": cfg["name"], "updates": rows[-1]["update"], "num_updates": cfg["train"]["num_updates"],
+        "config": cfg["name"], "kind": cfg["model"]["kind"], "step_degrees": cfg["env"]["step_degrees"],
+        "updates": rows[-1]["update"], "num_updates": cfg["train"]["num_updates"],
         "trained_on": f"the procedural library's train split ({cfg['data']['scan']} clouds)",
         "tested_on": "its test split", "rotations": cfg["env"]["rotations"],
         "train_seconds": round(rows[-1]["wall_s"], 1), "train_command_seconds": round(train_s, 1),

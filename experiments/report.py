@@ -96,13 +96,22 @@ def provenance(doc: dict, files: list[str], command: str | None = None) -> str:
 # ----------------------------------------------------------------------------- sections
 
 
+def moves_label(step_degrees) -> str:
+    """``[8, 2]`` -> ``"±8° or ±2°"``: an agent's move sizes."""
+    return " or ".join(f"±{float(w):g}°" for w in step_degrees)
+
+
 def main_job() -> str:
     d = load("main_job.json")
     t = d["test"]
     b = t["baselines"]
     rows = [["the trained model", acc(t, "acc15", bold=True), acc(t, "acc10"), acc(t, "acc5"), t["n"]],
             ["do nothing", acc(b["identity"]), acc(b["identity"], "acc10"), acc(b["identity"], "acc5"), t["n"]],
-            ["greedy oracle (20 × 4°)", acc(b["oracle"]), acc(b["oracle"], "acc10"), acc(b["oracle"], "acc5"), t["n"]]]
+            [f"greedy oracle of its moves (20 × {moves_label(d.get('step_degrees', [4.0]))})", acc(b["oracle"]),
+             acc(b["oracle"], "acc10"), acc(b["oracle"], "acc5"), t["n"]]]
+    if "oracle_4deg" in b:  # a model with other moves than the paper's: the paper's oracle beside
+        o = b["oracle_4deg"]
+        rows.append(["greedy oracle of the paper's moves (20 × 4°)", acc(o), acc(o, "acc10"), acc(o, "acc5"), t["n"]])
     return "\n".join([
         f"`{d['config']}` trained for a fixed {d['updates']:,} updates on {d['trained_on']}, tested on "
         f"{d['tested_on']} ({d['rotations']} rotations, the paper's protocol). Training took "

@@ -333,6 +333,9 @@ python experiments/candidate_coverage.py --on sh3d sh3d_partial sh3d_default sh3
   zeroad zeroad_partial warzone warzone_partial megaglest megaglest_partial kicad kicad_partial --max-shapes 300 --out results/candidate_coverage
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
   --train-only cand_proc --agent --n-estimators 200 --out results/cross_collection
+# the same ranker trained only on shapes the shipped classifier never saw (its features there are as on a new collection)
+python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
+  --train-only cand_proc --agent --n-estimators 200 --train-on unseen-by-shipped --out results/cross_collection_unseen_by_shipped
 # issue 31 (2026-12-21): the default classifier judged on the same seven collections: the shipped ensemble's
 # members, its second member fine-tuned 3,000 more updates with and without composed scenes, and pairs of them
 python -m upright_jax.train --config configs/orient_compose.py --workdir runs/orient_compose --no-progress
@@ -368,7 +371,16 @@ for c in quick_vn quick_frame quick_direction_agent quick_direction_agent512; do
 done
 python -m upright_jax.eval --checkpoint runs/quick_direction_agent512 --split test --points 1024 \
   --json results/quick_direction_agent512_test_1024.json
-for c in quick_frame quick_direction_agent quick_direction_agent512; do
+# the main job's recipe (issue 33): its moves chosen on the validation split from the walks of a 512-point agent with
+# ±4° and ±1° moves toward its classifier's mode; then the recipe, its walks on the test split and its real test splits
+python -m upright_jax.train --config configs/quick_direction_agent512.py --workdir runs/qda512_fine --no-progress \
+  -o "env.step_degrees=[4.0,1.0]" -o name=qda512_fine
+python experiments/agent_ceiling.py --checkpoint 4and1=runs/qda512_fine --split val --walks 4 4,1 8,4,1 8,2 6,1 \
+  --out results/agent_ceiling_walks
+python -m upright_jax.train --config configs/quick_direction_agent_fine.py --workdir runs/quick_direction_agent_fine --no-progress
+python -m upright_jax.eval --checkpoint runs/quick_direction_agent_fine --split test --json results/quick_direction_agent_fine_test.json
+python experiments/agent_ceiling.py --checkpoint fine=runs/quick_direction_agent_fine --walks 4 --out results/agent_ceiling_fine
+for c in quick_frame quick_direction_agent quick_direction_agent512 quick_direction_agent_fine; do
   python experiments/eval_suite.py --checkpoint runs/$c --on procedural:test procedural_partial:test sh3d:test flightgear:test \
     --rotations hemisphere sphere --json results/encode_once_suite_$c.json --md results/encode_once_suite_$c.md
 done
@@ -376,6 +388,9 @@ done
 python -m upright_jax.train --config configs/orient_tilted_direction.py --workdir runs/orient_tilted_direction --no-progress
 python experiments/eval_suite.py --checkpoint runs/orient_tilted_direction --on procedural:test procedural_partial:test sh3d:test flightgear:test \
   --rotations hemisphere sphere --json results/encode_once_suite_orient_tilted_direction.json --md results/encode_once_suite_orient_tilted_direction.md
+python -m upright_jax.train --config configs/orient_tilted_direction_fine.py --workdir runs/orient_tilted_direction_fine --no-progress
+python experiments/eval_suite.py --checkpoint runs/orient_tilted_direction_fine --on procedural:test procedural_partial:test sh3d:test flightgear:test \
+  --rotations hemisphere sphere --json results/encode_once_suite_orient_tilted_direction_fine.json --md results/encode_once_suite_orient_tilted_direction_fine.md
 # where the direction agent loses its 5° points: its own classifier, or the 4° walk toward it; four variants of its
 # recipe beside it (a finer grid with sharper targets; 512 points; 512 points at half the batch or half the width)
 Q="python -m upright_jax.train --config configs/quick_direction_agent.py --no-progress"

@@ -199,8 +199,12 @@ def test_eval_cli_lists_the_misses_worst_first(tmp_path, tiny_data_path, capsys)
     common = ["--checkpoint", first, "--data", tiny_data_path, "--split", "all", "--rotations", "sphere"]
     assert main(common + ["--json", alone, "--misses"]) == 0
     rows = [l.split() for l in capsys.readouterr().out.splitlines() if l.startswith("overall")]
-    assert [r[1] for r in rows] == ["do", "classifier", "oracle"]  # the table names the model's kind
     rep1 = json.load(open(alone))
+    # the table names the model's kind; a model with other moves than the paper's ±4° (the direction
+    # configs have ±4° and ±16°) also gets the paper's 20 × 4° oracle on the same samples
+    paper = ["oracle"] if "oracle_4deg" in rep1["baselines"] else []
+    assert [r[1] for r in rows] == ["do", "classifier", "oracle"] + paper
+    assert bool(paper) == (_tiny_direction()["env"]["step_degrees"] != [4.0])
     # --misses lists exactly the samples more than 15° off, worst first
     errs = [m["err_deg"] for m in rep1["misses"]]
     assert len(errs) == round((1 - rep1["acc15"]) * rep1["n"]) and all(e > 15 for e in errs)

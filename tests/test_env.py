@@ -180,6 +180,26 @@ def test_multiscale_action_set_is_data():
     assert (after <= 15).mean() > 0.98  # notes: 0.998 for {2°, 4°, 8°}
 
 
+def test_coarse_and_fine_moves_reach_further_and_closer_than_the_papers():
+    """The ±8° / ±2° action set of ``configs/quick_direction_agent_fine.py``: its greedy oracle
+    corrects steep tilts that 20 × 4° cannot reach and lands closer; the eval's ``oracle_4deg`` is the
+    paper's oracle on the same samples, and only a model with other moves gets it."""
+    from upright_jax.eval import paper_oracle_params
+
+    paper, fine = E.make_params((4.0,)), E.make_params((8.0, 2.0))
+    assert paper_oracle_params(paper) is None and fine.num_actions == 9
+    back = paper_oracle_params(fine)
+    np.testing.assert_allclose(np.asarray(back.move_rotations), np.asarray(paper.move_rotations))
+    keys = jax.random.split(jax.random.PRNGKey(11), 2000)
+    pts = jnp.zeros((4, 3), jnp.float32)
+    _, states = jax.vmap(lambda k: E.reset(k, pts, E.Z, fine))(keys)
+    acc = {}
+    for name, prm in (("paper", back), ("fine", fine)):
+        final = jax.vmap(E.rollout_oracle, in_axes=(0, None))(states, prm)
+        acc[name] = float((np.asarray(E.angle_deg(final.up_pred, final.up_true)) <= 5.0).mean())
+    assert acc["fine"] > 0.99 and acc["fine"] > acc["paper"] + 0.03, acc  # 0.936 for the paper's (above)
+
+
 def test_bad_params():
     with pytest.raises(ValueError, match="rotation sampler"):
         E.make_params(rotations="tetrahedron")

@@ -55,7 +55,7 @@ SMOKE = {
     "bench_train": (["--json", "{d}/bench_train.json"], ["bench_train.json"]),
     "time_to_accuracy": (["--workdir", "{d}/runs", "--out", "{d}/tta"], ["tta.json", "tta.md", "tta.png"]),
     "refine_ceiling": (["--md", "{d}/refine.md", "--json", "{d}/refine.json"], ["refine.md", "refine.json"]),
-    "agent_ceiling": (["--out", "{d}/agent_ceiling"], ["agent_ceiling.json", "agent_ceiling.md"]),
+    "agent_ceiling": (["--out", "{d}/agent_ceiling", "--walks", "8,2"], ["agent_ceiling.json", "agent_ceiling.md"]),
     "axis_ranker": (["--out", "{d}/axis_ranker"], ["axis_ranker.json", "axis_ranker.md"]),
     "orient_files": (["--out", "{d}/orient_files"], ["orient_files.json", "orient_files.md"]),
     "render_orient": (["--out", "{d}/orient.png"], ["orient.png"]),

@@ -63,9 +63,12 @@ def make_batch_eval(model: Model, n_points: int | None = None, tta: int = 1, wit
     ``resample`` makes TTA differ from TTA 1.)
     ``with_points``: also return the PCA baselines' errors (``pca_baselines``), the rotated clouds
     and the true up vectors (for host-side baselines such as ``stable_pose_up``).
+    A model whose moves are not the paper's (±4° about x or y at every step) also gets
+    ``oracle_4deg``: the greedy oracle of the paper's action set on the same samples.
     """
     tta = max(1, int(tta))
     env_params = model.env_params
+    paper = paper_oracle_params(env_params)
     n_points = int(n_points or model.n_points)
     draw = functools.partial(draw_sample, env_params=env_params, n_points=n_points)
 
@@ -85,6 +88,9 @@ def make_batch_eval(model: Model, n_points: int | None = None, tta: int = 1, wit
                    # the share of the K predictions within 15° of the combined one (1 when K = 1)
                    agreement=(E.angle_deg(stack, pred[:, None]) <= 15.0).mean(-1),
                    check_deg=o["check_deg"].mean(-1))
+        if paper is not None:
+            out["oracle_4deg"] = E.angle_deg(jax.vmap(E.rollout_oracle, in_axes=(0, None))(state, paper).up_pred,
+                                             state.up_true)
         if with_points:  # the classical baselines on the same samples, and the samples themselves
             for name, u in pca_baselines(state.points).items():
                 out[name] = E.angle_deg(u, state.up_true)
@@ -92,6 +98,16 @@ def make_batch_eval(model: Model, n_points: int | None = None, tta: int = 1, wit
         return out
 
     return run
+
+
+def paper_oracle_params(env_params: E.EnvParams) -> E.EnvParams | None:
+    """``env_params`` with the paper's moves (±4° about x or y at every step), or None when they are
+    its moves already."""
+    paper = E.move_rotations([4.0])
+    moves = np.asarray(env_params.move_rotations)
+    if env_params.step_moves is None and moves.shape == paper.shape and np.allclose(moves, paper):
+        return None
+    return env_params.replace(move_rotations=jnp.asarray(paper), step_moves=None)
 
 
 PCA_BASELINES = ("pca_least_more", "pca_least_fewer", "pca_greatest_more", "pca_greatest_fewer")
@@ -192,6 +208,8 @@ def report(errors: dict, category: np.ndarray, category_names) -> dict:
         if m.any():
             out["per_category"][name] = {k: summarize(errors[k][m]) for k in ("agent", "identity", "oracle")}
     out["baselines"] = {"identity": summarize(errors["identity"]), "oracle": summarize(errors["oracle"])}
+    if "oracle_4deg" in errors:  # the paper's 20 × 4° oracle, for a model with other moves
+        out["baselines"]["oracle_4deg"] = summarize(errors["oracle_4deg"])
     return out
 
 
@@ -216,7 +234,7 @@ def format_table(rep: dict, title: str = "", method: str = "agent") -> str:
     row("overall", "oracle", rep["baselines"]["oracle"])
     for name, b in rep["baselines"].items():  # the classical ones, when evaluated (--baselines)
         if name not in ("identity", "oracle"):
-            row("overall", name.replace("_", " "), b)
+            row("overall", "oracle (20 x 4 deg)" if name == "oracle_4deg" else name.replace("_", " "), b)
     return "\n".join(lines)
 
 
