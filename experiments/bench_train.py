@@ -13,7 +13,8 @@ cloud's four sign-flipped principal frames once per episode, 32 vectors), the sa
 agent (``model.encoder_type = "direction"``, ``encode_once.DirectionActorCritic``: the direction
 classifier's network on one sign flip of the principal-frame cloud once per episode, its
 distribution turned at each step), and ``quick`` beside ``quick_vn``, ``quick_frame`` and
-``quick_direction_agent`` and ``quick_direction_agent512``.  All rows
+``quick_direction_agent``, ``quick_direction_agent512`` and ``quick_direction_agent_fine`` (the main
+job: its moves of ±8° and ±2° make nine actions instead of five).  All rows
 come from one run: this machine kind's speed varies by up to 2× from hour to hour, so only figures
 from one run compare.  Environment steps = batch × t_max per update (every step of every
 environment is computed; the update's cost does not depend on when episodes stop).  For configs
@@ -258,7 +259,8 @@ def settings(smoke: bool) -> list[tuple]:
             ("quick_vn", "quick_vn", [], True),
             ("quick_frame", "quick_frame", [], True),
             ("quick_direction_agent", "quick_direction_agent", [], True),
-            ("quick_direction_agent512", "quick_direction_agent512", [], True)]
+            ("quick_direction_agent512", "quick_direction_agent512", [], True),
+            ("quick_direction_agent_fine", "quick_direction_agent_fine", [], True)]
 
 
 def markdown(report: dict) -> str:
