@@ -61,8 +61,7 @@ def make_run(config: dict, network, env_params, n_points: int = 0, walks=()):
     grid = jnp.asarray(direction_grid(int(config["model"]["directions"])))
     draw = functools.partial(draw_sample, env_params=env_params, n_points=int(n_points or config["env"]["n_points"]))
     walk_params = env_params.replace(start="identity")
-    other = {walk_key(w): walk_params.replace(move_rotations=jnp.asarray(E.move_rotations(w)), step_moves=None)
-             for w in walks}
+    other = {walk_key(w): E.with_moves(walk_params, w) for w in walks}
 
     def walk(points, target, params=walk_params):
         return E.rollout_oracle(E.init_state(points, target), params).up_pred

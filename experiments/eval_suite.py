@@ -103,7 +103,7 @@ def main(argv=None):
                 if ck not in runs:  # one compiled function per setting (and per cloud size)
                     model = from_config(config, network, env_params, coarse or "none").replace(rotations=ck[0])
                     runs[ck] = make_batch_eval(model, n_points=npts or None, tta=tta, with_points=args.baselines,
-                                               resample=args.tta_resample)
+                                               resample=args.tta_resample, paper_oracle=True)
                 run = runs[ck]
                 errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, 64, progress=False)
                 rep = report(errors, ds.category, ds.category_names)

@@ -209,6 +209,12 @@ def make_params(step_degrees: Sequence[float] = (4.0,), t_max: int = 20, mu: flo
     return with_step_schedule(params, step_degrees, step_schedule)
 
 
+def with_moves(params: EnvParams, step_degrees: Sequence[float]) -> EnvParams:
+    """``params`` with the action set ``step_degrees`` (±ω about x or y for each ω) at every step,
+    no step schedule: the same episodes under other moves (for their greedy oracle, say)."""
+    return params.replace(move_rotations=jnp.asarray(move_rotations(step_degrees)), step_moves=None)
+
+
 def with_step_schedule(params: EnvParams, step_degrees: Sequence[float], step_schedule) -> EnvParams:
     """``params`` with the per-step moves of ``step_schedule`` (``schedule_scales``) for the action
     set ``step_degrees`` (the one ``params.move_rotations`` was built from); a fixed schedule leaves

@@ -50,7 +50,7 @@ def tta_resamples(key, pts: jax.Array, env_params: E.EnvParams, n_points: int, k
 
 
 def make_batch_eval(model: Model, n_points: int | None = None, tta: int = 1, with_points: bool = False,
-                    resample: bool = False):
+                    resample: bool = False, paper_oracle: bool = False):
     """A jitted ``(params, points (B, M, 3), up (B, 3), keys (B,)) -> dict of (B,) errors``.
 
     Each sample's rotation and points come from its key (``draw_sample``, under the rotations of
@@ -63,12 +63,13 @@ def make_batch_eval(model: Model, n_points: int | None = None, tta: int = 1, wit
     ``resample`` makes TTA differ from TTA 1.)
     ``with_points``: also return the PCA baselines' errors (``pca_baselines``), the rotated clouds
     and the true up vectors (for host-side baselines such as ``stable_pose_up``).
-    A model whose moves are not the paper's (±4° about x or y at every step) also gets
-    ``oracle_4deg``: the greedy oracle of the paper's action set on the same samples.
+    ``paper_oracle``: a model whose moves are not the paper's (±4° about x or y at every step) also
+    gets ``oracle_4deg``, the greedy oracle of the paper's action set on the same samples (the eval
+    command's and ``eval_suite``'s tables; training's validation does without it).
     """
     tta = max(1, int(tta))
     env_params = model.env_params
-    paper = paper_oracle_params(env_params)
+    paper = paper_oracle_params(env_params) if paper_oracle else None
     n_points = int(n_points or model.n_points)
     draw = functools.partial(draw_sample, env_params=env_params, n_points=n_points)
 
@@ -103,11 +104,12 @@ def make_batch_eval(model: Model, n_points: int | None = None, tta: int = 1, wit
 def paper_oracle_params(env_params: E.EnvParams) -> E.EnvParams | None:
     """``env_params`` with the paper's moves (±4° about x or y at every step), or None when they are
     its moves already."""
-    paper = E.move_rotations([4.0])
+    paper = E.with_moves(env_params, [4.0])
     moves = np.asarray(env_params.move_rotations)
-    if env_params.step_moves is None and moves.shape == paper.shape and np.allclose(moves, paper):
+    if env_params.step_moves is None and moves.shape == paper.move_rotations.shape and np.allclose(
+            moves, paper.move_rotations):
         return None
-    return env_params.replace(move_rotations=jnp.asarray(paper), step_moves=None)
+    return paper
 
 
 PCA_BASELINES = ("pca_least_more", "pca_least_fewer", "pca_greatest_more", "pca_greatest_fewer")
@@ -345,7 +347,8 @@ def main(argv=None) -> int:
         model = from_config(config, network, env_params, args.coarse).replace(rotations=rotations)
         if args.points < 0:
             raise ValueError(f"--points must be positive (0: the model's own), got {args.points}")
-        run = make_batch_eval(model, n_points=args.points or None, tta=args.tta, with_points=args.baselines)
+        run = make_batch_eval(model, n_points=args.points or None, tta=args.tta, with_points=args.baselines,
+                              paper_oracle=True)
         errors = evaluate_errors(run, params, ds.points, ds.up, args.seed, args.batch, progress=True)
     except (CheckpointError, DatasetError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
