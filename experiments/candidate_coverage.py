@@ -54,39 +54,41 @@ def select(ds, split: str, max_shapes: int, seed: int):
 
 
 def load_prepared(item: str, classifier, max_shapes: int, seed: int, rotations: str = "sphere",
-                  refresh: bool = False, ds=None, agent=None) -> dict:
+                  refresh: bool = False, ds=None, agent=None, tool=None) -> dict:
     """The prepared collection (``candidates.prepare``) of ``NAME[:SPLIT]``, from the cache when it
-    is there: its candidates, features, grades and baselines, and its shapes' names, splits and
-    categories."""
+    is there and has today's features: its candidates, features, grades and baselines, and its
+    shapes' names, splits and categories.  ``agent`` (``candidates.AgentCheck``) adds its columns
+    (``xa``); ``tool`` (a callable on the turned clouds, ``cross_collection.ToolAnswer``) adds the
+    orient tool's own answers (``tool``)."""
     from upright_jax.data.dataset import load_dataset
     from upright_jax.data.sources import resolve_source
 
     name, split = item.rsplit(":", 1) if ":" in item else (item, "all")
     key = f"{os.path.basename(name).removesuffix('.npz')}_{split}_{rotations}_s{seed}_n{max_shapes}"
     path = os.path.join(CACHE, key + ".pkl")
+    out = None
     if ds is None and not refresh and os.path.exists(path):
         with open(path, "rb") as f:
             out = pickle.load(f)
-        if agent is None or "xa" in out:
-            return out
-        d = select(load_dataset(resolve_source(name)), split, max_shapes, seed)
-        turned, _ = C.turn_collection(d.points, d.up, seed, rotations=rotations)
-        out["xa"] = C.agent_columns(turned, out["ups"], agent, seed, progress=key + " agent")
-        with open(path + ".tmp", "wb") as f:
-            pickle.dump(out, f)
-        os.replace(path + ".tmp", path)
+        if any(len(x) and x.shape[1] != len(C.FEATURES) for x in out["x"]):
+            out = None  # cached before the features changed
+    if out is not None and (agent is None or "xa" in out) and (tool is None or "tool" in out):
         return out
     full = ds if ds is not None else load_dataset(resolve_source(name))
     if full.prerotated:
         raise SystemExit(f"error: {item}: pre-rotated scans have no stored up frame; use complete or partial clouds")
     d = select(full, split, max_shapes, seed)
-    out = C.prepare(d.points, d.up, classifier, seed=seed, rotations=rotations, progress=key)
-    if agent is not None:
+    if out is None:
+        out = C.prepare(d.points, d.up, classifier, seed=seed, rotations=rotations, progress=key)
+        out.update(name=key, item=item, scan="partial" if "partial" in os.path.basename(name) else "complete",
+                   names=[str(n) for n in d.name], split=np.asarray(d.split), category=np.asarray(d.category),
+                   category_names=[str(c) for c in d.category_names], data=d.source)
+    if (agent is not None and "xa" not in out) or (tool is not None and "tool" not in out):
         turned, _ = C.turn_collection(d.points, d.up, seed, rotations=rotations)
-        out["xa"] = C.agent_columns(turned, out["ups"], agent, seed, progress=key + " agent")
-    out.update(name=key, item=item, scan="partial" if "partial" in os.path.basename(name) else "complete",
-               names=[str(n) for n in d.name], split=np.asarray(d.split), category=np.asarray(d.category),
-               category_names=[str(c) for c in d.category_names], data=d.source)
+        if agent is not None and "xa" not in out:
+            out["xa"] = C.agent_columns(turned, out["ups"], agent, seed, progress=key + " agent")
+        if tool is not None and "tool" not in out:
+            out["tool"] = tool(turned, seed)
     if ds is None:
         os.makedirs(CACHE, exist_ok=True)
         with open(path + ".tmp", "wb") as f:

@@ -1,8 +1,9 @@
 """Leave one collection out (issue 31, points 1 and 3): for each collection, the candidate ranker
 (``upright_jax.candidates.Ranker``) trained on the train splits of all the others, tested on all of
 it, complete clouds and partial scans, each shape under its own uniform rotation; beside do
-nothing, the best principal axis, the hull's resting face, the shipped model today (its answer, TTA
-1) and the geometric ceiling (``experiments/ambiguity.py``, where measured).
+nothing, the best principal axis, the hull's resting face, the shipped classifier (its answer, TTA
+1), the orient tool as it runs by default (the same model, TTA 4: ``ToolAnswer``) and the geometric
+ceiling (``experiments/ambiguity.py``, where measured).
 
     python experiments/candidate_coverage.py --on sh3d sh3d_partial ... --max-shapes 300   # caches first
     python experiments/cross_collection.py --collections sh3d flightgear zeroad sh3d_default \
@@ -39,7 +40,10 @@ MODEL_FEATURES = ("model_mass", "model_logmass", "model_rank", "model_max", "is_
 #: categories with fewer shapes than this in a held-out file are left out of its per-category line
 MIN_CATEGORY = 8
 GEOMETRY_FEATURES = tuple(f for f in C.ALL_FEATURES
-                          if f not in MODEL_FEATURES + C.AGENT_FEATURES and f != "model_mass_order")
+                          if f not in MODEL_FEATURES + C.AGENT_FEATURES + C.TOOL_FEATURES and f != "model_mass_order"
+                          and not f.startswith("views_"))
+#: the orient tool's test-time augmentation (``python -m upright_jax.orient``'s default ``--tta``)
+TOOL_TTA = 4
 
 
 class LazyClassifier:
@@ -58,6 +62,29 @@ class LazyClassifier:
 
     def __call__(self, clouds):
         return self._get()(clouds)
+
+    def views(self, clouds, rng, n_views=C.N_VIEWS):
+        return self._get().views(clouds, rng, n_views)
+
+
+class ToolAnswer:
+    """The orient tool's own answer for turned clouds, as ``python -m upright_jax.orient`` gives
+    it by default: the shipped model (``orient.predict.ModelPredictor``) at ``TOOL_TTA`` copies,
+    each its own seeded sample of the model's points.  Loaded on first use."""
+
+    _pred = None
+
+    def __call__(self, turned, seed):
+        from upright_jax.config import default_checkpoint
+        from upright_jax.orient.predict import ModelPredictor
+
+        if self._pred is None:
+            self._pred = ModelPredictor(default_checkpoint(False), tta=TOOL_TTA)
+        n = self._pred.n_points
+        rng = np.random.default_rng([seed, 10**6 + 4])
+        clouds = np.stack([np.stack([C.model_inputs(p, n, rng) for _ in range(TOOL_TTA)]) for p in turned])
+        return C.unit(np.concatenate([np.asarray(self._pred(clouds[s: s + 64])["up"])
+                                      for s in range(0, len(clouds), 64)]))
 
 
 def shipped_saw(item: str) -> bool:
@@ -127,6 +154,9 @@ def row_for(name, scan, p, pred, conf, seen):
                      "ci95": C.bootstrap_ci(hit)},
            "shipped_before": {"acc15": acc(err["shipped"], 15), "acc10": acc(err["shipped"], 10),
                               "acc5": acc(err["shipped"], 5), "ci95": C.bootstrap_ci(err["shipped"] <= 15.0)},
+           **({"shipped_tool": {"acc15": acc(err["tool"], 15), "acc10": acc(err["tool"], 10),
+                                "acc5": acc(err["tool"], 5), "ci95": C.bootstrap_ci(err["tool"] <= 15.0),
+                                "tta": TOOL_TTA}} if "tool" in err else {}),
            "do_nothing": {"acc15": acc(err["identity"], 15)},
            "resting_face": {"acc15": acc(err["resting_face"], 15)},
            "best_pca": {"acc15": pca[best_pca], "which": best_pca},
@@ -136,14 +166,18 @@ def row_for(name, scan, p, pred, conf, seen):
            "ece": _ece(conf, hit)}
     cats, names = np.asarray(p["category"]), p["category_names"]
     ship_hit = err["shipped"] <= 15.0
+    tool_hit = err["tool"] <= 15.0 if "tool" in err else None
     row["per_category"] = [{"category": str(names[k]), "n_shapes": int((cats == k).sum()),
                             "model": {"acc15": float(hit[cats == k].mean())},
-                            "shipped_before": {"acc15": float(ship_hit[cats == k].mean())}}
+                            "shipped_before": {"acc15": float(ship_hit[cats == k].mean())},
+                            **({"shipped_tool": {"acc15": float(tool_hit[cats == k].mean())}}
+                               if tool_hit is not None else {})}
                            for k in np.unique(cats) if (cats == k).sum() >= MIN_CATEGORY]
     if seen:  # the shapes the shipped classifier never trained on
         m = p["split"] != 0
         row["never_trained_splits"] = {"n_shapes": int(m.sum()), "model": {"acc15": acc(err["model"][m], 15)},
                                        "shipped_before": {"acc15": acc(err["shipped"][m], 15)},
+                                       **({"shipped_tool": {"acc15": acc(err["tool"][m], 15)}} if "tool" in err else {}),
                                        "ranker_geometry_only": {"acc15": acc(err["geometry"][m], 15)}}
     return row
 
@@ -207,15 +241,17 @@ def main(argv=None) -> int:
             return False
 
     agent = C.AgentCheck() if args.agent else None
+    tool = None if args.smoke else ToolAnswer()  # the smoke run has no time for the tool's compile
     clf = LazyClassifier()  # the caches hold the classifier's outputs; it loads only where one is missing
     preps = {}
     for c in list(args.collections) + list(args.train_only):
         for scan, name in (("complete", c), ("partial", c + "_partial")):
             if have(name):
-                preps[(c, scan)] = load_prepared(name, clf, args.max_shapes, args.seed, agent=agent)
-                if args.agent:  # the agent's columns after the features
-                    p = preps[(c, scan)]
-                    p["x"] = [np.concatenate([x, xa], 1) for x, xa in zip(p["x"], p["xa"])]
+                p = preps[(c, scan)] = load_prepared(name, clf, args.max_shapes, args.seed, agent=agent, tool=tool)
+                # the agent's columns (or NaN) and the tool's answer after the features
+                p["x"] = [np.concatenate([x, C.extra_columns(u, p["xa"][i] if args.agent else None,
+                                                             p["tool"][i] if "tool" in p else None)], 1)
+                          for i, (x, u) in enumerate(zip(p["x"], p["ups"]))]
     ceil = ceilings()
 
     def train_mask(p):
@@ -240,7 +276,8 @@ def main(argv=None) -> int:
                 continue
             ups, conf, _ = choose(full, p)
             gups, _, _ = choose(geo, p)
-            pred = {"model": ups, "geometry": gups, **{k: p[k] for k in ("shipped", "identity", "resting_face")},
+            pred = {"model": ups, "geometry": gups, **{k: p[k] for k in ("shipped", "identity", "resting_face", "tool")
+                                                       if k in p},
                     **{k: p[k] for k in p if k.startswith("pca_")}}
             seen = shipped_saw(held)
             row = row_for(held, scan, p, pred, conf, seen)
@@ -262,7 +299,8 @@ def main(argv=None) -> int:
             summary[scan] = {k: {"mean_acc15": float(np.mean([r[k]["acc15"] for r in rs])),
                                  "worst_acc15": float(np.min([r[k]["acc15"] for r in rs])),
                                  "worst": min(rs, key=lambda r: r[k]["acc15"])["name"]}
-                             for k in ("model", "shipped_before", "ranker_geometry_only", "candidate_oracle")}
+                             for k in ("model", "shipped_before", "shipped_tool", "ranker_geometry_only",
+                                       "candidate_oracle") if all(k in r for r in rs)}
     imp = {f: float(np.mean([d.get(f, 0.0) for d in importances])) for f in C.ALL_FEATURES}
     imp = dict(sorted(imp.items(), key=lambda t: -t[1]))
     cmd = paper_common.command_line(__file__, argv)
@@ -285,41 +323,54 @@ def main(argv=None) -> int:
           f"the other collections{' and ' + ', '.join(args.train_only) if args.train_only else ''} (complete and "
           f"partial), tested on all of the held-out one (at most {args.max_shapes} shapes a file), each shape under its "
           "own uniform rotation; within 15° unless named", "",
-          "| held out | scan | shapes | ranker ≤15 [95 % CI] | ≤10 | ≤5 | geometry-only ranker | shipped today "
-          "[95 % CI] | candidates hold it (≤15) | resting face | best PCA axis | do nothing | ceiling | ECE |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| held out | scan | shapes | ranker ≤15 [95 % CI] | ≤10 | ≤5 | geometry-only ranker | shipped classifier, "
+          f"TTA 1 [95 % CI] | the orient tool (TTA {TOOL_TTA}) [95 % CI] | candidates hold it (≤15) | resting face | "
+          "best PCA axis | do nothing | ceiling | ECE |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def cell(d):
+        return "—" if d is None else f"{d['acc15']:.3f} [{d['ci95'][0]:.3f}, {d['ci95'][1]:.3f}]"
+
     for r in rows:
         m, s = r["model"], r["shipped_before"]
         seen = " (shipped model trained on its train split)" if r["shipped_trained_on_it"] else ""
         ce = "—" if r["ceiling"] is None else f"{r['ceiling']:.3f}"
         md.append(f"| {r['name']}{seen} | {r['scan']} | {r['n_shapes']} | **{m['acc15']:.3f}** [{m['ci95'][0]:.3f}, "
                   f"{m['ci95'][1]:.3f}] | {m['acc10']:.3f} | {m['acc5']:.3f} | {r['ranker_geometry_only']['acc15']:.3f} | "
-                  f"{s['acc15']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}] | {r['candidate_oracle']['acc15']:.3f} | "
+                  f"{cell(s)} | {cell(r.get('shipped_tool'))} | {r['candidate_oracle']['acc15']:.3f} | "
                   f"{r['resting_face']['acc15']:.3f} | {r['best_pca']['acc15']:.3f} | {r['do_nothing']['acc15']:.3f} | "
                   f"{ce} | {r['ece']:.3f} |")
-    md += ["", "| scan | ranker mean / worst | shipped mean / worst | geometry-only mean / worst | candidates mean / worst |",
-           "|---|---|---|---|---|"]
+    md += ["", "| scan | ranker mean / worst | shipped classifier (TTA 1) mean / worst | the orient tool mean / worst | "
+           "geometry-only mean / worst | candidates mean / worst |", "|---|---|---|---|---|---|"]
     for scan, d in summary.items():
-        md.append(f"| {scan} | " + " | ".join(f"{d[k]['mean_acc15']:.3f} / {d[k]['worst_acc15']:.3f} ({d[k]['worst']})"
-                                              for k in ("model", "shipped_before", "ranker_geometry_only",
-                                                        "candidate_oracle")) + " |")
+        md.append(f"| {scan} | " + " | ".join("—" if k not in d else
+                                              f"{d[k]['mean_acc15']:.3f} / {d[k]['worst_acc15']:.3f} ({d[k]['worst']})"
+                                              for k in ("model", "shipped_before", "shipped_tool",
+                                                        "ranker_geometry_only", "candidate_oracle")) + " |")
     seen_rows = [r for r in rows if "never_trained_splits" in r]
     if seen_rows:
         md += ["", "On the splits the shipped classifier never trained on (val + test) of the collections it trained on:",
-               "", "| collection | scan | shapes | ranker | shipped | geometry-only |", "|---|---|---|---|---|---|"]
+               "", "| collection | scan | shapes | ranker | shipped classifier (TTA 1) | the orient tool | geometry-only |",
+               "|---|---|---|---|---|---|---|"]
         md += [f"| {r['name']} | {r['scan']} | {r['never_trained_splits']['n_shapes']} | "
                f"{r['never_trained_splits']['model']['acc15']:.3f} | "
                f"{r['never_trained_splits']['shipped_before']['acc15']:.3f} | "
+               f"{r['never_trained_splits'].get('shipped_tool', {}).get('acc15', float('nan')):.3f} | "
                f"{r['never_trained_splits']['ranker_geometry_only']['acc15']:.3f} |" for r in seen_rows]
-    md += ["", f"By category (at least {MIN_CATEGORY} shapes), ranker / shipped within 15°:", ""]
+    md += ["", f"By category (at least {MIN_CATEGORY} shapes), ranker / shipped classifier (TTA 1) / the orient tool "
+           "within 15°:", ""]
     md += [f"- {r['name']}, {r['scan']}: " + "; ".join(
-        f"{c['category']} ({c['n_shapes']}) {c['model']['acc15']:.2f} / {c['shipped_before']['acc15']:.2f}"
+        f"{c['category']} ({c['n_shapes']}) {c['model']['acc15']:.2f} / {c['shipped_before']['acc15']:.2f} / "
+        f"{c.get('shipped_tool', {}).get('acc15', float('nan')):.2f}"
         for c in r["per_category"]) for r in rows if r["per_category"]]
     md += ["", "Feature importance (share of split gain, mean over the folds): "
            + ", ".join(f"{k} {v:.3f}" for k, v in list(imp.items())[:12]),
            "", "Shapes named alike in a held-out collection and its training data: "
            + ", ".join(f"{d['held_out']} {d['shared_names']}" for d in leaks),
-           "", "The shipped model: its answer at TTA 1 on the same turned clouds (its distribution's mode 0). best PCA "
+           "", "The shipped classifier: its answer at TTA 1 on the same turned clouds (its distribution's mode 0; the "
+           "ranker's model features come from it and from its other views). The orient tool: "
+           f"`python -m upright_jax.orient`'s answer as it runs by default (the shipped model, TTA {TOOL_TTA}), on the "
+           "same turned clouds. best PCA "
            "axis: the best of the four principal-axis rules on that collection (a choice made on the test data). "
            "Resting face: the merged hull plane with the largest area over the squared height of the centre of mass "
            "among those the centre of mass projects inside. Ceiling: experiments/ambiguity.py (τ 1.25) on the splits "

@@ -204,25 +204,40 @@ def cross_collection() -> str:
         lo, hi = c["model"].get("ci95") or wilson(m["acc15"], c["n_shapes"])
         rows.append([c["name"], c["scan"], c["n_shapes"], f"**{m['acc15']:.3f}** [{lo:.2f}, {hi:.2f}]",
                      f"{m['acc10']:.3f} / {m['acc5']:.3f}", f3(c.get("ceiling")),
-                     f3(c.get("shipped_before", {}).get("acc15")), f3(c.get("do_nothing", {}).get("acc15")),
-                     f3(c.get("resting_face", {}).get("acc15"))])
+                     f3(c.get("shipped_tool", {}).get("acc15")), f3(c.get("shipped_before", {}).get("acc15")),
+                     f3(c.get("do_nothing", {}).get("acc15")), f3(c.get("resting_face", {}).get("acc15"))])
+    by_scan = d.get("by_scan", {})
+    # where the ranker beats what the tool gives today, on the mean and the worst collection (issue 31's rule)
+    wins = {scan: b["model"]["mean_acc15"] > b["shipped_tool"]["mean_acc15"]
+            and b["model"]["worst_acc15"] > b["shipped_tool"]["worst_acc15"]
+            for scan, b in by_scan.items() if "shipped_tool" in b}
+    kind = {"complete": "complete clouds", "partial": "partial scans"}
+    verdict = ("It beats the tool on both the mean and the worst collection of "
+               + " and ".join(kind.get(s, s) for s, w in wins.items() if w) + "; " if any(wins.values()) else "")
+    lost = [s for s, w in wins.items() if not w]
+    verdict += (f"it does not on {' and '.join(kind.get(s, s) for s in lost)}, so it is not the tool's default."
+                if lost else "it wins on every kind of cloud.")
+    def pair(b, k):
+        return f"{f3(b[k]['mean_acc15'])} / {f3(b[k]['worst_acc15'])} ({b[k]['worst']})" if k in b else "–"
+
     return "\n".join([
         "Leave one collection out, the yardstick for kinds of shapes never seen: each collection is tested whole "
         "(at most 300 clouds) by the candidate ranker (`upright_jax/candidates.py`: candidate ups from the hull, "
-        "the principal axes and the classifier's modes, ranked by gradient-boosted trees) trained on the other "
-        "collections' train splits; uniform random rotations, within 15°. It is not the tool's default: it loses "
-        "the worst partial collection. \"Shipped before\" is the default model, which trained on Sweet Home 3D's "
-        "and 0 A.D.'s train splits, so its figures there are not on unseen kinds.",
+        "the principal axes and the classifier's modes, ranked by gradient-boosted trees on their physics, their "
+        "profile above and below, the classifier's mass over eight views and the tool's own answer) trained on the other "
+        "collections' train splits; uniform random rotations, within 15°. \"The tool\" is what "
+        "`python -m upright_jax.orient` gives by default (the shipped model, TTA 4), \"classifier\" the same model "
+        "at TTA 1, whose features the ranker reads; it trained on Sweet Home 3D's and 0 A.D.'s train splits, so "
+        "its figures there are not on unseen kinds. " + verdict,
         "",
-        table(["left out", "clouds", "shapes", "within 15° [95 %]", "10° / 5°", "ceiling", "shipped before",
-               "do nothing", "hull's resting face"], rows),
+        table(["left out", "clouds", "shapes", "ranker within 15° [95 %]", "10° / 5°", "ceiling", "the tool",
+               "classifier", "do nothing", "hull's resting face"], rows),
         "",
-        table(["clouds", "ranker mean / worst", "shipped before mean / worst", "candidates hold the truth (mean / worst)"],
-              [[scan, f"{f3(b['model']['mean_acc15'])} / {f3(b['model']['worst_acc15'])} ({b['model']['worst']})",
-                f"{f3(b['shipped_before']['mean_acc15'])} / {f3(b['shipped_before']['worst_acc15'])} "
-                f"({b['shipped_before']['worst']})",
+        table(["clouds", "ranker mean / worst", "the tool mean / worst", "classifier mean / worst",
+               "candidates hold the truth (mean / worst)"],
+              [[scan, pair(b, "model"), pair(b, "shipped_tool"), pair(b, "shipped_before"),
                 f"{f3(b['candidate_oracle']['mean_acc15'])} / {f3(b['candidate_oracle']['worst_acc15'])}"]
-               for scan, b in d.get("by_scan", {}).items()]),
+               for scan, b in by_scan.items()]),
         "",
         provenance(d, [f]),
         "",

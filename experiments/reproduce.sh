@@ -331,11 +331,13 @@ python -m upright_jax.data build --source procedural --scan partial --n-shapes 4
 python experiments/candidate_coverage.py --on data/cand_proc.npz data/cand_proc_partial.npz --max-shapes 300 --out runs/candidates/coverage_proc
 python experiments/candidate_coverage.py --on sh3d sh3d_partial sh3d_default sh3d_default_partial flightgear flightgear_partial \
   zeroad zeroad_partial warzone warzone_partial megaglest megaglest_partial kicad kicad_partial --max-shapes 300 --out results/candidate_coverage
+# (the ranker reads the classifier over eight views and each candidate's profile; the hemisphere agent's look,
+# --agent, is left out since 2026-12-21: the ranker did as well without it)
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
-  --train-only cand_proc --agent --n-estimators 200 --out results/cross_collection
+  --train-only cand_proc --n-estimators 200 --out results/cross_collection
 # the same ranker trained only on shapes the shipped classifier never saw (its features there are as on a new collection)
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
-  --train-only cand_proc --agent --n-estimators 200 --train-on unseen-by-shipped --out results/cross_collection_unseen_by_shipped
+  --train-only cand_proc --n-estimators 200 --train-on unseen-by-shipped --out results/cross_collection_unseen_by_shipped
 # issue 31 (2026-12-21): the default classifier judged on the same seven collections: the shipped ensemble's
 # members, its second member fine-tuned 3,000 more updates with and without composed scenes, and pairs of them
 python -m upright_jax.train --config configs/orient_compose.py --workdir runs/orient_compose --no-progress

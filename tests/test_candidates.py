@@ -142,9 +142,10 @@ def test_ranker_is_deterministic_for_a_seed_and_learns():
     b = C.Ranker(seed=1, n_estimators=40).fit(x, g, groups).score(x)
     np.testing.assert_array_equal(a, b)
     xt, gt, gr = _toy(1)
-    sc = C.Ranker(seed=1, n_estimators=40).fit(x, g, groups).score(xt)
+    r = C.Ranker(seed=1, n_estimators=40).fit(x, g, groups)
     starts = np.concatenate([[0], np.cumsum(gr)[:-1]])
-    top = [gt[s + np.argmax(sc[s: s + n])] == 3 for s, n in zip(starts, gr)]
+    # scored one shape at a time, as it is used (its order features compare one shape's candidates)
+    top = [gt[s + np.argmax(r.score(xt[s: s + n]))] == 3 for s, n in zip(starts, gr)]
     assert np.mean(top) > 0.6  # chance is about 1/7
 
 
@@ -153,3 +154,57 @@ def test_ranker_save_load_round_trip(tmp_path):
     r = C.Ranker(seed=0, n_estimators=20).fit(x, g, groups)
     r.save(str(tmp_path / "ranker.txt"))
     np.testing.assert_allclose(C.Ranker.load(str(tmp_path / "ranker.txt")).score(x), r.score(x), rtol=1e-6)
+
+
+def test_profile_of_a_table_counts_its_legs_and_sees_it_upside_down():
+    p = table_points()
+    f = feats(p, [[0, 0, 1.0], [0, 0, -1.0]])
+    assert f["legs"][0] == 4 and f["legs"][1] == 1  # four feet touch the floor; upside down, the top
+    # the lowest slab of the upright table is its four feet, the highest its top
+    assert f["foot_low"][0] > 0.8 and f["foot_high"][0] > 0.8  # the feet span nearly the top's footprint
+    assert f["share7"][0] > 3 * f["share3"][0]  # the top holds more points than a band of the legs
+    assert f["share0"][1] == pytest.approx(f["share7"][0], abs=0.02)  # upside down, the top is at the bottom
+    # each profile feature against its opposite is the difference of the two views
+    for name in ("legs", "share7", "reach0", "foot_low"):
+        assert f[f"{name}_vs_opposite"][0] == pytest.approx(f[name][0] - f[name][1], abs=1e-5)
+        assert f[f"{name}_vs_opposite"][1] == pytest.approx(f[name][1] - f[name][0], abs=1e-5)
+
+
+def test_cone_profile_narrows_upward():
+    f = feats(cone_points(), [[0, 0, 1.0], [0, 0, -1.0]])
+    assert f["reach_slope"][0] < 0 < f["reach_slope"][1]  # on its base it narrows with height
+    assert f["foot_low"][0] > 0.6 > 0.05 > f["foot_high"][0]  # the base is the whole footprint, the apex nothing
+    assert f["low_offset"][0] < 0.05 and f["high_offset"][0] < 0.1  # round about the vertical
+
+
+def test_views_features_are_the_mass_over_the_views():
+    p = box_points(n=1000)
+    ups = np.array([[0, 0, 1.0], [1.0, 0, 0]])
+    grid = np.concatenate([np.eye(3), -np.eye(3), C.unit(np.random.default_rng(0).normal(size=(400, 3)))])
+    # three views: two put all their mass near +z, one near +x
+    masses = []
+    for target in ([0, 0, 1.0], [0, 0, 1.0], [1.0, 0, 0]):
+        w = (grid @ np.asarray(target) >= np.cos(np.radians(10))).astype(np.float64)
+        masses.append(w / w.sum())
+    views = (np.stack([grid] * 3), np.stack(masses), np.array([[0, 0, 1.0], [0, 0, 1.0], [1.0, 0, 0]]))
+    x = C.candidate_features(p, ups, [{} for _ in ups], (grid, masses[0]), views=views)
+    f = {n: x[:, i] for i, n in enumerate(C.FEATURES)}
+    assert f["views_mass"] == pytest.approx([2 / 3, 1 / 3], abs=1e-5)
+    assert f["views_min"] == pytest.approx([0.0, 0.0], abs=1e-6)
+    assert f["views_top"] == pytest.approx([2 / 3, 1 / 3], abs=1e-5)
+    assert f["views_mass_rel"] == pytest.approx([0.0, -1 / 3], abs=1e-5)
+    assert f["model_mass"] == pytest.approx([1.0, 0.0], abs=1e-5)  # the first view's mass alone
+
+
+def test_the_columns_after_the_features_line_up_whatever_is_missing():
+    p = box_points(n=800)
+    ups = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 0, -1.0]])
+    x = C.candidate_features(p, ups, [{} for _ in ups])
+    a = C.augment(x)  # neither the agent's look nor the tool's answer
+    b = C.augment(np.concatenate([x, C.extra_columns(ups)], 1))
+    np.testing.assert_array_equal(a, b)
+    assert a.shape == (3, len(C.ALL_FEATURES))
+    t = C.augment(np.concatenate([x, C.extra_columns(ups, answer=np.array([0, 0, 2.0]))], 1))
+    col = C.ALL_FEATURES.index("tool_cos")
+    np.testing.assert_allclose(t[:, col], [1.0, 0.0, -1.0], atol=1e-12)
+    assert np.isnan(t[:, C.ALL_FEATURES.index("agent_tilt")]).all()

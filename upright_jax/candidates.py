@@ -16,8 +16,11 @@ de-duplicated within ``DEDUP_DEG`` (a merged candidate keeps every source's flag
 ``candidate_features`` describes each candidate as if the shape stood on it: physics (does the
 centre of mass project inside the support polygon, the margin, the tipping angle, the support area,
 the height of the centre of mass, the flatness of the base), shape (symmetry about the vertical
-through the centroid, mass above and below), model (the classifier's mass within 20° of it, its rank
-among the modes), and where it came from.  Each shape's candidates are a query of ``Ranker``
+through the centroid, mass above and below, and its ``profile``: how the points and their reach
+spread over height, the footprints of its lowest and highest slabs, how many separate contacts
+touch the ground, each also against the same shape upside down), model (the classifier's mass
+within 20° of it, its rank among the modes, and its mass over ``N_VIEWS`` turned views of the
+cloud: ``ClassifierDistribution.views``), and where it came from.  Each shape's candidates are a query of ``Ranker``
 (LightGBM ``lambdarank``, listwise, seeded and deterministic), trained on graded relevance (3: within
 5° of the truth, 2: 10°, 1: 15°).
 
@@ -45,6 +48,15 @@ CONTACT_TOL = 0.02
 MASS_RADIUS_DEG = 20.0
 #: relevance grades: within 5, 10, 15 degrees of the truth
 GRADES_DEG = (5.0, 10.0, 15.0)
+#: the classifier's views of a cloud (``ClassifierDistribution.views``): the cloud as it is, then
+#: turned by seeded uniform rotations, each its own sample of points
+N_VIEWS = 8
+#: height bins of the profile features (``profile``)
+PROFILE_BINS = 8
+#: the band of the lowest and highest heights whose footprints ``profile`` compares (of the height)
+SLAB = 0.1
+#: base points closer than this (unit radius) are one contact (``profile``'s ``legs``)
+LEG_LINK = 0.06
 
 SOURCES = ("model", "pca", "hull")
 
@@ -211,6 +223,16 @@ def polygon_margin(poly: np.ndarray, q: np.ndarray) -> float:
     return -float(np.linalg.norm(a + t[:, None] * e - q, axis=1).min())
 
 
+#: what lies above and below, the shape standing on the candidate (``profile``): the share of points
+#: in each height bin and their mean distance from the vertical through the centroid (of the
+#: greatest), the footprints of the lowest and highest slabs (of the whole footprint) and their
+#: difference, the number of separate contacts with the ground, how far the centres of those slabs
+#: lie off the vertical, how much the middle narrows, and the slopes of both profiles with height.
+#: Each also as its difference from the candidate's opposite (``*_vs_opposite``: upside down).
+PROFILE = (tuple(f"share{i}" for i in range(PROFILE_BINS)) + tuple(f"reach{i}" for i in range(PROFILE_BINS)) +
+           ("foot_low", "foot_high", "foot_low_minus_high", "legs", "low_offset", "high_offset", "waist",
+            "reach_slope", "share_slope"))
+
 FEATURES = (
     # physics: the shape standing on the candidate
     "inside", "margin", "tip_deg", "support_area", "com_height", "com_height_abs", "base_frac", "base_frac5", "base_spread",
@@ -223,7 +245,10 @@ FEATURES = (
     "is_model", "is_pca", "is_hull", "hull_rank", "hull_area", "pca_axis",
     # relative to the shape's other candidates
     "margin_rel", "area_rel", "mass_rel", "tip_rel", "n_candidates",
-)
+    # the classifier over its views (``N_VIEWS``): the mean, least and spread of its mass near the
+    # candidate, the share of views whose answer it is, the mean mass against the shape's best
+    "views_mass", "views_min", "views_sd", "views_top", "views_mass_rel",
+) + PROFILE + tuple(f"{f}_vs_opposite" for f in PROFILE)
 
 
 def _symmetry(p: np.ndarray, tree, floor: float, u: np.ndarray, frame: np.ndarray) -> tuple[float, float, float]:
@@ -245,11 +270,51 @@ def _symmetry(p: np.ndarray, tree, floor: float, u: np.ndarray, frame: np.ndarra
     return err(rot), min(err(m) for m in mir), err(flip)
 
 
+def _footprint(xy: np.ndarray) -> float:
+    return support_polygon(xy)[1] if len(xy) >= 3 else 0.0
+
+
+def profile(q: np.ndarray) -> np.ndarray:
+    """``PROFILE`` (len(PROFILE),) of a cloud (N, 3) in a candidate's frame (``_frame``: x, y
+    horizontal, z the candidate's up), centred on its centroid: what lies above and below."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    h = q[:, 2] - q[:, 2].min()
+    hn = h / max(float(h.max()), 1e-9)
+    r = np.linalg.norm(q[:, :2], axis=1)
+    rn = r / max(float(r.max()), 1e-9)
+    b = np.minimum((hn * PROFILE_BINS).astype(int), PROFILE_BINS - 1)
+    count = np.bincount(b, minlength=PROFILE_BINS).astype(np.float64)
+    share = count / len(q)
+    reach = np.bincount(b, weights=rn, minlength=PROFILE_BINS) / np.maximum(count, 1)
+    whole = max(_footprint(q[:, :2]), 1e-9)
+    low, high = q[hn <= SLAB, :2], q[hn >= 1 - SLAB, :2]
+    f_low, f_high = _footprint(low) / whole, _footprint(high) / whole
+    base = q[h <= CONTACT_TOL, :2]
+    pairs = cKDTree(base).query_pairs(LEG_LINK, output_type="ndarray") if len(base) > 1 else np.zeros((0, 2), int)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(base), len(base)))
+    labels = connected_components(graph, directed=False)[1] if len(base) else np.zeros(0, int)
+    legs = int((np.bincount(labels) >= 3).sum()) if len(base) else 0
+    rmax = max(float(r.max()), 1e-9)
+    off_low = float(np.linalg.norm(low.mean(0))) / rmax if len(low) else 1.0
+    off_high = float(np.linalg.norm(high.mean(0))) / rmax if len(high) else 1.0
+    k = PROFILE_BINS // 4
+    waist = reach[k:-k].mean() - 0.5 * (reach[:k].mean() + reach[-k:].mean())
+    t = np.arange(PROFILE_BINS) / (PROFILE_BINS - 1) - 0.5
+    slope = lambda y: float(((t - t.mean()) * (y - y.mean())).sum() / ((t - t.mean()) ** 2).sum())  # noqa: E731
+    return np.array([*share, *reach, f_low, f_high, f_low - f_high, min(legs, 8), off_low, off_high, waist,
+                     slope(reach), slope(share)], np.float64)
+
+
 def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], dist: tuple | None = None,
-                       n_sym: int = 256, seed: int = 0) -> np.ndarray:
+                       n_sym: int = 256, seed: int = 0, views: tuple | None = None) -> np.ndarray:
     """(C, len(FEATURES)) float32 for a cloud (N, 3) and its candidates (``candidate_ups``).
     ``dist``: the classifier's ``(dirs (D, 3), p (D,))`` in the cloud's frame, or None (its
-    features are then 0).  The centre of mass is the centroid of the (surface) points."""
+    features are then 0).  ``views``: its views of the cloud (``ClassifierDistribution.views``, one
+    shape's ``(dirs (V, D, 3), p (V, D), answers (V, 3))`` in the cloud's frame), or None (then
+    ``dist`` is the one view).  The centre of mass is the centroid of the (surface) points."""
     from scipy.spatial import cKDTree
 
     p = normalize_cloud(points)
@@ -259,6 +324,9 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
     floor = float(tree.query(ps, k=2)[0][:, 1].mean()) + 1e-9
     ax = pca_axes(p)
     cos_r = np.cos(np.radians(MASS_RADIUS_DEG))
+    if views is None and dist is not None:
+        d0, p0 = np.asarray(dist[0]), np.asarray(dist[1])
+        views = (d0[None], p0[None], d0[int(np.argmax(p0))][None])
     rows = []
     for u, t in zip(unit(ups), tags):
         fr = _frame(u)
@@ -279,6 +347,14 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
             mmax = float(dist[1][near].max()) if near.any() else 0.0
         else:
             mass, mmax = 0.0, 0.0
+        if views is not None:
+            vm = ((np.asarray(views[0]) @ u >= cos_r) * np.asarray(views[1])).sum(1)  # (V,)
+            vt = float((unit(views[2]) @ u >= cos_r).mean())
+            seen = [float(vm.mean()), float(vm.min()), float(vm.std()), vt, 0.0]
+        else:
+            seen = [0.0] * 5
+        up_prof = profile(q)
+        down_prof = profile(q * np.array([1.0, -1.0, -1.0]))  # the same shape upside down (a half turn about x)
         rows.append([
             float(margin > 0), margin, float(np.degrees(np.arctan2(margin, max(hc, 1e-9)))), area, hc / height, hc,
             float(base.mean()), float((h <= 2.5 * CONTACT_TOL).mean()), float(np.sqrt(area) / (spread.sum() + 1e-9)),
@@ -288,11 +364,11 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
             mass, float(np.log(mass + 1e-6)), float(t.get("model_rank", N_MODES + 1)), mmax,
             float("model_rank" in t), float("pca_axis" in t), float("hull_rank" in t),
             float(t.get("hull_rank", N_HULL + 1)), float(t.get("hull_area", 0.0)), float(t.get("pca_axis", -1)),
-            0.0, 0.0, 0.0, 0.0, float(len(ups))])
+            0.0, 0.0, 0.0, 0.0, float(len(ups)), *seen, *up_prof, *(up_prof - down_prof)])
     x = np.asarray(rows, np.float64).reshape(-1, len(FEATURES))
     if len(x):
         for name, src in (("margin_rel", "margin"), ("area_rel", "support_area"), ("mass_rel", "model_mass"),
-                          ("tip_rel", "tip_deg")):
+                          ("tip_rel", "tip_deg"), ("views_mass_rel", "views_mass")):
             j = FEATURES.index(src)
             x[:, FEATURES.index(name)] = x[:, j] - x[:, j].max()
     return x.astype(np.float32)
@@ -304,17 +380,30 @@ AGENT_FEATURES = ("agent_tilt", "agent_value", "agent_stop")
 #: features ranked within each shape's candidates (``augment``): 0 for the largest, 1 for the smallest
 RANKED = ("margin", "tip_deg", "support_area", "com_height", "base_frac", "base_frac5", "above_frac", "sym_mirror",
           "sym_rot", "model_mass", "hull_area", "top_frac", "height_ratio")
-ALL_FEATURES = FEATURES + AGENT_FEATURES + tuple(f"{f}_order" for f in RANKED)
+#: the orient tool's own answer for the cloud (the shipped model at its default TTA): its cosine with the candidate
+TOOL_FEATURES = ("tool_cos",)
+ALL_FEATURES = FEATURES + AGENT_FEATURES + TOOL_FEATURES + tuple(f"{f}_order" for f in RANKED)
+
+
+def extra_columns(ups: np.ndarray, agent: np.ndarray | None = None, answer: np.ndarray | None = None) -> np.ndarray:
+    """The columns after ``FEATURES`` of one shape's candidates (C, 3): ``AGENT_FEATURES``
+    (``AgentCheck``'s (C, 3), or NaN) and ``TOOL_FEATURES`` (from the tool's answer (3,), or NaN)."""
+    c = len(ups)
+    a = np.full((c, len(AGENT_FEATURES)), np.nan) if agent is None else np.asarray(agent, np.float64)
+    t = np.full((c, 1), np.nan) if answer is None else (unit(ups) @ unit(answer))[:, None]
+    return np.concatenate([a, t], axis=1)
 
 
 def augment(x: np.ndarray) -> np.ndarray:
-    """One shape's features (C, len(FEATURES)), with or without the agent's (C, 3) after them
-    (missing: NaN), and each ``RANKED`` feature's place among its candidates appended
-    (C, len(ALL_FEATURES)): the ranker compares candidates of one shape."""
+    """One shape's features (C, len(FEATURES)), with or without the columns after them
+    (``extra_columns``; the agent's alone, from before the tool's: C, 3; missing: NaN), and each
+    ``RANKED`` feature's place among its candidates appended (C, len(ALL_FEATURES)): the ranker
+    compares candidates of one shape."""
     x = np.asarray(x, np.float64)
     c = len(x)
-    if x.shape[1] == len(FEATURES):
-        x = np.concatenate([x, np.full((c, len(AGENT_FEATURES)), np.nan)], axis=1)
+    n_extra = len(AGENT_FEATURES) + len(TOOL_FEATURES)
+    if x.shape[1] < len(FEATURES) + n_extra:
+        x = np.concatenate([x, np.full((c, len(FEATURES) + n_extra - x.shape[1]), np.nan)], axis=1)
     cols = [FEATURES.index(f) for f in RANKED]
     order = np.argsort(np.argsort(-x[:, cols], axis=0, kind="stable"), axis=0, kind="stable")
     return np.concatenate([x, order / max(c - 1, 1)], axis=1)
@@ -380,6 +469,23 @@ class ClassifierDistribution:
             x = np.concatenate([x, np.repeat(x[-1:], pad, 0)]) if pad else x
             outs.append([np.asarray(v)[: batch - pad] for v in self._fn(self.params, jnp.asarray(x))])
         return tuple(np.concatenate([o[i] for o in outs]) for i in range(4))
+
+    def views(self, clouds: list, rng: np.random.Generator, n_views: int = N_VIEWS):
+        """The classifier on ``n_views`` views of each cloud (a list of (N_i, 3)), all turned back
+        to the cloud's frame: ``(dirs (S, V, D, 3), p (S, V, D), mode_ups (S, M, 3), mode_mass (S, M),
+        answers (S, V, 3))``.  View 0 is the cloud as it is (``__call__``'s TTA 1, whose modes are
+        returned); view ``v`` > 0 turns it by a uniform rotation, each view its own sample of
+        ``n_points`` points, all drawn from ``rng``."""
+        dirs, prob, answers = [], [], []
+        for v in range(max(int(n_views), 1)):
+            rot = np.eye(3) if v == 0 else random_rotation(rng)
+            d, p, mu, mm = self(np.stack([model_inputs(c @ rot.T, self.n_points, rng) for c in clouds]))
+            if v == 0:
+                modes = (mu, mm)
+            dirs.append(d @ rot)  # (S, D, 3): back to the cloud's frame
+            prob.append(p)
+            answers.append(mu[:, 0] @ rot)
+        return np.stack(dirs, 1), np.stack(prob, 1), modes[0], modes[1], np.stack(answers, 1)
 
 
 class AgentCheck:
@@ -473,6 +579,7 @@ class Ranker:
         import json
         import os
 
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         tmp = path + ".tmp"
         self.model.booster_.save_model(tmp)
         os.replace(tmp, path)
@@ -559,7 +666,8 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
     out = {"true": true, "ups": [], "x": [], "grade": [], "tags": []}
     if classifier is not None:
         rng = np.random.default_rng([seed, 10**6])
-        dirs, prob, mu, mm = classifier(np.stack([model_inputs(p, classifier.n_points, rng) for p in turned]))
+        vdirs, vprob, mu, mm, answers = classifier.views(turned, rng)
+        dirs, prob = vdirs[:, 0], vprob[:, 0]
         out["shipped"] = unit(mu[:, 0])
     it = range(s_n) if progress is None else tqdm(range(s_n), desc=progress, unit="shape", dynamic_ncols=True)
     base = {k: [] for k in ("identity", "pca_least_more", "pca_least_fewer", "pca_greatest_more",
@@ -572,8 +680,8 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
         out["tags"].append(tags)
         out["grade"].append(relevance(ups, out["true"][i]))
         if features:
-            d = None if classifier is None else (dirs[i], prob[i])
-            out["x"].append(candidate_features(p, ups, tags, d, seed=i))
+            d, v = (None, None) if classifier is None else ((dirs[i], prob[i]), (vdirs[i], vprob[i], answers[i]))
+            out["x"].append(candidate_features(p, ups, tags, d, seed=i, views=v))
         if baselines:
             c = normalize_cloud(p)
             base["identity"].append(np.array([0.0, 0.0, 1.0]))
@@ -635,11 +743,15 @@ class CandidatePredictor:
     kind = "candidates"
 
     def __init__(self, ranker: str = DEFAULT_RANKER, classifier: str | None = None, n_points: int = 1024,
-                 alternatives: int = 2, seed: int = 0):
+                 alternatives: int = 2, seed: int = 0, tool_tta: int = 4):
         import os
+
+        from .orient.predict import ModelPredictor
 
         self.ranker = Ranker.load(ranker)
         self.classifier = ClassifierDistribution(classifier)
+        # the tool's own answer (``TOOL_FEATURES``): the same classifier as the orient tool runs it
+        self.tool, self.tool_tta = ModelPredictor(self.classifier.checkpoint, tta=tool_tta), int(tool_tta)
         self.n_points, self.tta, self.alternatives, self.seed = int(n_points), 1, int(alternatives), int(seed)
         self.checkpoint = os.path.dirname(os.path.abspath(ranker))
         self.coarse, self.model, self.rotations = "none", self, "sphere"
@@ -653,7 +765,7 @@ class CandidatePredictor:
     def set_coarse(self, coarse: str) -> None:
         self.coarse = coarse
 
-    def rank(self, points: np.ndarray, dist=None, modes=None):
+    def rank(self, points: np.ndarray, dist=None, modes=None, views=None, answer=None):
         """``(ups (C, 3), probabilities (C,))`` of one cloud's candidates, best first."""
         if self.coarse == "input_axes":
             ups, tags = np.concatenate([np.eye(3), -np.eye(3)]), [{} for _ in range(6)]
@@ -662,19 +774,22 @@ class CandidatePredictor:
             if self.coarse == "axis_upper":
                 keep = ups[:, 2] >= 0.0
                 ups, tags = (ups[keep], [t for t, k in zip(tags, keep) if k]) if keep.any() else (np.eye(3)[2:], [{}])
-        s = self.ranker.score(candidate_features(points, ups, tags, dist))
+        x = candidate_features(points, ups, tags, dist, views=views)
+        s = self.ranker.score(np.concatenate([x, extra_columns(ups, answer=answer)], axis=1))
         order = np.argsort(-s, kind="stable")
         return ups[order], shape_softmax(s)[order]
 
     def __call__(self, clouds):
         clouds = np.asarray(clouds, np.float32)
         rng = np.random.default_rng(self.seed)
-        dirs, prob, mu, mm = self.classifier(np.stack([model_inputs(c[0], self.classifier.n_points, rng)
-                                                       for c in clouds]))
+        vdirs, vprob, mu, mm, answers = self.classifier.views([c[0] for c in clouds], rng)
+        n = self.tool.n_points
+        tool = unit(np.asarray(self.tool(np.stack([np.stack([model_inputs(c[0], n, rng) for _ in range(self.tool_tta)])
+                                                   for c in clouds]))["up"]))
         a = max(self.alternatives, 1)
         up, conf, alt, am = [], [], np.zeros((len(clouds), 1, a, 3)), np.zeros((len(clouds), 1, a))
         for i, c in enumerate(clouds):
-            u, p = self.rank(c[0], (dirs[i], prob[i]), (mu[i], mm[i]))
+            u, p = self.rank(c[0], (vdirs[i, 0], vprob[i, 0]), (mu[i], mm[i]), (vdirs[i], vprob[i], answers[i]), tool[i])
             up.append(u[0])
             conf.append(p[0])
             k = min(a, len(u) - 1)
