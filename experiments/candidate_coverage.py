@@ -115,6 +115,41 @@ def smoke_datasets():
             ("procedural_smoke_partial", build_procedural(16, 512, seed=0, scan="partial", progress=False))]
 
 
+def time_inputs(item: str, classifier, n: int, seed: int) -> dict:
+    """Milliseconds a shape for what the ranker reads, on the first ``n`` shapes of ``item``
+    turned as the yardstick turns them, after one warm-up pass: the classifier's views (one batch),
+    ``candidate_ups`` and ``candidate_features``."""
+    import contextlib
+
+    from upright_jax.data.dataset import load_dataset
+    from upright_jax.data.sources import resolve_source
+
+    name, split = item.rsplit(":", 1) if ":" in item else (item, "all")
+    d = select(load_dataset(resolve_source(name)), split, 0, seed)
+    turned, _ = C.turn_collection(d.points[:n], d.up[:n], seed)
+    classifier.views(turned[:2], np.random.default_rng(seed))  # compile
+    try:  # NumPy's and SciPy's thread pools held to one thread (the classifier runs on XLA's own)
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        def threadpool_limits(_):
+            return contextlib.nullcontext()
+    with threadpool_limits(1):
+        t = time.perf_counter()
+        vd, vp, mu, mm, ans = classifier.views(turned, np.random.default_rng(seed))
+        t_views = time.perf_counter() - t
+        t = time.perf_counter()
+        cands = [C.candidate_ups(c, (mu[i], mm[i])) for i, c in enumerate(turned)]
+        t_cands = time.perf_counter() - t
+        t = time.perf_counter()
+        for i, (c, (u, tags)) in enumerate(zip(turned, cands)):
+            C.candidate_features(c, u, tags, (vd[i, 0], vp[i, 0]), seed=i, views=(vd[i], vp[i], ans[i]))
+        t_feats = time.perf_counter() - t
+    k = len(turned)
+    return {"item": item, "n_shapes": k, "n_candidates_mean": float(np.mean([len(u) for u, _ in cands])),
+            "ms_views": 1e3 * t_views / k, "ms_candidates": 1e3 * t_cands / k, "ms_features": 1e3 * t_feats / k,
+            "ms_total": 1e3 * (t_views + t_cands + t_feats) / k}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--on", nargs="+", default=[], metavar="NAME[:SPLIT]")
@@ -124,6 +159,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-model", action="store_true", help="geometry only (no classifier modes)")
     ap.add_argument("--refresh", action="store_true", help="recompute even where a cached preparation exists")
     ap.add_argument("--smoke", action="store_true", help="a tiny procedural library, nothing cached")
+    ap.add_argument("--speed", type=int, default=0, metavar="N",
+                    help="also time the ranker's inputs on the first N shapes of the first --on collection: the "
+                         "classifier's views (batched, XLA's threads), the candidates and their features (NumPy on "
+                         "one thread), per shape")
     ap.add_argument("--out", default="results/candidate_coverage")
     args = ap.parse_args(argv)
     t0 = time.time()
@@ -154,6 +193,7 @@ def main(argv=None) -> int:
               f"{row['coverage10']:.3f} [{row['ci95'][0]:.3f}, {row['ci95'][1]:.3f}]; alone "
               + ", ".join(f"{s} {v:.3f}" for s, v in row["alone"].items()) + "; without "
               + ", ".join(f"{s} {v:.3f}" for s, v in row["without"].items()), flush=True)
+    speed = time_inputs(args.on[0], clf, args.speed, args.seed) if args.speed and args.on and clf is not None else None
     took = time.time() - t0
     cmd = paper_common.command_line(__file__, argv)
     target = {"complete": 0.97, "partial": 0.93}
@@ -176,10 +216,16 @@ def main(argv=None) -> int:
                "source's candidates; \"without\": every source but it. \"first k\": the first k candidates in the "
                "order classifier modes, principal axes, hull planes (largest first).",
            "The classifier trained on the train splits of sh3d, zeroad and the procedural library: its modes on "
-           "those collections include shapes it saw.", "", f"`{cmd}` ({took:.0f} s)"]
+           "those collections include shapes it saw."]
+    if speed:
+        md += ["", f"Speed on {speed['n_shapes']} shapes of {speed['item']} ({speed['n_candidates_mean']:.1f} candidates "
+               f"a shape; NumPy on one thread): the classifier's {C.N_VIEWS} views {speed['ms_views']:.0f} ms, the candidates "
+               f"{speed['ms_candidates']:.0f} ms, their features {speed['ms_features']:.0f} ms, "
+               f"{speed['ms_total']:.0f} ms a shape in all."]
+    md += ["", f"`{cmd}` ({took:.0f} s)"]
     rep = {"date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs, shared",
            "threshold_deg": THRESHOLD_DEG, "max_candidates": C.MAX_CANDIDATES, "dedup_deg": C.DEDUP_DEG,
-           "rows": rows, "command": cmd, "commit": commit(), "seconds": took}
+           "rows": rows, "speed": speed, "command": cmd, "commit": commit(), "seconds": took}
     print("\n".join(md))
     if not args.smoke or args.out != ap.get_default("out"):
         from upright_jax.config import save_json_atomic

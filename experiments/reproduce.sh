@@ -331,6 +331,8 @@ python -m upright_jax.data build --source procedural --scan partial --n-shapes 4
 python experiments/candidate_coverage.py --on data/cand_proc.npz data/cand_proc_partial.npz --max-shapes 300 --out runs/candidates/coverage_proc
 python experiments/candidate_coverage.py --on sh3d sh3d_partial sh3d_default sh3d_default_partial flightgear flightgear_partial \
   zeroad zeroad_partial warzone warzone_partial megaglest megaglest_partial kicad kicad_partial --max-shapes 300 --out results/candidate_coverage
+# what the ranker reads, timed a shape (the classifier's views, the candidates, their features)
+python experiments/candidate_coverage.py --on sh3d --max-shapes 300 --speed 100 --out results/candidate_speed
 # (the ranker reads the classifier over eight views and each candidate's profile; the hemisphere agent's look,
 # --agent, is left out since 2026-12-21: the ranker did as well without it)
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \

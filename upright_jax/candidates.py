@@ -386,8 +386,9 @@ ALL_FEATURES = FEATURES + AGENT_FEATURES + TOOL_FEATURES + tuple(f"{f}_order" fo
 
 
 def extra_columns(ups: np.ndarray, agent: np.ndarray | None = None, answer: np.ndarray | None = None) -> np.ndarray:
-    """The columns after ``FEATURES`` of one shape's candidates (C, 3): ``AGENT_FEATURES``
-    (``AgentCheck``'s (C, 3), or NaN) and ``TOOL_FEATURES`` (from the tool's answer (3,), or NaN)."""
+    """The columns after ``FEATURES`` of one shape's C candidates ups (C, 3), (C, 4):
+    ``AGENT_FEATURES`` (``AgentCheck``'s (C, 3), or NaN) and ``TOOL_FEATURES`` (the cosine with
+    the tool's answer (3,), or NaN)."""
     c = len(ups)
     a = np.full((c, len(AGENT_FEATURES)), np.nan) if agent is None else np.asarray(agent, np.float64)
     t = np.full((c, 1), np.nan) if answer is None else (unit(ups) @ unit(answer))[:, None]
