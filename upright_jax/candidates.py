@@ -447,10 +447,7 @@ class ClassifierDistribution:
     def _run(network, settings, k, sep, params, pts):
         import jax.numpy as jnp
 
-        try:  # the model protocol's home (issue 31's refactor), else its old one
-            from .models import direction_distribution
-        except ImportError:
-            from .models import direction_distribution
+        from .models import direction_distribution
         from .networks import direction_modes
 
         m = pts.shape[0]
