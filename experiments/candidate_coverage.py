@@ -142,7 +142,7 @@ def time_inputs(item: str, classifier, n: int, seed: int) -> dict:
         t_cands = time.perf_counter() - t
         t = time.perf_counter()
         for i, (c, (u, tags)) in enumerate(zip(turned, cands)):
-            C.candidate_features(c, u, tags, (vd[i, 0], vp[i, 0]), seed=i, views=(vd[i], vp[i], ans[i]))
+            C.candidate_features(c, u, tags, seed=i, views=(vd[i], vp[i], ans[i]))
         t_feats = time.perf_counter() - t
     k = len(turned)
     return {"item": item, "n_shapes": k, "n_candidates_mean": float(np.mean([len(u) for u, _ in cands])),

@@ -314,7 +314,7 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
     ``dist``: the classifier's ``(dirs (D, 3), p (D,))`` in the cloud's frame, or None (its
     features are then 0).  ``views``: its views of the cloud (``ClassifierDistribution.views``, one
     shape's ``(dirs (V, D, 3), p (V, D), answers (V, 3))`` in the cloud's frame), or None (then
-    ``dist`` is the one view).  The centre of mass is the centroid of the (surface) points."""
+    ``dist`` is the one view); ``dist`` defaults to their view 0.  The centre of mass is the centroid of the (surface) points."""
     from scipy.spatial import cKDTree
 
     p = normalize_cloud(points)
@@ -324,6 +324,8 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
     floor = float(tree.query(ps, k=2)[0][:, 1].mean()) + 1e-9
     ax = pca_axes(p)
     cos_r = np.cos(np.radians(MASS_RADIUS_DEG))
+    if dist is None and views is not None:
+        dist = (np.asarray(views[0][0]), np.asarray(views[1][0]))
     if views is None and dist is not None:
         d0, p0 = np.asarray(dist[0]), np.asarray(dist[1])
         views = (d0[None], p0[None], d0[int(np.argmax(p0))][None])
@@ -665,7 +667,6 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
     if classifier is not None:
         rng = np.random.default_rng([seed, 10**6])
         vdirs, vprob, mu, mm, answers = classifier.views(turned, rng)
-        dirs, prob = vdirs[:, 0], vprob[:, 0]
         out["shipped"] = unit(mu[:, 0])
     it = range(s_n) if progress is None else tqdm(range(s_n), desc=progress, unit="shape", dynamic_ncols=True)
     base = {k: [] for k in ("identity", "pca_least_more", "pca_least_fewer", "pca_greatest_more",
@@ -678,8 +679,8 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
         out["tags"].append(tags)
         out["grade"].append(relevance(ups, out["true"][i]))
         if features:
-            d, v = (None, None) if classifier is None else ((dirs[i], prob[i]), (vdirs[i], vprob[i], answers[i]))
-            out["x"].append(candidate_features(p, ups, tags, d, seed=i, views=v))
+            v = None if classifier is None else (vdirs[i], vprob[i], answers[i])
+            out["x"].append(candidate_features(p, ups, tags, seed=i, views=v))
         if baselines:
             c = normalize_cloud(p)
             base["identity"].append(np.array([0.0, 0.0, 1.0]))
@@ -763,7 +764,7 @@ class CandidatePredictor:
     def set_coarse(self, coarse: str) -> None:
         self.coarse = coarse
 
-    def rank(self, points: np.ndarray, dist=None, modes=None, views=None, answer=None):
+    def rank(self, points: np.ndarray, modes=None, views=None, answer=None):
         """``(ups (C, 3), probabilities (C,))`` of one cloud's candidates, best first."""
         if self.coarse == "input_axes":
             ups, tags = np.concatenate([np.eye(3), -np.eye(3)]), [{} for _ in range(6)]
@@ -772,7 +773,7 @@ class CandidatePredictor:
             if self.coarse == "axis_upper":
                 keep = ups[:, 2] >= 0.0
                 ups, tags = (ups[keep], [t for t, k in zip(tags, keep) if k]) if keep.any() else (np.eye(3)[2:], [{}])
-        x = candidate_features(points, ups, tags, dist, views=views)
+        x = candidate_features(points, ups, tags, views=views)
         s = self.ranker.score(np.concatenate([x, extra_columns(ups, answer=answer)], axis=1))
         order = np.argsort(-s, kind="stable")
         return ups[order], shape_softmax(s)[order]
@@ -787,7 +788,7 @@ class CandidatePredictor:
         a = max(self.alternatives, 1)
         up, conf, alt, am = [], [], np.zeros((len(clouds), 1, a, 3)), np.zeros((len(clouds), 1, a))
         for i, c in enumerate(clouds):
-            u, p = self.rank(c[0], (vdirs[i, 0], vprob[i, 0]), (mu[i], mm[i]), (vdirs[i], vprob[i], answers[i]), tool[i])
+            u, p = self.rank(c[0], (mu[i], mm[i]), (vdirs[i], vprob[i], answers[i]), tool[i])
             up.append(u[0])
             conf.append(p[0])
             k = min(a, len(u) - 1)
