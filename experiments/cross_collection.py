@@ -33,6 +33,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import paper_common  # noqa: E402
 from candidate_coverage import commit, load_prepared  # noqa: E402
 from upright_jax import candidates as C  # noqa: E402
+from upright_jax.orient.predict import expected_calibration_error  # noqa: E402
 
 #: the collections the shipped classifier trained on (train splits)
 SHIPPED_TRAINED_ON = ("sh3d", "zeroad", "procedural", "cand_proc")
@@ -74,17 +75,13 @@ class ToolAnswer:
 
     _pred = None
 
-    def __call__(self, turned, seed):
+    def __call__(self, turned, seed, key="up"):
         from upright_jax.config import default_checkpoint
-        from upright_jax.orient.predict import ModelPredictor
+        from upright_jax.orient.predict import ModelPredictor, tool_answers
 
         if self._pred is None:
             self._pred = ModelPredictor(default_checkpoint(False), tta=TOOL_TTA)
-        n = self._pred.n_points
-        rng = np.random.default_rng([seed, 10**6 + 4])
-        clouds = np.stack([np.stack([C.model_inputs(p, n, rng) for _ in range(TOOL_TTA)]) for p in turned])
-        return C.unit(np.concatenate([np.asarray(self._pred(clouds[s: s + 64])["up"])
-                                      for s in range(0, len(clouds), 64)]))
+        return tool_answers(self._pred, turned, TOOL_TTA, np.random.default_rng([seed, 10**6 + 4]), key=key)
 
 
 def shipped_saw(item: str) -> bool:
@@ -112,16 +109,23 @@ def stack(preps, mask_fn):
     return np.concatenate(xs), np.concatenate(gs), np.asarray(groups), names
 
 
-def choose(ranker, p):
+def choose(ranker, p, snap=None):
     """The ranker's answer for each shape of a prepared collection, the softmax mass of its top
-    candidate, and its next candidates."""
+    candidate, and its next candidates.  ``snap`` (S,) bool: for those shapes, its choice among the
+    signed axes instead (``orient.predict.snap_to_axes``: what the tool answers for a file whose own
+    frame is evidence, or for every file with ``--axis-aligned``) and that axis's mass."""
+    from upright_jax.orient.predict import snap_to_axes
+
     ups, conf, alts = [], [], []
-    for x, u in zip(p["x"], p["ups"]):
+    for i, (x, u) in enumerate(zip(p["x"], p["ups"])):
         s = ranker.score(x)
         order = np.argsort(-s, kind="stable")
-        ups.append(u[order[0]])
-        conf.append(float(C.shape_softmax(s)[order[0]]))
-        alts.append(u[order[1:3]])
+        ranked, prob = u[order], C.shape_softmax(s)[order]
+        if snap is not None and snap[i]:
+            ranked, prob = snap_to_axes(ranked, prob)
+        ups.append(ranked[0])
+        conf.append(float(prob[0]))
+        alts.append(ranked[1:3])
     return np.asarray(ups), np.asarray(conf), alts
 
 
@@ -163,7 +167,7 @@ def row_for(name, scan, p, pred, conf, seen):
            "candidate_oracle": {"acc15": float(cov.mean())},
            "ranker_geometry_only": {"acc15": acc(err["geometry"], 15), "ci95": C.bootstrap_ci(err["geometry"] <= 15.0)},
            "mean_confidence": float(np.mean(conf)),
-           "ece": _ece(conf, hit)}
+           "ece": expected_calibration_error(conf, hit), "_conf": np.asarray(conf, np.float64), "_hit": hit}
     cats, names = np.asarray(p["category"]), p["category_names"]
     ship_hit = err["shipped"] <= 15.0
     tool_hit = err["tool"] <= 15.0 if "tool" in err else None
@@ -182,11 +186,39 @@ def row_for(name, scan, p, pred, conf, seen):
     return row
 
 
-def _ece(conf, hit, bins=10):
-    conf, hit = np.asarray(conf), np.asarray(hit, np.float64)
-    idx = np.clip((conf * bins).astype(int), 0, bins - 1)
-    return float(sum(abs(hit[idx == b].mean() - conf[idx == b].mean()) * (idx == b).mean()
-                     for b in range(bins) if (idx == b).any()))
+def calibrate(rows, save_dir=None, mode="sphere", meta=None):
+    """The ranker's confidence (its top candidate's share of the softmax) as a probability of being
+    within 15°: for each held-out collection, an isotonic fit (``orient.predict.Calibration``) on
+    the leave-one-out answers of all the *other* collections, judged on it (``calibrated``: its ECE,
+    and how often the answers it gives ``p_correct`` ≥ 0.8 are right), so the figure is for a
+    collection the calibration never saw.  ``save_dir``: also the fit on every collection's answers,
+    written into the ranker folder's ``calibration.json`` for ``mode`` at TTA 1 (how
+    ``CandidatePredictor`` runs; ``axis_aligned`` from the cube run: the choice among the signed
+    axes), beside the fits already there."""
+    from upright_jax.config import save_json_atomic
+    from upright_jax.orient.predict import CALIBRATION_FILE, Calibration, calibration_key
+
+    for r in rows:
+        others = [o for o in rows if o["name"] != r["name"]]
+        if not others:
+            continue
+        cal = Calibration.fit(np.concatenate([o["_conf"] for o in others]), np.concatenate([o["_hit"] for o in others]))
+        pc, hit = cal(r["_conf"]), r["_hit"]
+        hi = pc >= 0.8
+        r["calibrated"] = {"ece": expected_calibration_error(pc, hit), "mean_p_correct": float(pc.mean()),
+                           "n_p80": int(hi.sum()), "acc_p80": float(hit[hi].mean()) if hi.any() else None}
+    if save_dir:
+        cal = Calibration.fit(np.concatenate([r["_conf"] for r in rows]), np.concatenate([r["_hit"] for r in rows]))
+        path = os.path.join(save_dir, CALIBRATION_FILE)
+        old = {}
+        if os.path.exists(path):
+            with open(path) as f:
+                old = json.load(f)
+        key = calibration_key(mode, 1)
+        meta = dict(meta or {})
+        made = {k: meta.pop(k) for k in ("command", "commit") if k in meta}
+        save_json_atomic({**meta, "calibrations": {**old.get("calibrations", {}), key: cal.to_dict()},
+                          "made_by": {**old.get("made_by", {}), key: made}}, path)
 
 
 def main(argv=None) -> int:
@@ -200,9 +232,18 @@ def main(argv=None) -> int:
                     help="the shapes of the other collections the ranker trains on: their train splits, or the shapes "
                          "the shipped classifier never trained on (the val and test splits of the collections it trained "
                          "on, the train splits of the others), so its features there are as on a new collection")
+    ap.add_argument("--rotations", default="sphere", choices=["sphere", "cube"],
+                    help="how the held-out shapes are turned: uniformly (sphere), or from their stored frame by one of "
+                         "the 24 turns between signed axes (cube: files as they come, in another up convention or on a "
+                         "side; the tool and the ranker then answer as the orient tool does, among the signed axes "
+                         "where the cloud's own frame is evidence, and with --axis-aligned). The ranker always "
+                         "trains on uniformly turned shapes")
     ap.add_argument("--agent", action="store_true",
                     help="add the hemisphere agent's look at each candidate (candidates.AgentCheck) to the features")
-    ap.add_argument("--save-ranker", default=None, help="also fit on the train splits of every collection and save here")
+    ap.add_argument("--save-ranker", default=None, metavar="DIR",
+                    help="also fit on the train splits of every collection and save it as DIR/ranker.txt, with its "
+                         "calibration on every collection's leave-one-out answers as DIR/calibration.json (the shipped "
+                         "one: assets/models/candidates)")
     ap.add_argument("--out", default="results/cross_collection")
     ap.add_argument("--smoke", action="store_true", help="seconds, no real data: two copies of the tiny config's "
                     "procedural library as the collections, 8 shapes, 5 trees, no caches kept; outputs to a temporary "
@@ -252,6 +293,16 @@ def main(argv=None) -> int:
                 p["x"] = [np.concatenate([x, C.extra_columns(u, p["xa"][i] if args.agent else None,
                                                              p["tool"][i] if "tool" in p else None)], 1)
                           for i, (x, u) in enumerate(zip(p["x"], p["ups"]))]
+    tests = preps  # what each held-out collection is tested on
+    if args.rotations != "sphere":
+        tests = {}
+        for (c, scan) in [k for k in preps if k[0] in args.collections]:
+            name = c if scan == "complete" else c + "_partial"
+            p = tests[(c, scan)] = load_prepared(name, clf, args.max_shapes, args.seed, rotations=args.rotations,
+                                                 agent=agent, tool=tool)
+            p["x"] = [np.concatenate([x, C.extra_columns(u, p["xa"][i] if args.agent else None,
+                                                         p["tool"][i] if "tool" in p else None)], 1)
+                      for i, (x, u) in enumerate(zip(p["x"], p["ups"]))]
     ceil = ceilings()
 
     def train_mask(p):
@@ -271,20 +322,34 @@ def main(argv=None) -> int:
         geo = C.Ranker(seed=args.seed, n_estimators=args.n_estimators, features=GEOMETRY_FEATURES).fit(x, g, groups)
         importances.append(full.importances())
         for scan in ("complete", "partial"):
-            p = preps.get((held, scan))
+            p = tests.get((held, scan))
             if p is None:
                 continue
-            ups, conf, _ = choose(full, p)
-            gups, _, _ = choose(geo, p)
+            ev = p.get("frame_evidence")  # turned among the axes: where the cloud's frame is evidence
+            ups, conf, _ = choose(full, p, snap=ev)
+            gups, _, _ = choose(geo, p, snap=ev)
             pred = {"model": ups, "geometry": gups, **{k: p[k] for k in ("shipped", "identity", "resting_face", "tool")
                                                        if k in p},
                     **{k: p[k] for k in p if k.startswith("pca_")}}
+            if ev is not None and "tool_axis" in p:  # the tool's default: its axis choice where there is evidence
+                pred["tool"] = np.where(ev[:, None], p["tool_axis"], p["tool"])
             seen = shipped_saw(held)
             row = row_for(held, scan, p, pred, conf, seen)
+            if ev is not None:  # and with --axis-aligned: among the signed axes for every shape
+                aups, aconf, _ = choose(full, p, snap=np.ones(len(p["true"]), bool))
+                ahit = C.angles_deg(aups, p["true"]) <= 15.0
+                row["frame_evidence_share"] = float(np.mean(ev))
+                row["axis_aligned_mode"] = {"model": {"acc15": float(ahit.mean()), "ci95": C.bootstrap_ci(ahit)}}
+                if "tool_axis" in p:
+                    thit = C.angles_deg(p["tool_axis"], p["true"]) <= 15.0
+                    row["axis_aligned_mode"]["shipped_tool"] = {"acc15": float(thit.mean()), "ci95": C.bootstrap_ci(thit)}
+                # the calibration of the axis choice (``axis_aligned``), which the frame's evidence uses too
+                row["_conf"], row["_hit"], row["ece"] = aconf, ahit, expected_calibration_error(aconf, ahit)
             row["ceiling"] = ceil.get(held, {}).get("ceiling") if scan == "complete" else None
             row["ceiling_from"] = ceil.get(held) if scan == "complete" else None
             row["shipped_trained_on_it"] = seen
             row["trained_on"] = sorted({c for (c, _) in preps if c != held})
+            row["rotations"] = args.rotations
             row["n_train_shapes"] = int(len(groups))
             rows.append(row)
             print(f"{held} {scan}: ranker {row['model']['acc15']:.3f} [{row['model']['ci95'][0]:.3f}, "
@@ -301,6 +366,11 @@ def main(argv=None) -> int:
                                  "worst": min(rs, key=lambda r: r[k]["acc15"])["name"]}
                              for k in ("model", "shipped_before", "shipped_tool", "ranker_geometry_only",
                                        "candidate_oracle") if all(k in r for r in rs)}
+            for k in ("model", "shipped_tool"):
+                if all(k in r.get("axis_aligned_mode", {}) for r in rs):
+                    a = [r["axis_aligned_mode"][k]["acc15"] for r in rs]
+                    summary[scan][f"axis_aligned_{k}"] = {"mean_acc15": float(np.mean(a)), "worst_acc15": float(min(a)),
+                                                          "worst": rs[int(np.argmin(a))]["name"]}
     imp = {f: float(np.mean([d.get(f, 0.0) for d in importances])) for f in C.ALL_FEATURES}
     imp = dict(sorted(imp.items(), key=lambda t: -t[1]))
     cmd = paper_common.command_line(__file__, argv)
@@ -309,24 +379,44 @@ def main(argv=None) -> int:
     rep = {"collections": rows, "mean_acc15": summary[main_scan]["model"]["mean_acc15"],
            "worst_acc15": summary[main_scan]["model"]["worst_acc15"], "mean_worst_over": main_scan,
            "by_scan": summary, "feature_importance_gain": imp, "name_overlap": leaks,
-           "train_only": args.train_only, "train_on": args.train_on, "agent_features": bool(args.agent), "max_shapes": args.max_shapes, "seed": args.seed,
+           "train_only": args.train_only, "train_on": args.train_on, "rotations": args.rotations, "agent_features": bool(args.agent), "max_shapes": args.max_shapes, "seed": args.seed,
            "date": str(datetime.date.today()), "machine": f"{platform.machine()} {os.cpu_count()} CPUs, shared",
            "seconds": took, "command": cmd, "commit": commit()}
-    if args.save_ranker:
+    if args.save_ranker and args.rotations == "sphere":  # (the cube run only adds the axis choice's calibration)
+        from upright_jax.orient.predict import RANKER_FILE
+
         x, g, groups, _ = stack(list(preps.values()), train_mask)
-        os.makedirs(os.path.dirname(args.save_ranker) or ".", exist_ok=True)
-        C.Ranker(seed=args.seed, n_estimators=args.n_estimators).fit(x, g, groups).save(args.save_ranker)
-        rep["saved_ranker"] = args.save_ranker
+        path = os.path.join(args.save_ranker, RANKER_FILE)
+        C.Ranker(seed=args.seed, n_estimators=args.n_estimators).fit(x, g, groups).save(path)
+        rep["saved_ranker"] = {"path": path, "n_train_shapes": int(len(groups)),
+                               "trained_on": sorted({c for (c, _) in preps})}
+    calibrate(rows, args.save_ranker, "axis_aligned" if args.rotations == "cube" else "sphere",
+              {"fitted_on": "the leave-one-collection-out answers of " + ", ".join(args.collections),
+               "command": cmd, "commit": rep["commit"]})
+    for r in rows:  # the answers behind the calibration, not for the JSON
+        r.pop("_conf"), r.pop("_hit")
     trained = ("the train splits of" if args.train_on == "train" else
                "the shapes the shipped classifier never trained on (val and test splits where it trained on the train split) of")
     md = [f"{rep['date']}, {rep['machine']}; leave one collection out: the ranker trained on {trained} "
           f"the other collections{' and ' + ', '.join(args.train_only) if args.train_only else ''} (complete and "
           f"partial), tested on all of the held-out one (at most {args.max_shapes} shapes a file), each shape under its "
-          "own uniform rotation; within 15° unless named", "",
+          + ("own uniform rotation" if args.rotations == "sphere" else
+             "stored frame turned by one of the 24 turns between signed axes (a file as it comes, in another up "
+             "convention or on a side), the ranker still trained under uniform rotations; the ranker and the tool "
+             "answer as the tool's default mode does: among the signed axes where the cloud's own frame is evidence "
+             "(`orient.geometry.axis_evidence` on its points), freely elsewhere; the ECE is that of the choice among "
+             "the axes (`--axis-aligned`)") + "; within 15° unless named", "",
           "| held out | scan | shapes | ranker ≤15 [95 % CI] | ≤10 | ≤5 | geometry-only ranker | shipped classifier, "
           f"TTA 1 [95 % CI] | the orient tool (TTA {TOOL_TTA}) [95 % CI] | candidates hold it (≤15) | resting face | "
-          "best PCA axis | do nothing | ceiling | ECE |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "best PCA axis | do nothing | ceiling | ECE raw / calibrated | p_correct ≥ 0.8: shapes, right |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def calibrated(r):
+        c = r.get("calibrated")
+        if c is None:
+            return f"{r['ece']:.3f} / — | —"
+        hi = "—" if c["acc_p80"] is None else f"{c['acc_p80']:.3f}"
+        return f"{r['ece']:.3f} / {c['ece']:.3f} | {c['n_p80']}, {hi}"
 
     def cell(d):
         return "—" if d is None else f"{d['acc15']:.3f} [{d['ci95'][0]:.3f}, {d['ci95'][1]:.3f}]"
@@ -339,7 +429,7 @@ def main(argv=None) -> int:
                   f"{m['ci95'][1]:.3f}] | {m['acc10']:.3f} | {m['acc5']:.3f} | {r['ranker_geometry_only']['acc15']:.3f} | "
                   f"{cell(s)} | {cell(r.get('shipped_tool'))} | {r['candidate_oracle']['acc15']:.3f} | "
                   f"{r['resting_face']['acc15']:.3f} | {r['best_pca']['acc15']:.3f} | {r['do_nothing']['acc15']:.3f} | "
-                  f"{ce} | {r['ece']:.3f} |")
+                  f"{ce} | {calibrated(r)} |")
     md += ["", "| scan | ranker mean / worst | shipped classifier (TTA 1) mean / worst | the orient tool mean / worst | "
            "geometry-only mean / worst | candidates mean / worst |", "|---|---|---|---|---|---|"]
     for scan, d in summary.items():
@@ -347,6 +437,22 @@ def main(argv=None) -> int:
                                               f"{d[k]['mean_acc15']:.3f} / {d[k]['worst_acc15']:.3f} ({d[k]['worst']})"
                                               for k in ("model", "shipped_before", "shipped_tool",
                                                         "ranker_geometry_only", "candidate_oracle")) + " |")
+    if args.rotations != "sphere":
+        md += ["", "The same shapes with `--axis-aligned` (every answer among the signed axes of the frame), and how "
+               "many clouds the default mode finds evidence for:", "",
+               "| held out | scan | frame evidence | ranker, --axis-aligned [95 % CI] | the tool, --axis-aligned [95 % CI] |"
+               " default mode: ranker / the tool | ceiling |", "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            a = r["axis_aligned_mode"]
+            ce = "—" if r["ceiling"] is None else f"{r['ceiling']:.3f}"
+            md.append(f"| {r['name']} | {r['scan']} | {r['frame_evidence_share']:.2f} | {cell(a['model'])} | "
+                      f"{cell(a.get('shipped_tool'))} | {r['model']['acc15']:.3f} / "
+                      f"{r.get('shipped_tool', {}).get('acc15', float('nan')):.3f} | {ce} |")
+        md += ["", "| scan | ranker, --axis-aligned mean / worst | the tool, --axis-aligned mean / worst |", "|---|---|---|"]
+        for scan, d in summary.items():
+            md.append(f"| {scan} | " + " | ".join(
+                "—" if k not in d else f"{d[k]['mean_acc15']:.3f} / {d[k]['worst_acc15']:.3f} ({d[k]['worst']})"
+                for k in ("axis_aligned_model", "axis_aligned_shipped_tool")) + " |")
     seen_rows = [r for r in rows if "never_trained_splits" in r]
     if seen_rows:
         md += ["", "On the splits the shipped classifier never trained on (val + test) of the collections it trained on:",
@@ -374,7 +480,10 @@ def main(argv=None) -> int:
            "axis: the best of the four principal-axis rules on that collection (a choice made on the test data). "
            "Resting face: the merged hull plane with the largest area over the squared height of the centre of mass "
            "among those the centre of mass projects inside. Ceiling: experiments/ambiguity.py (τ 1.25) on the splits "
-           "it measured (its file is in the JSON).", "", f"`{cmd}` ({took:.0f} s)"]
+           "it measured (its file is in the JSON). ECE: the expected calibration error (10 bins) of the ranker's "
+           "confidence (its top candidate's share of the softmax of the scores), raw and calibrated (an isotonic fit "
+           "on the leave-one-out answers of the other collections, both scans; p_correct ≥ 0.8: how many answers it "
+           "puts there and the share of them within 15°).", "", f"`{cmd}` ({took:.0f} s)"]
     from upright_jax.config import save_json_atomic
     from upright_jax.data.dataset import atomic_write_text
 

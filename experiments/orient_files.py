@@ -304,6 +304,16 @@ def speed_files(d: str, n: int, seed: int) -> float:
 # ----------------------------------------------------------------------------- report
 
 
+def ci15(s):
+    """The Wilson 95 % interval of a summary's ≤15° accuracy."""
+    if not s.get("n"):
+        return ""
+    from paper_common import wilson
+
+    lo, hi = wilson(s["acc15"], int(s["n"]))
+    return f"[{lo:.2f}, {hi:.2f}]"
+
+
 def fmt_acc(s):
     if not s.get("n"):
         return "–"
@@ -316,7 +326,9 @@ def to_markdown(res: dict) -> str:
          + f"; TTA K = {res['tta']}; seed {res['seed']}; "
          + {"sphere": "files turned by uniform random rotations; ",
             "cube": "files turned by random turns between signed axes (the 24 of the cube); "}[res.get("rotations", "sphere")]
-         + ("the tool run with `--axis-aligned`; " if res.get("axis_aligned") else "") +
+         + ("the tool run with `--axis-aligned`; " if res.get("axis_aligned") else "")
+         + ("the tool run with `--ranker` (the shipped candidate ranker, `assets/models/candidates`); "
+            if res.get("ranker") else "") +
          f"{res['machine']}.", "",
          "| files | format | n | tool ≤15 / ≤10 / ≤5 | tool mean / median | do nothing | PCA axis (best variant) |",
          "|---|---|---|---|---|---|---|"]
@@ -326,6 +338,13 @@ def to_markdown(res: dict) -> str:
         L.append(f"| {label} | {r['format']} | {a.get('n', 0)} | **{fmt_acc(a)}** | "
                  f"{a.get('mean_err_deg', float('nan')):.1f}° / {a.get('median_err_deg', float('nan')):.1f}° | "
                  f"{fmt_acc(r['do_nothing'])} | {fmt_acc(pca)} ({r['pca_best']}) |")
+    if any("without_ranker" in r for r in res["sets"].values()):
+        L += ["", "The same files through the tool without `--ranker` (its default), in the same run:", "",
+              "| files | n | with `--ranker` ≤15 / ≤10 / ≤5 [95 % CI of ≤15] | without ≤15 / ≤10 / ≤5 [95 % CI of ≤15] |",
+              "|---|---|---|---|"]
+        for label, r in res["sets"].items():
+            w, a = r.get("without_ranker") or {}, r["agent"]
+            L.append(f"| {label} | {a.get('n', 0)} | {fmt_acc(a)} {ci15(a)} | {fmt_acc(w)} {ci15(w)} |")
     L += ["", "PCA variants: `least`/`greatest` = the axis of least/greatest spread; `below`/`above` = signed "
           "so that more of the points lie below/above the centroid.", ""]
     if any((r.get("with_alternatives") or {}).get("n") and r["with_alternatives"] != r["agent"]
@@ -352,8 +371,10 @@ def to_markdown(res: dict) -> str:
         L.append(f"| {row['bin']} | {row['n']} | {f(row['mean_conf'])} | {f(row['acc15'])} | {f(row['acc10'])} | "
                  f"{f(row['acc5'])} |")
     if res.get("calibration_p"):
-        L += ["", "The same files by the reported `p_correct` (the confidence calibrated on validation splits, "
-              f"`assets/models/orient/calibration.json`): expected calibration error {res['ece_p']:.3f}, against "
+        fit = ("on the leave-one-collection-out answers of experiments/cross_collection.py, "
+               "`assets/models/candidates" if res.get("ranker") else "on validation splits, `assets/models/orient")
+        L += ["", f"The same files by the reported `p_correct` (the confidence calibrated {fit}/calibration.json`): "
+              f"expected calibration error {res['ece_p']:.3f}, against "
               f"{res['ece_raw']:.3f} for the raw confidence read as a probability.", "",
               "| p_correct | n | mean p_correct | ≤15° |", "|---|---|---|---|"]
         for row in res["calibration_p"]:
@@ -363,7 +384,7 @@ def to_markdown(res: dict) -> str:
         L += ["", "The confidence's parts, in process on the same files (AUROC for ≤15°): " + ", ".join(
             f"{k} {v['auroc15']:.3f}" if v["auroc15"] is not None else f"{k} –" for k, v in res["signals"].items())]
     for s in res.get("speed", []):
-        L += ["", f"Speed, TTA {s['tta']}: {s['files']} OBJ meshes of {s['faces']:.0f} faces through the CLI, end to "
+        L += ["", f"Speed, TTA {s['tta']}{', `--ranker`' if s.get('ranker') else ''}: {s['files']} OBJ meshes of {s['faces']:.0f} faces through the CLI, end to "
               f"end (start-up, compilation, reading and writing): **{s['seconds']:.1f} s, {s['files_per_s']:.1f} "
               f"files/s**{' (target: 200 files in ≤ 20 s on 2 cores)' if s['files'] == 200 else ''}. The tool's own line: `{s['line'].split('; report')[0]}`"]
     for label, r in res["sets"].items():
@@ -404,6 +425,9 @@ def main(argv=None):
     ap.add_argument("--axis-aligned", action="store_true", help="run the tool with --axis-aligned")
     ap.add_argument("--ignore-frame", action="store_true", help="run the tool with --ignore-frame (the files' own "
                     "frames not taken as evidence)")
+    ap.add_argument("--ranker", action="store_true",
+                    help="run the tool with --ranker (the shipped candidate ranker); the speed run then also times "
+                         "the tool without it, in the same run")
     ap.add_argument("--signals", action="store_true", help="also score the confidence's parts (in process)")
     ap.add_argument("--keep", default=None, help="keep the generated files in this folder (default: a temp folder)")
     ap.add_argument("--out", default=None, help="OUT.md and OUT.json (default results/orient_files; --smoke: a "
@@ -421,7 +445,8 @@ def main(argv=None):
         args.out = args.out or os.path.join(C.smoke_out("orient_files"), "orient_files")
     args.out = args.out or os.path.join(REPO, "results", "orient_files")
     t_start = time.time()
-    tool_flags = (["--axis-aligned"] if args.axis_aligned else []) + (["--ignore-frame"] if args.ignore_frame else [])
+    tool_flags = ((["--axis-aligned"] if args.axis_aligned else []) + (["--ignore-frame"] if args.ignore_frame else [])
+                  + (["--ranker"] if args.ranker else []))
 
     from upright_jax.data.loaders import load_flightgear, load_sweethome3d
 
@@ -451,10 +476,19 @@ def main(argv=None):
     rep, wall, line = run_cli(folder, os.path.join(tmp, "out"), args.checkpoint, args.tta,
                               os.path.join(tmp, "report.json"), extra=tool_flags)
     print(f"  {line}  [{wall:.1f} s wall]", flush=True)
+    base_rep = None
+    if args.ranker:  # the same files through the tool without --ranker, for the comparison in the same run
+        print("running the tool without --ranker on the same files ...", flush=True)
+        base_rep, bwall, bline = run_cli(folder, os.path.join(tmp, "out_base"), args.checkpoint, args.tta,
+                                         os.path.join(tmp, "report_base.json"),
+                                         extra=[f for f in tool_flags if f != "--ranker"])
+        print(f"  {bline}  [{bwall:.1f} s wall]", flush=True)
 
     res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"],
+           "command": C.command_line(__file__, sys.argv[1:] if argv is None else argv),
            "tta": args.tta,
            "seed": args.seed, "rotations": args.rotations, "axis_aligned": bool(args.axis_aligned),
+           "ranker": bool(args.ranker),
            "ignore_frame": bool(args.ignore_frame), "axis_frame_files": rep["summary"].get("axis_frame"),
            "machine": f"{os.cpu_count()} CPU cores, load average {os.getloadavg()[0]:.1f} at the start"
            + (f"; {args.note}" if args.note else ""), "sets": {}, "tool_line": line,
@@ -467,6 +501,9 @@ def main(argv=None):
         all_conf += r.pop("conf")
         all_p += r.pop("p_correct")
         r["format"] = {"obj": "OBJ", "glb": "GLB (from AC3D)", "ply_scan": "PLY point cloud"}[fmt]
+        if base_rep is not None:
+            b = score_set(files[keys[label]], base_rep)
+            r["without_ranker"] = b["agent"]
         res["sets"][label] = r
     res["calibration"] = calibration(all_conf, all_err)
     res["auroc15"] = auroc(all_conf, np.asarray(all_err) <= 15)
@@ -490,13 +527,17 @@ def main(argv=None):
         d = os.path.join(tmp, "speed")
         faces = speed_files(os.path.join(d, "in"), args.speed_files, args.seed)
         res["speed"] = []
-        for k in [int(x) for x in args.speed_tta.split(",") if x]:
-            print(f"speed: {args.speed_files} meshes of {faces:.0f} faces, TTA {k} ...", flush=True)
-            out_k = os.path.join(d, f"out{k}")
-            srep, swall, sline = run_cli(os.path.join(d, "in"), out_k, args.checkpoint, k,
-                                         os.path.join(d, f"report{k}.json"), extra=tool_flags)
-            res["speed"].append({"tta": k, "files": args.speed_files, "faces": faces, "seconds": swall,
-                                 "files_per_s": args.speed_files / swall, "line": sline,
+        runs = [(k, r) for k in [int(x) for x in args.speed_tta.split(",") if x]
+                for r in ((False, True) if args.ranker else (False,))]
+        for k, with_ranker in runs:
+            flags = [f for f in tool_flags if f != "--ranker"] + (["--ranker"] if with_ranker else [])
+            name = f"{k}{'r' if with_ranker else ''}"
+            print(f"speed: {args.speed_files} meshes of {faces:.0f} faces, TTA {k}"
+                  f"{', --ranker' if with_ranker else ''} ...", flush=True)
+            srep, swall, sline = run_cli(os.path.join(d, "in"), os.path.join(d, f"out{name}"), args.checkpoint, k,
+                                         os.path.join(d, f"report{name}.json"), extra=flags)
+            res["speed"].append({"tta": k, "ranker": with_ranker, "files": args.speed_files, "faces": faces,
+                                 "seconds": swall, "files_per_s": args.speed_files / swall, "line": sline,
                                  "failed": srep["summary"]["failed"]})
             print(f"  {sline}; end to end {swall:.1f} s, {args.speed_files / swall:.1f} files/s", flush=True)
 

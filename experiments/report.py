@@ -202,10 +202,11 @@ def cross_collection() -> str:
     for c in d["collections"]:
         m = c["model"]
         lo, hi = c["model"].get("ci95") or wilson(m["acc15"], c["n_shapes"])
+        cal = c.get("calibrated", {}).get("ece")
         rows.append([c["name"], c["scan"], c["n_shapes"], f"**{m['acc15']:.3f}** [{lo:.2f}, {hi:.2f}]",
                      f"{m['acc10']:.3f} / {m['acc5']:.3f}", f3(c.get("ceiling")),
                      f3(c.get("shipped_tool", {}).get("acc15")), f3(c.get("shipped_before", {}).get("acc15")),
-                     f3(c.get("do_nothing", {}).get("acc15")), f3(c.get("resting_face", {}).get("acc15"))])
+                     f3(c.get("do_nothing", {}).get("acc15")), f3(c.get("resting_face", {}).get("acc15")), f3(cal)])
     by_scan = d.get("by_scan", {})
     # where the ranker beats what the tool gives today, on the mean and the worst collection (issue 31's rule)
     wins = {scan: b["model"]["mean_acc15"] > b["shipped_tool"]["mean_acc15"]
@@ -215,12 +216,29 @@ def cross_collection() -> str:
     verdict = ("It beats the tool on both the mean and the worst collection of "
                + " and ".join(kind.get(s, s) for s, w in wins.items() if w) + "; " if any(wins.values()) else "")
     lost = [s for s, w in wins.items() if not w]
-    verdict += (f"it does not on {' and '.join(kind.get(s, s) for s in lost)}, so it is not the tool's default."
-                if lost else "it wins on every kind of cloud.")
+    verdict += (f"it does not on {' and '.join(kind.get(s, s) for s in lost)}." if lost else
+                "it wins on every kind of cloud.")
+    speed, files = ranker_speed(), [f]
+    if speed:
+        files.append("orient_files_ranker.json")
+        verdict += (f" It is `python -m upright_jax.orient --ranker`, not the default: {speed['files']} meshes took "
+                    f"{speed['ranker']:.0f} s through the command line against {speed['tool']:.0f} s without it, in "
+                    f"the same run (the tool's budget is 20 s). Through the command line on test meshes neither "
+                    "model trained on, within 15°, with and without it: "
+                    + "; ".join(f"{label.split(',')[0].removesuffix(' test')} ({n} files) {a:.3f} "
+                                f"[{wilson(a, n)[0]:.2f}, {wilson(a, n)[1]:.2f}] against {b:.3f} "
+                                f"[{wilson(b, n)[0]:.2f}, {wilson(b, n)[1]:.2f}]"
+                                for label, n, a, b in speed["meshes"])
+                    + f" (`{speed['command']}`; {speed['machine']}).")
+    eces = [c["calibrated"]["ece"] for c in d["collections"] if "calibrated" in c]
+    if eces:
+        verdict += (f" Its `p_correct` (calibrated on the other collections' answers) is off by {min(eces):.2f} to "
+                    f"{max(eces):.2f} (expected calibration error per left-out set; the target is 0.05).")
+
     def pair(b, k):
         return f"{f3(b[k]['mean_acc15'])} / {f3(b[k]['worst_acc15'])} ({b[k]['worst']})" if k in b else "–"
 
-    return "\n".join([
+    out = [
         "Leave one collection out, the yardstick for kinds of shapes never seen: each collection is tested whole "
         "(at most 300 clouds) by the candidate ranker (`upright_jax/candidates.py`: candidate ups from the hull, "
         "the principal axes and the classifier's modes, ranked by gradient-boosted trees on their physics, their "
@@ -231,7 +249,7 @@ def cross_collection() -> str:
         "its figures there are not on unseen kinds. " + verdict,
         "",
         table(["left out", "clouds", "shapes", "ranker within 15° [95 %]", "10° / 5°", "ceiling", "the tool",
-               "classifier", "do nothing", "hull's resting face"], rows),
+               "classifier", "do nothing", "hull's resting face", "ECE of p_correct"], rows),
         "",
         table(["clouds", "ranker mean / worst", "the tool mean / worst", "classifier mean / worst",
                "candidates hold the truth (mean / worst)"],
@@ -239,9 +257,68 @@ def cross_collection() -> str:
                 f"{f3(b['candidate_oracle']['mean_acc15'])} / {f3(b['candidate_oracle']['worst_acc15'])}"]
                for scan, b in by_scan.items()]),
         "",
-        provenance(d, [f]),
+        provenance(d, files)]
+    try:
+        out += ["", cross_collection_cube()]
+    except Missing:
+        pass
+    return "\n".join(out + ["", yardstick_ship()])
+
+
+def ranker_speed() -> dict | None:
+    """The command line's time on the same meshes with and without ``--ranker``, from one run of
+    ``experiments/orient_files.py --ranker`` (None before it ran)."""
+    try:
+        d = load("orient_files_ranker.json")
+    except Missing:
+        return None
+    runs = {bool(s.get("ranker")): s for s in d.get("speed", []) if s["tta"] == d["tta"]}
+    if set(runs) != {False, True}:
+        return None
+    meshes = [(label, r["agent"]["n"], r["agent"]["acc15"], r["without_ranker"]["acc15"])
+              for label, r in d["sets"].items() if label.endswith("meshes") and "without_ranker" in r]
+    return {"files": runs[True]["files"], "ranker": runs[True]["seconds"], "tool": runs[False]["seconds"],
+            "meshes": meshes, "machine": d["machine"], "command": d.get("command", RANKER_FILES_COMMAND)}
+
+
+#: how results/orient_files_ranker.json was made (it predates the command's record in the file)
+RANKER_FILES_COMMAND = ("python experiments/orient_files.py --collections sh3d flightgear --ranker --speed-tta 4 "
+                        "--out results/orient_files_ranker")
+
+
+def cross_collection_cube() -> str:
+    """Files as they come: the same yardstick with each shape's stored frame turned among the axes."""
+    f = "cross_collection_cube.json"
+    d = load(f)
+    def ci(m, bold=False):
+        if not m:
+            return "–"
+        v = f"**{m['acc15']:.3f}**" if bold else f"{m['acc15']:.3f}"
+        return v + (f" [{m['ci95'][0]:.2f}, {m['ci95'][1]:.2f}]" if m.get("ci95") else "")
+
+    rows = [[c["name"], c["scan"], f"{c['frame_evidence_share']:.2f}", ci(c["model"], True), ci(c.get("shipped_tool")),
+             ci(c["axis_aligned_mode"]["model"]), ci(c["axis_aligned_mode"].get("shipped_tool")), f3(c.get("ceiling"))]
+            for c in d["collections"]]
+    by_scan = d["by_scan"]
+
+    def pair(b, k):
+        return f"{f3(b[k]['mean_acc15'])} / {f3(b[k]['worst_acc15'])} ({b[k]['worst']})" if k in b else "–"
+
+    return "\n".join([
+        "Files as they come: the same left-out collections in their stored frames, each shape turned by one of the 24 "
+        "turns between signed axes (another up convention, on a side, upside down). The default mode answers among "
+        "the signed axes where the cloud's own frame is evidence (the share of clouds in which it finds some; points "
+        "only, so less than a mesh's faces give) and freely elsewhere; `--axis-aligned` answers among the axes always.",
         "",
-        yardstick_ship()])
+        table(["left out", "clouds", "frame evidence", "ranker, default mode", "the tool, default mode",
+               "ranker, --axis-aligned", "the tool, --axis-aligned", "ceiling"], rows),
+        "",
+        table(["clouds", "ranker, default mode", "the tool, default mode", "ranker, --axis-aligned",
+               "the tool, --axis-aligned"],
+              [[scan, pair(b, "model"), pair(b, "shipped_tool"), pair(b, "axis_aligned_model"),
+                pair(b, "axis_aligned_shipped_tool")] for scan, b in by_scan.items()]),
+        "",
+        provenance(d, [f])])
 
 
 def yardstick_ship() -> str:

@@ -335,8 +335,16 @@ python experiments/candidate_coverage.py --on sh3d sh3d_partial sh3d_default sh3
 python experiments/candidate_coverage.py --on sh3d --max-shapes 300 --speed 100 --out results/candidate_speed
 # (the ranker reads the classifier over eight views and each candidate's profile; the hemisphere agent's look,
 # --agent, is left out since 2026-12-21: the ranker did as well without it)
+# (--save-ranker: also the shipped ranker, fitted on every collection's train split, and its calibration on
+# the leave-one-out answers: assets/models/candidates, what `orient --ranker` runs)
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
-  --train-only cand_proc --n-estimators 200 --out results/cross_collection
+  --train-only cand_proc --n-estimators 200 --save-ranker assets/models/candidates --out results/cross_collection
+# files as they come: the same, each stored frame turned among the signed axes (adds the axis choice's calibration)
+python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
+  --train-only cand_proc --n-estimators 200 --rotations cube --save-ranker assets/models/candidates \
+  --out results/cross_collection_cube
+# `orient --ranker` through the command line beside the default, on the same files, and its speed (quiet machine)
+python experiments/orient_files.py --collections sh3d flightgear --ranker --speed-tta 4 --out results/orient_files_ranker
 # the same ranker trained only on shapes the shipped classifier never saw (its features there are as on a new collection)
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
   --train-only cand_proc --n-estimators 200 --train-on unseen-by-shipped --out results/cross_collection_unseen_by_shipped

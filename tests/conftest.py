@@ -57,18 +57,19 @@ def tiny_data_path(tmp_path_factory):
     return str(path)
 
 
-#: Seconds each slow module took in the suite (``--durations=0``, summed per file; 2026-12-21 14:05 UTC, 2
-#: CPU cores, quiet, with ``TEST_XLA_FLAGS``: 503 s of tests in 272 s of wall time).  Under ``--dist
-#: loadfile`` a module runs whole on one worker, and xdist hands out modules in order of their number
-#: of tests: test_train.py, the longest, started late and the other worker sat idle at the end (406 s
-#: of wall time for 709 s of tests, before the flags).  Handing out the longest first
-#: (``pytest_collection_modifyitems``; xdist's own reordering off) keeps both workers busy to the end.
-#: A module not listed here goes after these, in the usual order.
-MODULE_SECONDS = {"test_train.py": 118, "test_equivariant.py": 68, "test_direction.py": 57, "test_parallel.py": 55,
-                  "test_experiments.py": 33, "test_env.py": 26, "test_sources.py": 24, "test_orient.py": 24,
-                  "test_procedural.py": 22, "test_eval.py": 15, "test_shipped_model.py": 15, "test_grasp_arm.py": 10,
-                  "test_review.py": 9, "test_grasp.py": 6, "test_models.py": 5, "test_loaders.py": 4,
-                  "test_candidates.py": 3, "test_house.py": 3, "test_frame_evidence.py": 3, "test_collections.py": 2}
+#: Seconds each slow module took in the suite (``--durations=0``, summed per file; 2026-12-21 23:40 UTC, 2
+#: CPU cores, quiet but slow that hour, with ``TEST_XLA_FLAGS``: 705 s of tests in 376 s of wall time;
+#: at 14:05 the same machine kind ran 503 s of them in 272 s).  Under ``--dist loadfile`` a module runs
+#: whole on one worker, and xdist hands out modules in order of their number of tests: test_train.py,
+#: the longest, started late and the other worker sat idle at the end (406 s of wall time for 709 s of
+#: tests, before the flags).  Handing out the longest first (``pytest_collection_modifyitems``;
+#: xdist's own reordering off) keeps both workers busy to the end.  A module not listed here goes
+#: after these, in the usual order.
+MODULE_SECONDS = {"test_train.py": 153, "test_direction.py": 115, "test_equivariant.py": 73, "test_parallel.py": 63,
+                  "test_experiments.py": 55, "test_orient.py": 37, "test_shipped_model.py": 35, "test_sources.py": 31,
+                  "test_procedural.py": 29, "test_env.py": 27, "test_eval.py": 25, "test_grasp_arm.py": 15,
+                  "test_review.py": 10, "test_grasp.py": 8, "test_loaders.py": 8, "test_models.py": 6, "test_house.py": 6,
+                  "test_frame_evidence.py": 4, "test_candidates.py": 3, "test_collections.py": 2}
 
 
 def pytest_configure(config):

@@ -208,3 +208,22 @@ def test_the_columns_after_the_features_line_up_whatever_is_missing():
     col = C.ALL_FEATURES.index("tool_cos")
     np.testing.assert_allclose(t[:, col], [1.0, 0.0, -1.0], atol=1e-12)
     assert np.isnan(t[:, C.ALL_FEATURES.index("agent_tilt")]).all()
+
+
+def test_snap_to_axes_takes_the_best_candidate_near_an_axis():
+    from upright_jax.orient.predict import snap_to_axes
+
+    t = np.radians(30.0)
+    ups = np.array([[np.sin(t), 0.0, np.cos(t)],  # best, 30° from +z: stands for no axis
+                    [0.0, 0.05, -1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    ups /= np.linalg.norm(ups, axis=1, keepdims=True)
+    prob = np.array([0.4, 0.3, 0.2, 0.1])
+    axes, mass = snap_to_axes(ups, prob)
+    np.testing.assert_array_equal(axes[0], [0.0, 0.0, -1.0])  # the best within 10° of an axis: -z, not +z
+    assert mass[0] == pytest.approx(0.3)
+    # then the others by the mass of the candidates nearest them: +z holds the best and the last
+    np.testing.assert_array_equal(axes[1], [0.0, 0.0, 1.0])
+    assert mass[1] == pytest.approx(0.5) and mass[2] == pytest.approx(0.2)
+    assert sorted(map(tuple, axes)) == sorted(map(tuple, np.concatenate([np.eye(3), -np.eye(3)])))
+    far = snap_to_axes(ups[:1], prob[:1])[0][0]  # no candidate near an axis: the best one's nearest
+    np.testing.assert_array_equal(far, [0.0, 0.0, 1.0])

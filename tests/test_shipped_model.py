@@ -195,3 +195,85 @@ def test_reading_a_model_leaves_a_save_in_progress_and_starts_no_cleanup(tmp_pat
     r = subprocess.run([sys.executable, "-m", "upright_jax.eval", "--checkpoint", str(tmp_path / "corrupt")],
                        cwd=repo, capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 2 and "unreadable" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+# ----------------------------------------------------------------------------- the candidate ranker (--ranker)
+
+RANKER = os.path.join(os.path.dirname(MODEL), "candidates")
+
+
+@pytest.fixture(scope="module")
+def ranked():
+    from upright_jax.orient import Orienter
+
+    return Orienter(tta=4, ranker="")  # ``orient --ranker``: the shipped ranker over the shipped classifier
+
+
+def test_shipped_ranker_is_there_small_and_calibrated():
+    """``assets/models/candidates`` (``experiments/cross_collection.py --save-ranker``): the ranker,
+    within its size budget, trained on every collection of the yardstick, and its calibration for
+    the way the tool runs it, fitted on leave-one-collection-out answers, non-decreasing."""
+    import json
+
+    from upright_jax.orient.predict import CALIBRATION_FILE, RANKER_FILE, load_calibration
+
+    assert os.path.isfile(os.path.join(RANKER, RANKER_FILE)) and _size(RANKER) < 25e6
+    with open(os.path.join(RANKER, CALIBRATION_FILE)) as f:
+        meta = json.load(f)
+    assert meta["fitted_on"].startswith("the leave-one-collection-out answers")
+    for mode in ("sphere", "axis_aligned"):  # any pose, and the choice among the axes (--axis-aligned, frame evidence)
+        cal = load_calibration(RANKER, mode, 1)
+        p = cal(np.linspace(0.0, 1.0, 101))
+        assert np.all(np.diff(p) >= 0) and 0.0 <= p.min() and p.max() <= 1.0 and cal.n > 1000
+
+
+def test_shipped_ranker_stands_known_shapes_upright(ranked):
+    from upright_jax.data.procedural.library import make_mesh, shape_seed
+
+    assert ranked.predictor.kind == "candidates" and ranked.tta == 1 and ranked.calibration is not None
+    for category, k in KNOWN:
+        pts, _ = trimesh.sample.sample_surface(make_mesh(category, shape_seed(0, k)), 2048, seed=0)
+        # upside down (the table only) and a general turn
+        for axis, deg in (([1.0, 0.0, 0.0], 180.0), ([0.6, 0.8, 0.0], 100.0))[(category != "table"):]:
+            R = trimesh.transformations.rotation_matrix(np.radians(deg), axis)[:3, :3]
+            r = ranked.orient_points(np.asarray(pts) @ R.T)
+            err = float(E.angle_deg(np.asarray(r.up, np.float32), np.asarray(R @ [0.0, 0.0, 1.0], np.float32)))
+            assert err < 15.0, (category, k, axis, deg, err)
+            assert 0.0 < r.confidence <= 1.0 and 0.0 <= r.p_correct <= 1.0
+            ups = [r.up] + [a["up"] for a in r.alternatives]  # the next candidates, apart from it
+            assert 1 <= len(r.alternatives) <= 2
+            assert all(np.dot(ups[i], ups[j]) < np.cos(np.radians(45.0)) for i in range(len(ups)) for j in range(i))
+    again = ranked.orient_points(np.asarray(pts) @ R.T)  # the same seed, the same answer
+    np.testing.assert_array_equal(again.up, r.up)
+
+
+def test_shipped_ranker_serves_every_mode_and_refuses_a_missing_file(ranked, tmp_path):
+    """With ``--ranker``, ``--axis-aligned`` answers a signed axis of the input frame exactly,
+    ``--roughly-upright`` keeps the answer in the upper half, and a missing or broken ranker is an
+    error that names its file."""
+    from upright_jax.data.procedural.library import make_mesh, shape_seed
+    from upright_jax.orient import Orienter, OrientError
+
+    category, k = KNOWN[0]
+    pts = np.asarray(trimesh.sample.sample_surface(make_mesh(category, shape_seed(0, k)), 2048, seed=0)[0])
+    predictor = ranked.predictor  # loaded once for the module; each mode sets its coarse, reset after
+    try:
+        o = Orienter(predictor, axis_aligned=True)
+        assert o.calibration is not None  # the choice among the axes has its own fit
+        for i in (5, 17):  # on a side, upside down
+            R = E.CUBE_ROTATIONS[i].astype(np.float64)
+            r = o.orient_points(pts @ R.T)
+            np.testing.assert_allclose(r.up, R @ [0.0, 0.0, 1.0], atol=1e-6, err_msg=f"{category} {i}")
+            np.testing.assert_allclose(np.abs(np.asarray(r.rotation)).max(1), 1.0, atol=1e-6)  # an exact turn
+        R = trimesh.transformations.rotation_matrix(np.radians(60.0), [1.0, 0.0, 0.0])[:3, :3]
+        predictor.set_coarse("none")
+        r = Orienter(predictor, roughly_upright="z").orient_points(pts @ R.T)
+        assert r.up[2] >= 0.0 and float(E.angle_deg(np.asarray(r.up, np.float32), np.asarray(R[:, 2], np.float32))) < 15.0
+    finally:
+        predictor.set_coarse("none")
+    with pytest.raises(OrientError, match="nowhere: no such ranker"):
+        Orienter(ranker=str(tmp_path / "nowhere"))
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "ranker.txt").write_text("not a model\n")
+    with pytest.raises(OrientError, match="broken/ranker.txt: not a ranker"):
+        Orienter(ranker=str(tmp_path / "broken"))

@@ -24,7 +24,8 @@ cloud: ``ClassifierDistribution.views``), and where it came from.  Each shape's 
 (LightGBM ``lambdarank``, listwise, seeded and deterministic), trained on graded relevance (3: within
 5° of the truth, 2: 10°, 1: 15°).
 
-``CandidatePredictor`` runs all of it as an orient-tool predictor (``predict``'s protocol).
+``orient.predict.CandidatePredictor`` runs all of it as an orient-tool predictor (``python -m
+upright_jax.orient --ranker``).
 """
 
 from __future__ import annotations
@@ -470,7 +471,7 @@ class ClassifierDistribution:
             outs.append([np.asarray(v)[: batch - pad] for v in self._fn(self.params, jnp.asarray(x))])
         return tuple(np.concatenate([o[i] for o in outs]) for i in range(4))
 
-    def views(self, clouds: list, rng: np.random.Generator, n_views: int = N_VIEWS):
+    def views(self, clouds: list, rng: np.random.Generator, n_views: int = N_VIEWS, batch: int = 64):
         """The classifier on ``n_views`` views of each cloud (a list of (N_i, 3)), all turned back
         to the cloud's frame: ``(dirs (S, V, D, 3), p (S, V, D), mode_ups (S, M, 3), mode_mass (S, M),
         answers (S, V, 3))``.  View 0 is the cloud as it is (``__call__``'s TTA 1, whose modes are
@@ -479,7 +480,7 @@ class ClassifierDistribution:
         dirs, prob, answers = [], [], []
         for v in range(max(int(n_views), 1)):
             rot = np.eye(3) if v == 0 else random_rotation(rng)
-            d, p, mu, mm = self(np.stack([model_inputs(c @ rot.T, self.n_points, rng) for c in clouds]))
+            d, p, mu, mm = self(np.stack([model_inputs(c @ rot.T, self.n_points, rng) for c in clouds]), batch)
             if v == 0:
                 modes = (mu, mm)
             dirs.append(d @ rot)  # (S, D, 3): back to the cloud's frame
@@ -628,11 +629,18 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
 
 def turn_collection(points, up, seed: int = 0, max_points: int = 2048, rotations: str = "sphere"):
     """Each shape's cloud turned by its own rotation (``sphere``: uniform, from ``default_rng([seed,
-    i])``; ``none``: as stored), at most ``max_points`` of its points: ``(clouds, true ups (S, 3))``."""
+    i])``; ``cube``: one of the 24 turns between signed axes, a file as it comes in another up
+    convention or on a side; ``none``: as stored), at most ``max_points`` of its points:
+    ``(clouds, true ups (S, 3))``."""
+    from .data.scans import CUBE_ROTATIONS
+
+    if rotations not in ("sphere", "cube", "none"):
+        raise ValueError(f"unknown rotations {rotations!r}")
     turned, true = [], []
     for i in range(len(points)):
         rng = np.random.default_rng([seed, i])
-        R = random_rotation(rng) if rotations == "sphere" else np.eye(3)
+        R = (random_rotation(rng) if rotations == "sphere" else
+             np.asarray(CUBE_ROTATIONS[rng.integers(len(CUBE_ROTATIONS))], np.float64) if rotations == "cube" else np.eye(3))
         p = np.asarray(points[i], np.float64)
         if len(p) > max_points:
             p = p[rng.choice(len(p), size=max_points, replace=False)]
@@ -655,7 +663,7 @@ def prepare(points: np.ndarray, up: np.ndarray, classifier=None, seed: int = 0, 
             rotations: str = "sphere", sources=SOURCES, features: bool = True, baselines: bool = True,
             progress: str | None = None) -> dict:
     """Every shape of a collection (S, N, 3) with true ups (S, 3), turned by its own rotation
-    (``sphere``: uniform, from ``default_rng([seed, i])``; ``none``: as stored), its candidates,
+    (``turn_collection``: ``sphere``, ``cube`` or ``none``), its candidates,
     their features and grades, and the baselines on the same turned cloud: ``{"true" (S, 3),
     "ups"/"x"/"grade": lists of (C_i, ...), "shipped" (S, 3) (the classifier's answer, TTA 1),
     "identity", "pca_*", "resting_face" (S, 3)}``."""
@@ -721,79 +729,3 @@ def bootstrap_ci(hits: np.ndarray, n_boot: int = 2000, seed: int = 0) -> list[fl
     rng = np.random.default_rng(seed)
     m = h[rng.integers(0, len(h), size=(n_boot, len(h)))].mean(1)
     return [float(np.percentile(m, 2.5)), float(np.percentile(m, 97.5))]
-
-
-# ----------------------------------------------------------------------------- the orient tool's predictor
-
-#: where a ranker fitted on every collection's train split is saved (``cross_collection --save-ranker``)
-DEFAULT_RANKER = "assets/models/candidates/ranker.txt"
-
-
-class CandidatePredictor:
-    """The candidates and their ranker as an orient-tool predictor (``orient.predict``'s protocol):
-    ``(B, K, n, 3)`` clouds → ``up`` (the best candidate of copy 0), ``confidence`` (its share of the
-    softmax of the scores), ``steps`` (0), and the next candidates as ``alt_ups`` (B, 1, A, 3) /
-    ``alt_mass``.  ``set_coarse("input_axes")`` (``--axis-aligned``) ranks the six signed axes of
-    the input frame; ``"axis_upper"`` (``--roughly-upright``) keeps the candidates in the upper half.
-    ``checkpoint`` is the ranker's folder (its ``calibration.json``, if any, calibrates the
-    confidence); ``classifier``: the direction classifier whose modes and mass are candidates and
-    features (default: the shipped one)."""
-
-    kind = "candidates"
-
-    def __init__(self, ranker: str = DEFAULT_RANKER, classifier: str | None = None, n_points: int = 1024,
-                 alternatives: int = 2, seed: int = 0, tool_tta: int = 4):
-        import os
-
-        from .orient.predict import ModelPredictor
-
-        self.ranker = Ranker.load(ranker)
-        self.classifier = ClassifierDistribution(classifier)
-        # the tool's own answer (``TOOL_FEATURES``): the same classifier as the orient tool runs it
-        self.tool, self.tool_tta = ModelPredictor(self.classifier.checkpoint, tta=tool_tta), int(tool_tta)
-        self.n_points, self.tta, self.alternatives, self.seed = int(n_points), 1, int(alternatives), int(seed)
-        self.checkpoint = os.path.dirname(os.path.abspath(ranker))
-        self.coarse, self.model, self.rotations = "none", self, "sphere"
-
-    def axes_coarse(self) -> str:
-        return "input_axes"
-
-    def upper_half_coarse(self) -> str:
-        return "axis_upper"
-
-    def set_coarse(self, coarse: str) -> None:
-        self.coarse = coarse
-
-    def rank(self, points: np.ndarray, modes=None, views=None, answer=None):
-        """``(ups (C, 3), probabilities (C,))`` of one cloud's candidates, best first."""
-        if self.coarse == "input_axes":
-            ups, tags = np.concatenate([np.eye(3), -np.eye(3)]), [{} for _ in range(6)]
-        else:
-            ups, tags = candidate_ups(points, modes)
-            if self.coarse == "axis_upper":
-                keep = ups[:, 2] >= 0.0
-                ups, tags = (ups[keep], [t for t, k in zip(tags, keep) if k]) if keep.any() else (np.eye(3)[2:], [{}])
-        x = candidate_features(points, ups, tags, views=views)
-        s = self.ranker.score(np.concatenate([x, extra_columns(ups, answer=answer)], axis=1))
-        order = np.argsort(-s, kind="stable")
-        return ups[order], shape_softmax(s)[order]
-
-    def __call__(self, clouds):
-        clouds = np.asarray(clouds, np.float32)
-        rng = np.random.default_rng(self.seed)
-        vdirs, vprob, mu, mm, answers = self.classifier.views([c[0] for c in clouds], rng)
-        n = self.tool.n_points
-        tool = unit(np.asarray(self.tool(np.stack([np.stack([model_inputs(c[0], n, rng) for _ in range(self.tool_tta)])
-                                                   for c in clouds]))["up"]))
-        a = max(self.alternatives, 1)
-        up, conf, alt, am = [], [], np.zeros((len(clouds), 1, a, 3)), np.zeros((len(clouds), 1, a))
-        for i, c in enumerate(clouds):
-            u, p = self.rank(c[0], (mu[i], mm[i]), (vdirs[i], vprob[i], answers[i]), tool[i])
-            up.append(u[0])
-            conf.append(p[0])
-            k = min(a, len(u) - 1)
-            alt[i, 0, :k], am[i, 0, :k] = u[1: 1 + k], p[1: 1 + k]
-        out = {"up": np.asarray(up), "confidence": np.asarray(conf), "steps": np.zeros(len(clouds), np.int32)}
-        if self.alternatives:
-            out.update(alt_ups=alt, alt_mass=am)
-        return out

@@ -39,6 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "--axis-aligned) a file whose faces or principal axes lie on its coordinate axes, as most "
                         "modelled files do, gets the model's choice among its six signed axes, exactly as "
                         "--axis-aligned gives every file; with this flag every file gets the free answer")
+    p.add_argument("--ranker", nargs="?", const="", default=None, metavar="DIR",
+                   help="choose each input's up among candidates from its geometry (its convex hull's support planes, "
+                        "its principal axes, the model's modes), ranked by the shipped candidate ranker "
+                        "(assets/models/candidates, or DIR): better on kinds of shapes the model never trained on, "
+                        "about four times slower (README: 'Kinds never seen'); works with every mode")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input, each its own sample of the "
                    "surface (and, for an agent, another sign variant of its principal frame or spin about z, as "
                    "it was trained), their answers combined; default 4")
@@ -90,7 +95,7 @@ def main(argv=None, orienter=None) -> int:
                            suffix=args.suffix, split=args.split, rest_on_ground=args.rest_on_ground,
                            dry_run=args.dry_run, shard=args.shard, report=rep_path,
                            write_alternatives=args.write_alternatives, frame_evidence=not args.ignore_frame,
-                           progress=not args.no_progress, batch_size=args.batch)
+                           progress=not args.no_progress, batch_size=args.batch, ranker=args.ranker)
     except OrientError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

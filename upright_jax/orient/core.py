@@ -126,6 +126,10 @@ class Orienter:
     or upside down) gets the model's choice among the six signed axes, as ``axis_aligned`` gives
     every input; any other input the free answer.  Both come from the same network pass.
 
+    ``ranker``: the candidate ranker's folder (``predict.CandidatePredictor``; ``""`` for the
+    shipped ``assets/models/candidates``) instead of the classifier's own answer; ``checkpoint`` is
+    then the classifier it reads, and ``tta`` the copies of the classifier's answer among its features.
+
     ``calibration``: the model folder's fit for this mode and TTA (``predict.load_calibration``),
     which turns each confidence into ``p_correct``; None without one (and ``axis_calibration``, the
     axis-aligned fit, for the inputs ``frame_evidence`` turns among the axes).
@@ -134,7 +138,7 @@ class Orienter:
     def __init__(self, predictor=None, *, checkpoint: str | None = None, which: str = "best", tta: int = 4,
                  up: str = "z", batch_size: int = 16, seed: int = 0, upright_deg: float = UPRIGHT_DEG,
                  roughly_upright: str | None = None, axis_aligned: bool = False, alternatives: int = ALTERNATIVES,
-                 frame_evidence: bool = True):
+                 frame_evidence: bool = True, ranker: str | None = None):
         if up not in ("z", "y"):
             raise OrientError(f"--up must be 'z' or 'y', got {up!r}")
         if roughly_upright not in (None, "z", "y"):
@@ -142,6 +146,14 @@ class Orienter:
         if axis_aligned and roughly_upright:
             raise OrientError("--axis-aligned cannot be combined with --roughly-upright (an input whose up is an axis "
                               "of its frame and within 90 degrees of +z is already upright)")
+        if predictor is None and ranker is not None:
+            from .predict import CandidatePredictor
+
+            try:
+                predictor = CandidatePredictor(ranker or None, checkpoint, alternatives=alternatives, seed=seed,
+                                               tool_tta=tta, frame_axes=frame_evidence and not axis_aligned)
+            except (OSError, ValueError) as e:
+                raise OrientError(str(e)) from e
         if predictor is None:
             ckpt = checkpoint or default_checkpoint(roughly_upright is not None)
             if not os.path.isdir(ckpt):
@@ -481,7 +493,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                  up: str = "z", tta: int = 4, suffix: str | None = None, split: bool = False,
                  rest_on_ground: bool = False, dry_run: bool = False, shard=None, report: str | None = None,
                  progress: bool = True, batch_size: int = 16, roughly_upright: str | None = None,
-                 axis_aligned: bool = False, write_alternatives: bool = False, frame_evidence: bool = True) -> dict:
+                 axis_aligned: bool = False, write_alternatives: bool = False, frame_evidence: bool = True,
+                 ranker: str | None = None) -> dict:
     """Orient every supported file of ``inputs`` (files or folders) into ``out``; returns the report
     (and writes it to ``report`` when given).  See the module docstring of ``upright_jax.orient``.
 
@@ -514,7 +527,8 @@ def orient_files(inputs, out: str, orienter: Orienter | None = None, *, checkpoi
                           f"choose another --out, or give --suffix S to name the outputs STEM+S+EXT")
     if orienter is None:
         orienter = Orienter(checkpoint=checkpoint, up=up, tta=tta, batch_size=batch_size,
-                            roughly_upright=roughly_upright, axis_aligned=axis_aligned, frame_evidence=frame_evidence)
+                            roughly_upright=roughly_upright, axis_aligned=axis_aligned, frame_evidence=frame_evidence,
+                            ranker=ranker)
     if write_alternatives and (split or dry_run):
         raise OrientError("--write-alternatives cannot be combined with --split or --dry-run")
 

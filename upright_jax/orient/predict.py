@@ -223,3 +223,158 @@ class ModelPredictor:
         import jax.numpy as jnp
 
         return self._fn(self.params, jnp.asarray(clouds, jnp.float32))
+
+
+# ----------------------------------------------------------------------------- the candidate ranker
+
+#: the ranker's file in its folder (``experiments/cross_collection.py --save-ranker``), its
+#: ``calibration.json`` beside it
+RANKER_FILE = "ranker.txt"
+#: a candidate this close to a signed axis of the input frame stands for that axis (``snap_to_axes``)
+AXIS_SNAP_DEG = 10.0
+
+
+def default_ranker() -> str:
+    """The shipped candidate ranker's folder, ``assets/models/candidates``."""
+    from ..config import shipped_models_dir
+
+    return str(shipped_models_dir() / "candidates")
+
+
+def tool_answers(predictor, clouds, tta: int, rng: np.random.Generator, batch: int = 64, key: str = "up") -> np.ndarray:
+    """The orient tool's answer, ``predictor`` (a ``ModelPredictor``) at ``tta`` copies, for clouds
+    (a list of (N_i, 3) in any frame): each copy its own sample of ``predictor.n_points`` points
+    drawn from ``rng`` cloud by cloud → (S, 3) unit ups in the clouds' frames (``key``:
+    ``"axis_up"`` for its choice among the clouds' signed axes, ``frame_axes``)."""
+    from ..candidates import model_inputs, unit
+
+    n = predictor.n_points
+    x = np.stack([np.stack([model_inputs(p, n, rng) for _ in range(int(tta))]) for p in clouds])
+    return unit(np.concatenate([np.asarray(predictor(x[s: s + batch])[key]) for s in range(0, len(x), batch)]))
+
+
+def snap_to_axes(ups: np.ndarray, prob: np.ndarray, within_deg: float = AXIS_SNAP_DEG):
+    """The ranker's choice among the six signed axes of the input frame, from its ranked candidates
+    (``ups`` (C, 3) best first, ``prob`` (C,)): the axis of the best candidate within ``within_deg``
+    of one (of the best candidate, if none is), then the other axes by the ranker's probability of
+    the candidates nearest each → ``(axes (6, 3), mass (6,))``."""
+    axes = np.concatenate([np.eye(3), -np.eye(3)])
+    cos = np.asarray(ups, np.float64) @ axes.T
+    nearest = cos.argmax(1)
+    close = np.flatnonzero(cos.max(1) >= np.cos(np.radians(within_deg)))
+    first = int(nearest[close[0]] if len(close) else nearest[0])
+    mass = np.bincount(nearest, weights=np.asarray(prob, np.float64), minlength=6)
+    order = [first] + [int(k) for k in np.argsort(-mass, kind="stable") if k != first]
+    return axes[order], mass[order]
+
+
+def apart(ups: np.ndarray, n: int, separation_deg: float = 45.0) -> list[int]:
+    """The indices of the first ``n`` of ranked ``ups`` (C, 3) after the first that lie at least
+    ``separation_deg`` from it and from each other (the tool's alternatives,
+    ``core.ALTERNATIVE_SEPARATION_DEG``)."""
+    cos = np.cos(np.radians(separation_deg))
+    kept = [0]
+    for j in range(1, len(ups)):
+        if len(kept) > n:
+            break
+        if all(float(ups[j] @ ups[k]) < cos for k in kept):
+            kept.append(j)
+    return kept[1:]
+
+
+class CandidatePredictor:
+    """The candidate ranker as an orient-tool predictor (``python -m upright_jax.orient --ranker``):
+    for each cloud, ``candidates.candidate_ups`` (hull support planes, signed principal axes, the
+    direction classifier's modes), their features (``candidate_features``: physics, shape, the
+    classifier over ``candidates.N_VIEWS`` turned views) and the orient tool's own answer (the
+    classifier at ``tool_tta`` copies, ``tool_answers``), ranked by the shipped ``Ranker``.
+
+    Returns ``up`` (the best candidate), ``confidence`` (its share of the softmax of the scores),
+    ``steps`` (0), the next candidates as ``alt_ups`` (B, 1, A, 3) / ``alt_mass``, and with
+    ``frame_axes`` the choice among the input frame's signed axes (``AXIS_KEYS``, ``snap_to_axes``).
+    ``set_coarse("input_axes")`` (``--axis-aligned``) answers that choice;  ``"axis_upper"``
+    (``--roughly-upright``) keeps the candidates in the upper half.  ``checkpoint`` is the ranker's
+    folder: its ``calibration.json`` calibrates the confidence (``experiments/cross_collection.py
+    --save-ranker`` fits it on the leave-one-collection-out answers).  ``tta`` is 1: the candidates
+    read one cloud of ``n_points`` points (as the ranker was trained), the classifier its own views."""
+
+    kind = "candidates"
+
+    def __init__(self, ranker: str | None = None, classifier: str | None = None, n_points: int = 2048,
+                 alternatives: int = 2, seed: int = 0, tool_tta: int = 4, frame_axes: bool = True):
+        import os
+
+        from ..candidates import ClassifierDistribution, Ranker
+
+        path = ranker or default_ranker()
+        if os.path.isdir(path):
+            path = os.path.join(path, RANKER_FILE)
+        if not os.path.isfile(path):
+            raise ValueError(f"{path}: no such ranker (a folder holding {RANKER_FILE}, or the file itself; "
+                             "experiments/cross_collection.py --save-ranker fits one)")
+        try:
+            self.ranker = Ranker.load(path)
+        except Exception as e:  # LightGBM's own error for a file that is not a model
+            raise ValueError(f"{path}: not a ranker ({type(e).__name__}: {e})") from None
+        self.classifier = ClassifierDistribution(classifier)
+        self.tool, self.tool_tta = ModelPredictor(self.classifier.checkpoint, tta=tool_tta), int(tool_tta)
+        self.n_points, self.tta, self.alternatives, self.seed = int(n_points), 1, int(alternatives), int(seed)
+        self.frame_axes = bool(frame_axes)
+        self.checkpoint = os.path.dirname(os.path.abspath(path))
+        self.coarse, self.model, self.rotations = "none", self, "sphere"
+
+    def axes_coarse(self) -> str:
+        return "input_axes"
+
+    def upper_half_coarse(self) -> str:
+        return "axis_upper"
+
+    def set_coarse(self, coarse: str) -> None:
+        self.coarse = coarse
+
+    def rank(self, points: np.ndarray, modes=None, views=None, answer=None):
+        """``(ups (C, 3), probabilities (C,))`` of one cloud's candidates, best first."""
+        from ..candidates import candidate_features, candidate_ups, extra_columns, shape_softmax
+
+        ups, tags = candidate_ups(points, modes)
+        if self.coarse == "axis_upper":
+            keep = ups[:, 2] >= 0.0
+            ups, tags = (ups[keep], [t for t, k in zip(tags, keep) if k]) if keep.any() else (np.eye(3)[2:], [{}])
+        x = candidate_features(points, ups, tags, views=views)
+        s = self.ranker.score(np.concatenate([x, extra_columns(ups, answer=answer)], axis=1))
+        order = np.argsort(-s, kind="stable")
+        return ups[order], shape_softmax(s)[order]
+
+    def __call__(self, clouds):
+        clouds = np.asarray(clouds, np.float32)
+        rng = np.random.default_rng(self.seed)
+        first = [c[0] for c in clouds]
+        vdirs, vprob, mu, mm, answers = self.classifier.views(first, rng, batch=len(first))
+        tool = tool_answers(self.tool, first, self.tool_tta, rng, batch=len(first))
+        a = max(self.alternatives, 1)
+        b = len(clouds)
+        out = {"up": np.zeros((b, 3)), "confidence": np.zeros(b), "steps": np.zeros(b, np.int32),
+               "alt_ups": np.zeros((b, 1, a, 3)), "alt_mass": np.zeros((b, 1, a))}
+        with_axes = self.frame_axes and self.coarse == "none"
+        if with_axes:
+            out.update(axis_up=np.zeros((b, 3)), axis_confidence=np.zeros(b), axis_alt_ups=np.zeros((b, 1, a, 3)),
+                       axis_alt_mass=np.zeros((b, 1, a)))
+        for i in range(b):
+            if i and np.array_equal(clouds[i], clouds[i - 1]):  # the batch's padding: the same answer
+                for v in out.values():
+                    v[i] = v[i - 1]
+                continue
+            u, p = self.rank(first[i], (mu[i], mm[i]), (vdirs[i], vprob[i], answers[i]), tool[i])
+            if self.coarse == "input_axes":
+                u, p = snap_to_axes(u, p)
+            out["up"][i], out["confidence"][i] = u[0], p[0]
+            nxt = apart(u, a)  # the next candidates at least 45° from it and from each other
+            out["alt_ups"][i, 0, :len(nxt)], out["alt_mass"][i, 0, :len(nxt)] = u[nxt], p[nxt]
+            if with_axes:
+                au, ap = snap_to_axes(u, p)
+                out["axis_up"][i], out["axis_confidence"][i] = au[0], ap[0]
+                out["axis_alt_ups"][i, 0], out["axis_alt_mass"][i, 0] = au[1: 1 + a], ap[1: 1 + a]
+        if not self.alternatives:
+            for key in ("alt_ups", "alt_mass", "axis_alt_ups", "axis_alt_mass"):
+                out.pop(key, None)
+        return out
