@@ -278,12 +278,7 @@ def ranker_speed() -> dict | None:
     meshes = [(label, r["agent"]["n"], r["agent"]["acc15"], r["without_ranker"]["acc15"])
               for label, r in d["sets"].items() if label.endswith("meshes") and "without_ranker" in r]
     return {"files": runs[True]["files"], "ranker": runs[True]["seconds"], "tool": runs[False]["seconds"],
-            "meshes": meshes, "machine": d["machine"], "command": d.get("command", RANKER_FILES_COMMAND)}
-
-
-#: how results/orient_files_ranker.json was made (it predates the command's record in the file)
-RANKER_FILES_COMMAND = ("python experiments/orient_files.py --collections sh3d flightgear --ranker --speed-tta 4 "
-                        "--out results/orient_files_ranker")
+            "meshes": meshes, "machine": d["machine"], "command": d.get("command", "command not recorded")}
 
 
 def cross_collection_cube() -> str:

@@ -277,3 +277,20 @@ def test_shipped_ranker_serves_every_mode_and_refuses_a_missing_file(ranked, tmp
     (tmp_path / "broken" / "ranker.txt").write_text("not a model\n")
     with pytest.raises(OrientError, match="broken/ranker.txt: not a ranker"):
         Orienter(ranker=str(tmp_path / "broken"))
+
+
+def test_shipped_ranker_answers_a_cloud_alike_alone_or_in_a_batch(ranked):
+    """Each cloud's views and samples come from its own generator, seeded by its points, so a file
+    gets the same answer whatever else is in its batch (as with the default predictor).  (Before,
+    one generator served the batch, and a cloud's views were turned by other rotations in a batch
+    of two: its answer could change.)"""
+    from upright_jax.data.procedural.library import make_mesh, shape_seed
+    from upright_jax.orient.geometry import normalize
+
+    clouds = [normalize(np.asarray(trimesh.sample.sample_surface(make_mesh(c, shape_seed(0, k)), 2048, seed=0)[0]))
+              for c, k in KNOWN[:2]]
+    x = np.stack(clouds).astype(np.float32)[:, None]  # (2, 1, n, 3)
+    pair, alone = ranked.predictor(x), ranked.predictor(x[1:])
+    # the same candidate chosen; the network's numbers differ in the last digits from batch 2 to batch 1
+    np.testing.assert_allclose(pair["up"][1], alone["up"][0], atol=1e-5)
+    assert pair["confidence"][1] == pytest.approx(alone["confidence"][0], abs=1e-4)

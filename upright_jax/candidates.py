@@ -476,16 +476,25 @@ class ClassifierDistribution:
         to the cloud's frame: ``(dirs (S, V, D, 3), p (S, V, D), mode_ups (S, M, 3), mode_mass (S, M),
         answers (S, V, 3))``.  View 0 is the cloud as it is (``__call__``'s TTA 1, whose modes are
         returned); view ``v`` > 0 turns it by a uniform rotation, each view its own sample of
-        ``n_points`` points, all drawn from ``rng``."""
+        ``n_points`` points, all drawn from ``rng``.  ``rng`` may also be a list of generators, one
+        a cloud: each cloud's rotations and samples are then its own, whatever else is in the batch."""
+        own = isinstance(rng, (list, tuple))
+        rngs = list(rng) if own else [rng] * len(clouds)
         dirs, prob, answers = [], [], []
         for v in range(max(int(n_views), 1)):
-            rot = np.eye(3) if v == 0 else random_rotation(rng)
-            d, p, mu, mm = self(np.stack([model_inputs(c @ rot.T, self.n_points, rng) for c in clouds]), batch)
+            if v == 0:
+                rots = np.broadcast_to(np.eye(3), (len(clouds), 3, 3))
+            else:
+                rots = np.stack([random_rotation(g) for g in rngs]) if own else np.broadcast_to(
+                    random_rotation(rng), (len(clouds), 3, 3))
+            d, p, mu, mm = self(np.stack([model_inputs(c @ r.T, self.n_points, g) for c, r, g in zip(clouds, rots, rngs)]),
+                                batch)
             if v == 0:
                 modes = (mu, mm)
-            dirs.append(d @ rot)  # (S, D, 3): back to the cloud's frame
+            # (S, D, 3): back to each cloud's frame
+            dirs.append(np.einsum("sdi,sij->sdj", d, rots) if own else d @ rots[0])
             prob.append(p)
-            answers.append(mu[:, 0] @ rot)
+            answers.append(np.einsum("si,sij->sj", mu[:, 0], rots) if own else mu[:, 0] @ rots[0])
         return np.stack(dirs, 1), np.stack(prob, 1), modes[0], modes[1], np.stack(answers, 1)
 
 

@@ -244,12 +244,14 @@ def default_ranker() -> str:
 def tool_answers(predictor, clouds, tta: int, rng: np.random.Generator, batch: int = 64, key: str = "up") -> np.ndarray:
     """The orient tool's answer, ``predictor`` (a ``ModelPredictor``) at ``tta`` copies, for clouds
     (a list of (N_i, 3) in any frame): each copy its own sample of ``predictor.n_points`` points
-    drawn from ``rng`` cloud by cloud → (S, 3) unit ups in the clouds' frames (``key``:
-    ``"axis_up"`` for its choice among the clouds' signed axes, ``frame_axes``)."""
+    drawn from ``rng`` cloud by cloud (or from its own generator, ``rng`` a list of one a cloud) →
+    (S, 3) unit ups in the clouds' frames (``key``: ``"axis_up"`` for its choice among the clouds'
+    signed axes, ``frame_axes``)."""
     from ..candidates import model_inputs, unit
 
     n = predictor.n_points
-    x = np.stack([np.stack([model_inputs(p, n, rng) for _ in range(int(tta))]) for p in clouds])
+    rngs = list(rng) if isinstance(rng, (list, tuple)) else [rng] * len(clouds)
+    x = np.stack([np.stack([model_inputs(p, n, g) for _ in range(int(tta))]) for p, g in zip(clouds, rngs)])
     return unit(np.concatenate([np.asarray(predictor(x[s: s + batch])[key]) for s in range(0, len(x), batch)]))
 
 
@@ -346,11 +348,15 @@ class CandidatePredictor:
         return ups[order], shape_softmax(s)[order]
 
     def __call__(self, clouds):
+        import zlib
+
         clouds = np.asarray(clouds, np.float32)
-        rng = np.random.default_rng(self.seed)
         first = [c[0] for c in clouds]
-        vdirs, vprob, mu, mm, answers = self.classifier.views(first, rng, batch=len(first))
-        tool = tool_answers(self.tool, first, self.tool_tta, rng, batch=len(first))
+        # each cloud's views and samples from its own generator, seeded by its points: its answer is
+        # the same alone or in any batch (as the default's, whose samples are seeded per file)
+        rngs = [np.random.default_rng([self.seed, zlib.crc32(c.tobytes())]) for c in first]
+        vdirs, vprob, mu, mm, answers = self.classifier.views(first, rngs, batch=len(first))
+        tool = tool_answers(self.tool, first, self.tool_tta, rngs, batch=len(first))
         a = max(self.alternatives, 1)
         b = len(clouds)
         out = {"up": np.zeros((b, 3)), "confidence": np.zeros(b), "steps": np.zeros(b, np.int32),
