@@ -75,8 +75,9 @@ def load_prepared(item: str, classifier, max_shapes: int, seed: int, rotations: 
     # turned among the signed axes: also the tool's choice among them and whether the cloud's own frame
     # is evidence for it (what ``python -m upright_jax.orient`` reads for a file as it comes)
     axes = rotations == "cube"
-    if out is not None and (agent is None or "xa" in out) and (tool is None or "tool" in out) and (
-            not axes or ("frame_evidence" in out and (tool is None or "tool_axis" in out))):
+    wanted = {"xa": agent is not None, "tool": tool is not None, "tool_axis": axes and tool is not None,
+              "frame_evidence": axes}
+    if out is not None and all(k in out for k, want in wanted.items() if want):
         return out
     full = ds if ds is not None else load_dataset(resolve_source(name))
     if full.prerotated:
@@ -87,18 +88,18 @@ def load_prepared(item: str, classifier, max_shapes: int, seed: int, rotations: 
         out.update(name=key, item=item, scan="partial" if "partial" in os.path.basename(name) else "complete",
                    names=[str(n) for n in d.name], split=np.asarray(d.split), category=np.asarray(d.category),
                    category_names=[str(c) for c in d.category_names], data=d.source)
-    if (agent is not None and "xa" not in out) or (tool is not None and "tool" not in out) or (
-            axes and ("frame_evidence" not in out or (tool is not None and "tool_axis" not in out))):
+    todo = {k for k, want in wanted.items() if want and k not in out}
+    if todo:
         from upright_jax.orient.geometry import axis_evidence
 
         turned, _ = C.turn_collection(d.points, d.up, seed, rotations=rotations)
-        if agent is not None and "xa" not in out:
+        if "xa" in todo:
             out["xa"] = C.agent_columns(turned, out["ups"], agent, seed, progress=key + " agent")
-        if tool is not None and "tool" not in out:
+        if "tool" in todo:
             out["tool"] = tool(turned, seed)
-        if axes and tool is not None and "tool_axis" not in out:
+        if "tool_axis" in todo:
             out["tool_axis"] = tool(turned, seed, key="axis_up")
-        if axes and "frame_evidence" not in out:
+        if "frame_evidence" in todo:
             out["frame_evidence"] = np.array([axis_evidence(t)["aligned"] for t in turned])
     if ds is None:
         os.makedirs(CACHE, exist_ok=True)

@@ -284,25 +284,24 @@ def main(argv=None) -> int:
     agent = C.AgentCheck() if args.agent else None
     tool = None if args.smoke else ToolAnswer()  # the smoke run has no time for the tool's compile
     clf = LazyClassifier()  # the caches hold the classifier's outputs; it loads only where one is missing
+
+    def prepared(name, rotations="sphere"):
+        p = load_prepared(name, clf, args.max_shapes, args.seed, rotations=rotations, agent=agent, tool=tool)
+        # the agent's columns (or NaN) and the tool's answer after the features
+        p["x"] = [np.concatenate([x, C.extra_columns(u, p["xa"][i] if args.agent else None,
+                                                     p["tool"][i] if "tool" in p else None)], 1)
+                  for i, (x, u) in enumerate(zip(p["x"], p["ups"]))]
+        return p
+
     preps = {}
     for c in list(args.collections) + list(args.train_only):
         for scan, name in (("complete", c), ("partial", c + "_partial")):
             if have(name):
-                p = preps[(c, scan)] = load_prepared(name, clf, args.max_shapes, args.seed, agent=agent, tool=tool)
-                # the agent's columns (or NaN) and the tool's answer after the features
-                p["x"] = [np.concatenate([x, C.extra_columns(u, p["xa"][i] if args.agent else None,
-                                                             p["tool"][i] if "tool" in p else None)], 1)
-                          for i, (x, u) in enumerate(zip(p["x"], p["ups"]))]
-    tests = preps  # what each held-out collection is tested on
-    if args.rotations != "sphere":
-        tests = {}
-        for (c, scan) in [k for k in preps if k[0] in args.collections]:
-            name = c if scan == "complete" else c + "_partial"
-            p = tests[(c, scan)] = load_prepared(name, clf, args.max_shapes, args.seed, rotations=args.rotations,
-                                                 agent=agent, tool=tool)
-            p["x"] = [np.concatenate([x, C.extra_columns(u, p["xa"][i] if args.agent else None,
-                                                         p["tool"][i] if "tool" in p else None)], 1)
-                      for i, (x, u) in enumerate(zip(p["x"], p["ups"]))]
+                preps[(c, scan)] = prepared(name)
+    # what each held-out collection is tested on: the same clouds, or its shapes turned among the axes
+    tests = preps if args.rotations == "sphere" else {
+        (c, scan): prepared(c if scan == "complete" else c + "_partial", args.rotations)
+        for (c, scan) in preps if c in args.collections}
     ceil = ceilings()
 
     def train_mask(p):

@@ -445,8 +445,9 @@ def main(argv=None):
         args.out = args.out or os.path.join(C.smoke_out("orient_files"), "orient_files")
     args.out = args.out or os.path.join(REPO, "results", "orient_files")
     t_start = time.time()
-    tool_flags = ((["--axis-aligned"] if args.axis_aligned else []) + (["--ignore-frame"] if args.ignore_frame else [])
-                  + (["--ranker"] if args.ranker else []))
+    # the tool's flags, and without --ranker for the default beside it (``--ranker``'s comparisons)
+    base_flags = (["--axis-aligned"] if args.axis_aligned else []) + (["--ignore-frame"] if args.ignore_frame else [])
+    tool_flags = base_flags + (["--ranker"] if args.ranker else [])
 
     from upright_jax.data.loaders import load_flightgear, load_sweethome3d
 
@@ -481,7 +482,7 @@ def main(argv=None):
         print("running the tool without --ranker on the same files ...", flush=True)
         base_rep, bwall, bline = run_cli(folder, os.path.join(tmp, "out_base"), args.checkpoint, args.tta,
                                          os.path.join(tmp, "report_base.json"),
-                                         extra=[f for f in tool_flags if f != "--ranker"])
+                                         extra=base_flags)
         print(f"  {bline}  [{bwall:.1f} s wall]", flush=True)
 
     res = {"date": time.strftime("%Y-%m-%d"), "checkpoint": rep["summary"]["checkpoint"],
@@ -530,7 +531,7 @@ def main(argv=None):
         runs = [(k, r) for k in [int(x) for x in args.speed_tta.split(",") if x]
                 for r in ((False, True) if args.ranker else (False,))]
         for k, with_ranker in runs:
-            flags = [f for f in tool_flags if f != "--ranker"] + (["--ranker"] if with_ranker else [])
+            flags = base_flags + (["--ranker"] if with_ranker else [])
             name = f"{k}{'r' if with_ranker else ''}"
             print(f"speed: {args.speed_files} meshes of {faces:.0f} faces, TTA {k}"
                   f"{', --ranker' if with_ranker else ''} ...", flush=True)

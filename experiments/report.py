@@ -195,6 +195,11 @@ def orient_axis_aligned() -> str:
     return "\n".join(out).rstrip()
 
 
+def mean_worst(b: dict, k: str) -> str:
+    """``mean / worst (collection)`` of a yardstick summary's entry ``k`` (``by_scan[scan]``), or –."""
+    return f"{f3(b[k]['mean_acc15'])} / {f3(b[k]['worst_acc15'])} ({b[k]['worst']})" if k in b else "–"
+
+
 def cross_collection() -> str:
     f = "cross_collection.json"
     d = load(f)
@@ -235,9 +240,6 @@ def cross_collection() -> str:
         verdict += (f" Its `p_correct` (calibrated on the other collections' answers) is off by {min(eces):.2f} to "
                     f"{max(eces):.2f} (expected calibration error per left-out set; the target is 0.05).")
 
-    def pair(b, k):
-        return f"{f3(b[k]['mean_acc15'])} / {f3(b[k]['worst_acc15'])} ({b[k]['worst']})" if k in b else "–"
-
     out = [
         "Leave one collection out, the yardstick for kinds of shapes never seen: each collection is tested whole "
         "(at most 300 clouds) by the candidate ranker (`upright_jax/candidates.py`: candidate ups from the hull, "
@@ -253,7 +255,7 @@ def cross_collection() -> str:
         "",
         table(["clouds", "ranker mean / worst", "the tool mean / worst", "classifier mean / worst",
                "candidates hold the truth (mean / worst)"],
-              [[scan, pair(b, "model"), pair(b, "shipped_tool"), pair(b, "shipped_before"),
+              [[scan, mean_worst(b, "model"), mean_worst(b, "shipped_tool"), mean_worst(b, "shipped_before"),
                 f"{f3(b['candidate_oracle']['mean_acc15'])} / {f3(b['candidate_oracle']['worst_acc15'])}"]
                for scan, b in by_scan.items()]),
         "",
@@ -296,9 +298,6 @@ def cross_collection_cube() -> str:
             for c in d["collections"]]
     by_scan = d["by_scan"]
 
-    def pair(b, k):
-        return f"{f3(b[k]['mean_acc15'])} / {f3(b[k]['worst_acc15'])} ({b[k]['worst']})" if k in b else "–"
-
     return "\n".join([
         "Files as they come: the same left-out collections in their stored frames, each shape turned by one of the 24 "
         "turns between signed axes (another up convention, on a side, upside down). The default mode answers among "
@@ -310,8 +309,8 @@ def cross_collection_cube() -> str:
         "",
         table(["clouds", "ranker, default mode", "the tool, default mode", "ranker, --axis-aligned",
                "the tool, --axis-aligned"],
-              [[scan, pair(b, "model"), pair(b, "shipped_tool"), pair(b, "axis_aligned_model"),
-                pair(b, "axis_aligned_shipped_tool")] for scan, b in by_scan.items()]),
+              [[scan, mean_worst(b, "model"), mean_worst(b, "shipped_tool"), mean_worst(b, "axis_aligned_model"),
+                mean_worst(b, "axis_aligned_shipped_tool")] for scan, b in by_scan.items()]),
         "",
         provenance(d, [f])])
 

@@ -151,7 +151,8 @@ class Orienter:
 
             try:
                 predictor = CandidatePredictor(ranker or None, checkpoint, alternatives=alternatives, seed=seed,
-                                               tool_tta=tta, frame_axes=frame_evidence and not axis_aligned)
+                                               tool_tta=tta,
+                                               frame_axes=frame_evidence and not (roughly_upright or axis_aligned))
             except (OSError, ValueError) as e:
                 raise OrientError(str(e)) from e
         if predictor is None:
