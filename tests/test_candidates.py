@@ -170,6 +170,43 @@ def test_profile_of_a_table_counts_its_legs_and_sees_it_upside_down():
         assert f[f"{name}_vs_opposite"][1] == pytest.approx(f[name][1] - f[name][0], abs=1e-5)
 
 
+def test_shared_profiles_symmetry_and_legs_equal_their_plain_definitions():
+    """The fast paths of ``candidate_features`` compute what the plain definitions do: ``profiles``
+    (footprints hulled once for the shape and upside down) against ``profile`` of the flipped
+    cloud, the batched ``_symmetry`` against one query a map, ``_legs`` against scipy's connected
+    components."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    p = C.normalize_cloud(table_points(2000))
+    rng = np.random.default_rng(3)
+    ups = C.unit(np.concatenate([[[0, 0, 1.0]], rng.normal(size=(5, 3))]))
+    frames = [C._frame(u) for u in ups]
+    for fr in frames:
+        q = p @ fr.T
+        up, down = C.profiles(q)
+        np.testing.assert_allclose(up, C.profile(q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(down, C.profile(q * np.array([1.0, -1.0, -1.0])), rtol=0, atol=1e-12)
+    ps = p[:256]
+    tree = cKDTree(ps)
+    floor = float(tree.query(ps, k=2)[0][:, 1].mean())
+    maps = np.stack([C._symmetry_maps(u, fr, ps) for u, fr in zip(ups, frames)])
+    got = C._symmetry(ps, tree, floor, maps)
+    for c in range(len(ups)):
+        err = [float(tree.query(ps @ m.T)[0].mean()) / floor for m in maps[c]]
+        np.testing.assert_allclose(got[c], [err[0], min(err[1], err[2]), err[3]], rtol=1e-12)
+    assert got[0, 0] < 2.0 and got[0, 2] > 2.0  # the table turns onto itself about its vertical, not when flipped
+    for seed in range(20):
+        xy = np.random.default_rng(seed).random((int(np.random.default_rng(seed).integers(0, 60)), 2)) * 0.4
+        want = 0
+        if len(xy) >= 3:
+            pairs = cKDTree(xy).query_pairs(C.LEG_LINK, output_type="ndarray")
+            g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(xy), len(xy)))
+            want = int((np.bincount(connected_components(g, directed=False)[1]) >= 3).sum())
+        assert C._legs(xy) == want, seed
+
+
 def test_cone_profile_narrows_upward():
     f = feats(cone_points(), [[0, 0, 1.0], [0, 0, -1.0]])
     assert f["reach_slope"][0] < 0 < f["reach_slope"][1]  # on its base it narrows with height

@@ -252,36 +252,59 @@ FEATURES = (
 ) + PROFILE + tuple(f"{f}_vs_opposite" for f in PROFILE)
 
 
-def _symmetry(p: np.ndarray, tree, floor: float, u: np.ndarray, frame: np.ndarray) -> tuple[float, float, float]:
-    """How well the cloud maps onto itself (mean nearest-neighbour distance over ``floor``, 1 =
-    as close as its own sampling) under: a half turn about the vertical ``u`` through the centroid;
-    the better of the mirrors in the two vertical planes through its horizontal principal axes; the
-    mirror in the horizontal plane (up and down look alike)."""
-    q = p @ frame.T  # (x, y, h)
-    xy = q[:, :2]
+def _symmetry_maps(u: np.ndarray, frame: np.ndarray, ps: np.ndarray) -> np.ndarray:
+    """(4, 3, 3): the maps ``_symmetry`` scores for the vertical ``u`` (its ``frame``): a half turn
+    about ``u`` through the centroid, the mirrors in the two vertical planes through the horizontal
+    principal axes of the points ``ps``, the mirror in the horizontal plane."""
+    xy = (ps @ frame.T)[:, :2]
     w, v = np.linalg.eigh(xy.T @ xy / len(xy))
     a1 = v[:, 1] @ frame[:2]
-    rot = 2 * np.outer(u, u) - np.eye(3)  # half turn about u
-    mir = [np.eye(3) - 2 * np.outer(n, n) for n in (a1, np.cross(u, a1))]
-    flip = np.eye(3) - 2 * np.outer(u, u)
+    return np.stack([2 * np.outer(u, u) - np.eye(3)] +
+                    [np.eye(3) - 2 * np.outer(n, n) for n in (a1, np.cross(u, a1))] + [np.eye(3) - 2 * np.outer(u, u)])
 
-    def err(m):
-        return float(tree.query(p @ m.T)[0].mean()) / floor
 
-    return err(rot), min(err(m) for m in mir), err(flip)
+def _symmetry(p: np.ndarray, tree, floor: float, maps: np.ndarray) -> np.ndarray:
+    """How well the cloud maps onto itself under each candidate's ``_symmetry_maps`` (maps (C, 4,
+    3, 3)): the mean nearest-neighbour distance of the mapped points over ``floor`` (1 = as close
+    as its own sampling), (C, 3): the half turn about the vertical, the better of the two vertical
+    mirrors, the mirror in the horizontal plane (up and down look alike).  One query for all."""
+    mapped = np.einsum("cmij,nj->cmni", maps, p)
+    err = tree.query(mapped.reshape(-1, 3))[0].reshape(mapped.shape[:3]).mean(-1) / floor
+    return np.stack([err[:, 0], np.minimum(err[:, 1], err[:, 2]), err[:, 3]], 1)
 
 
 def _footprint(xy: np.ndarray) -> float:
     return support_polygon(xy)[1] if len(xy) >= 3 else 0.0
 
 
-def profile(q: np.ndarray) -> np.ndarray:
-    """``PROFILE`` (len(PROFILE),) of a cloud (N, 3) in a candidate's frame (``_frame``: x, y
-    horizontal, z the candidate's up), centred on its centroid: what lies above and below."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def _legs(xy: np.ndarray) -> int:
+    """How many separate contacts of at least 3 points the base points (n, 2) make, points closer
+    than ``LEG_LINK`` linked: the connected components of that graph (labels propagated to each
+    component's least index)."""
     from scipy.spatial import cKDTree
 
+    n = len(xy)
+    if n < 3:
+        return 0
+    pairs = cKDTree(xy).query_pairs(LEG_LINK, output_type="ndarray")
+    labels = np.arange(n)
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        while True:
+            m = np.minimum(labels[i], labels[j])
+            new = labels.copy()
+            np.minimum.at(new, i, m)
+            np.minimum.at(new, j, m)
+            new = new[new]  # each label is a smaller index of the same component: jump to its label
+            if np.array_equal(new, labels):
+                break
+            labels = new
+    return int((np.bincount(labels) >= 3).sum())
+
+
+def _profile(q: np.ndarray, area_of) -> np.ndarray:
+    """``profile`` with the footprint areas from ``area_of(mask)`` (the area of the hull of the
+    rows ``mask`` of the cloud, seen from above)."""
     h = q[:, 2] - q[:, 2].min()
     hn = h / max(float(h.max()), 1e-9)
     r = np.linalg.norm(q[:, :2], axis=1)
@@ -290,14 +313,11 @@ def profile(q: np.ndarray) -> np.ndarray:
     count = np.bincount(b, minlength=PROFILE_BINS).astype(np.float64)
     share = count / len(q)
     reach = np.bincount(b, weights=rn, minlength=PROFILE_BINS) / np.maximum(count, 1)
-    whole = max(_footprint(q[:, :2]), 1e-9)
-    low, high = q[hn <= SLAB, :2], q[hn >= 1 - SLAB, :2]
-    f_low, f_high = _footprint(low) / whole, _footprint(high) / whole
-    base = q[h <= CONTACT_TOL, :2]
-    pairs = cKDTree(base).query_pairs(LEG_LINK, output_type="ndarray") if len(base) > 1 else np.zeros((0, 2), int)
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(base), len(base)))
-    labels = connected_components(graph, directed=False)[1] if len(base) else np.zeros(0, int)
-    legs = int((np.bincount(labels) >= 3).sum()) if len(base) else 0
+    whole = max(area_of(np.ones(len(q), bool)), 1e-9)
+    lo, hi = hn <= SLAB, hn >= 1 - SLAB
+    low, high = q[lo, :2], q[hi, :2]
+    f_low, f_high = area_of(lo) / whole, area_of(hi) / whole
+    legs = _legs(q[h <= CONTACT_TOL, :2])
     rmax = max(float(r.max()), 1e-9)
     off_low = float(np.linalg.norm(low.mean(0))) / rmax if len(low) else 1.0
     off_high = float(np.linalg.norm(high.mean(0))) / rmax if len(high) else 1.0
@@ -307,6 +327,27 @@ def profile(q: np.ndarray) -> np.ndarray:
     slope = lambda y: float(((t - t.mean()) * (y - y.mean())).sum() / ((t - t.mean()) ** 2).sum())  # noqa: E731
     return np.array([*share, *reach, f_low, f_high, f_low - f_high, min(legs, 8), off_low, off_high, waist,
                      slope(reach), slope(share)], np.float64)
+
+
+def profile(q: np.ndarray) -> np.ndarray:
+    """``PROFILE`` (len(PROFILE),) of a cloud (N, 3) in a candidate's frame (``_frame``: x, y
+    horizontal, z the candidate's up), centred on its centroid: what lies above and below."""
+    return _profile(q, lambda mask: _footprint(q[mask, :2]))
+
+
+def profiles(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``profile`` of the cloud standing on the candidate and upside down (a half turn about x),
+    sharing their footprints: the same points seen from above and from below have the same hull
+    area, so each set of rows is hulled once."""
+    areas: dict = {}
+
+    def area_of(mask):
+        key = np.packbits(mask).tobytes()
+        if key not in areas:
+            areas[key] = _footprint(q[mask, :2])
+        return areas[key]
+
+    return _profile(q, area_of), _profile(q * np.array([1.0, -1.0, -1.0]), area_of)
 
 
 def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], dist: tuple | None = None,
@@ -330,9 +371,11 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
     if views is None and dist is not None:
         d0, p0 = np.asarray(dist[0]), np.asarray(dist[1])
         views = (d0[None], p0[None], d0[int(np.argmax(p0))][None])
+    frames = [_frame(u) for u in unit(ups)]
+    sym = _symmetry(ps, tree, floor, np.stack([_symmetry_maps(u, fr, ps) for u, fr in zip(unit(ups), frames)])
+                    ) if len(ups) else np.zeros((0, 3))
     rows = []
-    for u, t in zip(unit(ups), tags):
-        fr = _frame(u)
+    for u, t, fr in zip(unit(ups), tags, frames):
         q = p @ fr.T
         h = q[:, 2] - q[:, 2].min()
         height = max(float(h.max()), 1e-9)
@@ -343,7 +386,7 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
         spread = np.sqrt(np.clip(np.linalg.eigvalsh(np.cov(q[:, :2].T)), 0, None))
         hh = q[:, 2]
         sd = float(hh.std()) + 1e-9
-        sr, sm, sf = _symmetry(ps, tree, floor, u, fr)
+        sr, sm, sf = sym[len(rows)]
         if dist is not None:
             near = dist[0] @ u >= cos_r
             mass = float(dist[1][near].sum())
@@ -356,8 +399,7 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
             seen = [float(vm.mean()), float(vm.min()), float(vm.std()), vt, 0.0]
         else:
             seen = [0.0] * 5
-        up_prof = profile(q)
-        down_prof = profile(q * np.array([1.0, -1.0, -1.0]))  # the same shape upside down (a half turn about x)
+        up_prof, down_prof = profiles(q)  # and the same shape upside down
         rows.append([
             float(margin > 0), margin, float(np.degrees(np.arctan2(margin, max(hc, 1e-9)))), area, hc / height, hc,
             float(base.mean()), float((h <= 2.5 * CONTACT_TOL).mean()), float(np.sqrt(area) / (spread.sum() + 1e-9)),
@@ -438,7 +480,8 @@ class ClassifierDistribution:
         from .config import default_checkpoint
         from .eval import load_model
 
-        self.config, self.network, _, self.params, self.checkpoint = load_model(checkpoint or default_checkpoint(False))
+        self.loaded = load_model(checkpoint or default_checkpoint(False))  # (``ModelPredictor`` reuses it)
+        self.config, self.network, _, self.params, self.checkpoint = self.loaded
         if self.config["model"]["kind"] != "direction":
             raise ValueError(f"{self.checkpoint}: not a direction classifier")
         self.n_points = int(self.config["env"]["n_points"])

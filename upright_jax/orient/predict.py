@@ -192,11 +192,12 @@ class ModelPredictor:
     """
 
     def __init__(self, checkpoint: str, which: str = "best", tta: int = 4, coarse: str | None = None,
-                 alternatives: int = 0, frame_axes: bool = True):
+                 alternatives: int = 0, frame_axes: bool = True, loaded: tuple | None = None):
         from ..eval import load_model
         from ..models import from_config
 
-        self.config, self.network, self.env_params, self.params, self.checkpoint = load_model(checkpoint, which)
+        # ``loaded``: what ``eval.load_model(checkpoint, which)`` returned already (not read again)
+        self.config, self.network, self.env_params, self.params, self.checkpoint = loaded or load_model(checkpoint, which)
         self.model = from_config(self.config, self.network, self.env_params, coarse)
         # ``frame_axes``: a model that can choose among the input's axes (``axes_coarse``) also
         # gives that choice (``AXIS_KEYS``) beside its answer, from the same pass, so the orient
@@ -319,7 +320,8 @@ class CandidatePredictor:
         except Exception as e:  # LightGBM's own error for a file that is not a model
             raise ValueError(f"{path}: not a ranker ({type(e).__name__}: {e})") from None
         self.classifier = ClassifierDistribution(classifier)
-        self.tool, self.tool_tta = ModelPredictor(self.classifier.checkpoint, tta=tool_tta), int(tool_tta)
+        self.tool = ModelPredictor(self.classifier.checkpoint, tta=tool_tta, loaded=self.classifier.loaded)
+        self.tool_tta = int(tool_tta)
         self.n_points, self.tta, self.alternatives, self.seed = int(n_points), 1, int(alternatives), int(seed)
         self.frame_axes = bool(frame_axes)
         self.checkpoint = os.path.dirname(os.path.abspath(path))
