@@ -228,10 +228,11 @@ def main(argv=None) -> int:
     ap.add_argument("--max-shapes", type=int, default=300)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-estimators", type=int, default=300)
-    ap.add_argument("--train-on", default="train", choices=["train", "unseen-by-shipped"],
-                    help="the shapes of the other collections the ranker trains on: their train splits, or the shapes "
+    ap.add_argument("--train-on", default="train", choices=["train", "unseen-by-shipped", "all"],
+                    help="the shapes of the other collections the ranker trains on: their train splits, the shapes "
                          "the shipped classifier never trained on (the val and test splits of the collections it trained "
-                         "on, the train splits of the others), so its features there are as on a new collection")
+                         "on, the train splits of the others), so its features there are as on a new collection, or "
+                         "all of them (every split: none is the held-out collection's)")
     ap.add_argument("--rotations", default="sphere", choices=["sphere", "cube"],
                     help="how the held-out shapes are turned: uniformly (sphere), or from their stored frame by one of "
                          "the 24 turns between signed axes (cube: files as they come, in another up convention or on a "
@@ -305,6 +306,8 @@ def main(argv=None) -> int:
     ceil = ceilings()
 
     def train_mask(p):
+        if args.train_on == "all":
+            return np.ones(len(p["split"]), bool)
         seen = shipped_saw(p["item"])
         return (p["split"] != 0) if (args.train_on == "unseen-by-shipped" and seen) else (p["split"] == 0)
 
@@ -394,8 +397,9 @@ def main(argv=None) -> int:
                "command": cmd, "commit": rep["commit"]})
     for r in rows:  # the answers behind the calibration, not for the JSON
         r.pop("_conf"), r.pop("_hit")
-    trained = ("the train splits of" if args.train_on == "train" else
-               "the shapes the shipped classifier never trained on (val and test splits where it trained on the train split) of")
+    trained = {"train": "the train splits of", "all": "every shape (all splits) of",
+               "unseen-by-shipped": "the shapes the shipped classifier never trained on (val and test splits where it "
+                                    "trained on the train split) of"}[args.train_on]
     md = [f"{rep['date']}, {rep['machine']}; leave one collection out: the ranker trained on {trained} "
           f"the other collections{' and ' + ', '.join(args.train_only) if args.train_only else ''} (complete and "
           f"partial), tested on all of the held-out one (at most {args.max_shapes} shapes a file), each shape under its "

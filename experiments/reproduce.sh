@@ -348,6 +348,9 @@ python experiments/orient_files.py --collections sh3d flightgear --ranker --spee
 # the same ranker trained only on shapes the shipped classifier never saw (its features there are as on a new collection)
 python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
   --train-only cand_proc --n-estimators 200 --train-on unseen-by-shipped --out results/cross_collection_unseen_by_shipped
+# and trained on every shape of the other collections, all splits (2026-12-22: not adopted, see docs/history.md)
+python experiments/cross_collection.py --collections sh3d sh3d_default flightgear zeroad warzone megaglest kicad \
+  --train-only cand_proc --n-estimators 200 --train-on all --out results/cross_collection_train_all
 # issue 31 (2026-12-21): the default classifier judged on the same seven collections: the shipped ensemble's
 # members, its second member fine-tuned 3,000 more updates with and without composed scenes, and pairs of them
 python -m upright_jax.train --config configs/orient_compose.py --workdir runs/orient_compose --no-progress
