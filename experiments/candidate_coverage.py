@@ -33,7 +33,7 @@ from upright_jax import candidates as C  # noqa: E402
 CACHE = os.path.join("runs", "candidates")
 THRESHOLD_DEG = 10.0
 #: the tag a source leaves on its candidates (a merged candidate has every source's)
-TAG = {"model": "model_rank", "pca": "pca_axis", "hull": "hull_rank", "refine": "refined"}
+TAG = {"model": "model_rank", "pca": "pca_axis", "hull": "hull_rank"}
 
 
 def commit() -> str:
@@ -66,15 +66,12 @@ def load_prepared(item: str, classifier, max_shapes: int, seed: int, rotations: 
     name, split = item.rsplit(":", 1) if ":" in item else (item, "all")
     key = f"{os.path.basename(name).removesuffix('.npz')}_{split}_{rotations}_s{seed}_n{max_shapes}"
     path = os.path.join(CACHE, key + ".pkl")
-    out, kept = None, {}
+    out = None
     if ds is None and not refresh and os.path.exists(path):
         with open(path, "rb") as f:
             out = pickle.load(f)
-        if out.get("features") != list(C.FEATURES) or out.get("sources") != list(C.SOURCES):
-            # cached before the candidates or their features changed: what depends only on the turned
-            # clouds (the tool's answers, the frame's evidence) is kept, the rest prepared again
-            kept = {k: out[k] for k in ("tool", "tool_axis", "frame_evidence") if k in out}
-            out = None
+        if any(len(x) and x.shape[1] != len(C.FEATURES) for x in out["x"]):
+            out = None  # cached before the features changed
     # turned among the signed axes: also the tool's choice among them and whether the cloud's own frame
     # is evidence for it (what ``python -m upright_jax.orient`` reads for a file as it comes)
     axes = rotations == "cube"
@@ -90,8 +87,7 @@ def load_prepared(item: str, classifier, max_shapes: int, seed: int, rotations: 
         out = C.prepare(d.points, d.up, classifier, seed=seed, rotations=rotations, progress=key)
         out.update(name=key, item=item, scan="partial" if "partial" in os.path.basename(name) else "complete",
                    names=[str(n) for n in d.name], split=np.asarray(d.split), category=np.asarray(d.category),
-                   category_names=[str(c) for c in d.category_names], data=d.source,
-                   features=list(C.FEATURES), sources=list(C.SOURCES), **kept)
+                   category_names=[str(c) for c in d.category_names], data=d.source)
     todo = {k for k, want in wanted.items() if want and k not in out}
     if todo:
         from upright_jax.orient.geometry import axis_evidence

@@ -243,7 +243,7 @@ def cross_collection() -> str:
     out = [
         "Leave one collection out, the yardstick for kinds of shapes never seen: each collection is tested whole "
         "(at most 300 clouds) by the candidate ranker (`upright_jax/candidates.py`: candidate ups from the hull, "
-        "the principal axes and the classifier's modes, the first of them refined along a trunk's axis, ranked by gradient-boosted trees on their physics, their "
+        "the principal axes and the classifier's modes, ranked by gradient-boosted trees on their physics, their "
         "profile above and below, the classifier's mass over eight views and the tool's own answer) trained on the other "
         "collections' train splits; uniform random rotations, within 15°. \"The tool\" is what "
         "`python -m upright_jax.orient` gives by default (the shipped model, TTA 4), \"classifier\" the same model "

@@ -207,22 +207,6 @@ def test_shared_profiles_symmetry_and_legs_equal_their_plain_definitions():
         assert C._legs(xy) == want, seed
 
 
-def test_refined_candidate_finds_a_trees_trunk_from_a_direction_off_by_fifteen_degrees():
-    import trimesh
-
-    trunk = trimesh.creation.cylinder(radius=0.08, height=1.2, transform=trimesh.transformations.translation_matrix([0, 0, 0.6]))
-    crown = trimesh.creation.icosphere(subdivisions=3, radius=0.6)
-    crown.apply_transform(trimesh.transformations.translation_matrix([0, 0, 1.6]))
-    p = C.normalize_cloud(surface(trimesh.util.concatenate([trunk, crown]), 4000))
-    off = np.array([np.sin(np.radians(15.0)), 0.0, np.cos(np.radians(15.0))])
-    assert C.angles_deg(C.refine_up(p, off), [0, 0, 1.0]) < 3.0  # from the trunk's foot to the centroid
-    assert C.angles_deg(C.refine_up(p, [0, 0, -1.0]), [0, 0, -1.0]) < 3.0  # upside down, the crown's top: the same axis
-    ups, tags = C.candidate_ups(p, (off[None], np.ones(1)))  # the classifier's one mode, 15° off
-    best = int(np.argmin(C.angles_deg(ups, [0, 0, 1.0])))
-    assert C.angles_deg(ups[best], [0, 0, 1.0]) < 5.0 and "refined" in tags[best]
-    assert len(ups) <= C.MAX_CANDIDATES and all("refined" not in t or t["refined"] < C.N_REFINE for t in tags)
-
-
 def test_cone_profile_narrows_upward():
     f = feats(cone_points(), [[0, 0, 1.0], [0, 0, -1.0]])
     assert f["reach_slope"][0] < 0 < f["reach_slope"][1]  # on its base it narrows with height

@@ -10,8 +10,6 @@ should hold its true up:
   of these; the symmetry is a feature, ``sym_rot``);
 - the shipped direction classifier's modes (``ClassifierDistribution``: its distribution over 218
   directions, TTA 1, the modes ``networks.direction_modes`` finds);
-- the first ``N_REFINE`` of these refined (``refine_up``: from the centroid of the lowest slab to
-  the shape's centroid, the axis of a trunk or a stem);
 
 de-duplicated within ``DEDUP_DEG`` (a merged candidate keeps every source's flag).
 
@@ -61,11 +59,7 @@ SLAB = 0.1
 #: base points closer than this (unit radius) are one contact (``profile``'s ``legs``)
 LEG_LINK = 0.06
 
-#: each of the first ``N_REFINE`` candidates refined (``refine_up``): the line from the centroid of
-#: its lowest slab (``SLAB`` of the height) to the shape's centroid, a trunk or a stem's axis
-N_REFINE = 8
-
-SOURCES = ("model", "pca", "hull", "refine")
+SOURCES = ("model", "pca", "hull")
 
 
 def unit(v) -> np.ndarray:
@@ -150,24 +144,13 @@ def dedup(ups: np.ndarray, tags: list[dict], deg: float = DEDUP_DEG, limit: int 
     return np.asarray(keep_u).reshape(-1, 3), keep_t
 
 
-def refine_up(points: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """The direction from the centroid of the cloud's lowest slab (``SLAB`` of its height along
-    ``up``) to its centroid: for a shape standing on a trunk or a stem (a tree, a plant, a figure),
-    the axis it stands along, which its principal axes and hull planes miss by 10° to 20°."""
-    p = np.asarray(points, np.float64)
-    h = p @ unit(up)
-    low = p[h <= h.min() + SLAB * (h.max() - h.min())]
-    return unit(p.mean(0) - low.mean(0))
-
-
 def candidate_ups(points: np.ndarray, modes: tuple | None = None, sources=SOURCES, n_hull: int = N_HULL,
                   limit: int = MAX_CANDIDATES):
     """``(ups (C, 3), tags)`` for a cloud (N, 3), C ≤ ``limit``.  ``modes``: the classifier's
     ``(ups (M, 3), masses (M,))`` in the cloud's frame (``ClassifierDistribution.modes``), or None.
-    ``sources``: which of ``model``, ``pca``, ``hull``, ``refine`` to use, in this order of
-    priority (``refine`` last: the first ``N_REFINE`` of the others, refined by ``refine_up``); each
-    tag says which sources named the candidate (``model_rank``, ``pca_axis`` 0..2 (greatest spread
-    first), ``hull_rank`` and ``hull_area``, ``refined``: the rank of the candidate refined)."""
+    ``sources``: which of ``model``, ``pca``, ``hull`` to use, in this order of priority; each tag
+    says which sources named the candidate (``model_rank``, ``pca_axis`` 0..2 (greatest spread
+    first), ``hull_rank`` and ``hull_area``)."""
     p = normalize_cloud(points)
     ups, tags = [], []
     for s in sources:
@@ -185,15 +168,11 @@ def candidate_ups(points: np.ndarray, modes: tuple | None = None, sources=SOURCE
             for r, (u, a) in enumerate(zip(hu[:n_hull], ha[:n_hull])):
                 ups.append(u)
                 tags.append({"hull_rank": r, "hull_area": float(a)})
-        elif s not in ("model", "refine"):
+        elif s != "model":
             raise ValueError(f"unknown candidate source {s!r}; expected one of {SOURCES}")
     if not ups:
         return np.zeros((0, 3)), []
-    ups, tags = dedup(np.asarray(ups), tags, limit=limit)
-    if "refine" in sources:  # a refined candidate within DEDUP_DEG of one it refines adds its tag to it
-        more = [refine_up(p, u) for u in ups[:N_REFINE]]
-        ups, tags = dedup(np.concatenate([ups, more]), tags + [{"refined": r} for r in range(len(more))], limit=limit)
-    return ups, tags
+    return dedup(np.asarray(ups), tags, limit=limit)
 
 
 # ----------------------------------------------------------------------------- features
@@ -264,7 +243,7 @@ FEATURES = (
     # model
     "model_mass", "model_logmass", "model_rank", "model_max",
     # source
-    "is_model", "is_pca", "is_hull", "hull_rank", "hull_area", "pca_axis", "is_refined",
+    "is_model", "is_pca", "is_hull", "hull_rank", "hull_area", "pca_axis",
     # relative to the shape's other candidates
     "margin_rel", "area_rel", "mass_rel", "tip_rel", "n_candidates",
     # the classifier over its views (``N_VIEWS``): the mean, least and spread of its mass near the
@@ -430,7 +409,6 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
             mass, float(np.log(mass + 1e-6)), float(t.get("model_rank", N_MODES + 1)), mmax,
             float("model_rank" in t), float("pca_axis" in t), float("hull_rank" in t),
             float(t.get("hull_rank", N_HULL + 1)), float(t.get("hull_area", 0.0)), float(t.get("pca_axis", -1)),
-            float("refined" in t),
             0.0, 0.0, 0.0, 0.0, float(len(ups)), *seen, *up_prof, *(up_prof - down_prof)])
     x = np.asarray(rows, np.float64).reshape(-1, len(FEATURES))
     if len(x):
