@@ -210,7 +210,8 @@ def test_each_format_round_trips_with_the_rotation(tmp_path, fmt):
         np.testing.assert_allclose(a_out.vertex_normals, upright_shape().vertex_normals, atol=1e-5)
 
 
-def test_obj_keeps_materials_textures_and_text(tmp_path):
+@pytest.mark.parametrize("keyword", ["mtllib", "MtlLib"])  # the keyword in any case names the library
+def test_obj_keeps_materials_textures_and_text(tmp_path, keyword):
     src = tmp_path / "in"
     src.mkdir()
     from PIL import Image
@@ -218,7 +219,7 @@ def test_obj_keeps_materials_textures_and_text(tmp_path):
     Image.new("RGB", (4, 4), (200, 10, 10)).save(src / "wood.png")
     (src / "chair.mtl").write_text("newmtl wood\nKd 1 1 1\nmap_Kd wood.png\n")
     v = tilted_shape().vertices[:8]
-    body = "# a comment\nmtllib chair.mtl\no chair\n" + "".join(f"v {x} {y} {z} 0.5 0.5 0.5\n" for x, y, z in v)
+    body = f"# a comment\n{keyword} chair.mtl\no chair\n" + "".join(f"v {x} {y} {z} 0.5 0.5 0.5\n" for x, y, z in v)
     body += "vt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\nusemtl wood\ns 1\nf 1/1/1 2/2/1 3/3/1\nf 4/1/1 5/2/1 6/3/1 7/1/1\n"
     (src / "chair.obj").write_text(body)
     rep = orient_files([str(src)], str(tmp_path / "out"), fixed(), progress=False)
@@ -235,8 +236,9 @@ def test_obj_keeps_materials_textures_and_text(tmp_path):
             assert a == b  # faces, uv, groups, materials, comments: unchanged
     assert (tmp_path / "out" / "chair.mtl").read_text() == (src / "chair.mtl").read_text()
     assert sha(tmp_path / "out" / "wood.png") == sha(src / "wood.png")
-    tex = trimesh.load(str(tmp_path / "out" / "chair.obj"), process=False)
-    assert tex.visual.material.image is not None
+    if keyword == "mtllib":  # (trimesh reads the lower-case keyword only)
+        tex = trimesh.load(str(tmp_path / "out" / "chair.obj"), process=False)
+        assert tex.visual.material.image is not None
 
 
 @pytest.mark.parametrize("indent", ["", "  "])

@@ -359,7 +359,8 @@ class ObjDocument(Document):
     def _copy_materials(self, path, protect):
         src_dir = os.path.dirname(os.path.abspath(self.path))
         dst_dir = os.path.dirname(os.path.abspath(path))
-        libs = re.findall(rb"(?im)^[ \t]*mtllib[ \t]+([^\r\n]*)", self.data)
+        # (a case-insensitive pattern over the whole file is slow: only files that name a library run it)
+        libs = re.findall(rb"(?im)^[ \t]*mtllib[ \t]+([^\r\n]*)", self.data) if b"mtllib" in self.data.lower() else []
         if not libs or os.path.realpath(src_dir) == os.path.realpath(dst_dir):
             return []
         written = []
