@@ -371,11 +371,12 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
     if views is None and dist is not None:
         d0, p0 = np.asarray(dist[0]), np.asarray(dist[1])
         views = (d0[None], p0[None], d0[int(np.argmax(p0))][None])
-    frames = [_frame(u) for u in unit(ups)]
-    sym = _symmetry(ps, tree, floor, np.stack([_symmetry_maps(u, fr, ps) for u, fr in zip(unit(ups), frames)])
-                    ) if len(ups) else np.zeros((0, 3))
+    uu = unit(ups).reshape(-1, 3)
+    frames = [_frame(u) for u in uu]
+    sym = _symmetry(ps, tree, floor, np.stack([_symmetry_maps(u, fr, ps) for u, fr in zip(uu, frames)])
+                    ) if len(uu) else np.zeros((0, 3))
     rows = []
-    for u, t, fr in zip(unit(ups), tags, frames):
+    for u, t, fr, (sr, sm, sf) in zip(uu, tags, frames, sym):
         q = p @ fr.T
         h = q[:, 2] - q[:, 2].min()
         height = max(float(h.max()), 1e-9)
@@ -386,7 +387,6 @@ def candidate_features(points: np.ndarray, ups: np.ndarray, tags: list[dict], di
         spread = np.sqrt(np.clip(np.linalg.eigvalsh(np.cov(q[:, :2].T)), 0, None))
         hh = q[:, 2]
         sd = float(hh.std()) + 1e-9
-        sr, sm, sf = sym[len(rows)]
         if dist is not None:
             near = dist[0] @ u >= cos_r
             mass = float(dist[1][near].sum())

@@ -43,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="choose each input's up among candidates from its geometry (its convex hull's support planes, "
                         "its principal axes, the model's modes), ranked by the shipped candidate ranker "
                         "(assets/models/candidates, or DIR): better on kinds of shapes the model never trained on, "
-                        "about four times slower (README: 'Kinds never seen'); works with every mode")
+                        "several times slower (README: 'Kinds never seen'; results/orient_files_ranker.md); works "
+                        "with every mode")
     p.add_argument("--tta", type=int, default=4, help="test-time augmentation: K copies of each input, each its own sample of the "
                    "surface (and, for an agent, another sign variant of its principal frame or spin about z, as "
                    "it was trained), their answers combined; default 4")
